@@ -1,0 +1,146 @@
+//! The right-hand side: payload rows, drive rows and their closed-form solve (MODEL.md §2–5).
+
+use crate::coefficients::Coefficients;
+use crate::faults::Faults;
+use crate::real::Real;
+use crate::state::idx;
+use nalgebra::SVector;
+
+/// The largest |φ|, |θ| the model accepts [rad].
+pub const ANGLE_GUARD: f64 = 1.2;
+/// The shortest rope the model accepts [m].
+pub const ROPE_GUARD: f64 = 1.0;
+
+/// One drive row as evaluated in a stage: array order (trolley, gantry, hoist) = (ẍ, ÿ, l̈).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Row<T> {
+    Motor {
+        n0: T,
+    },
+    Brake,
+    /// a_i given (0 for locked).
+    Fixed {
+        acc: T,
+    },
+}
+
+/// The derivative and what falls out of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eval<T: Real> {
+    pub ds: SVector<T, 10>,
+    /// Rope tension T [N].
+    pub tension: T,
+    /// Motor (or brake) torque, positive sense of each motor: trolley, gantry, hoist [N·m].
+    pub torque: [T; 3],
+    /// Motor speeds: trolley, gantry, hoist [rpm].
+    pub speed_rpm: [T; 3],
+    /// Horizontal wind forces on the payload [N].
+    pub wind_force: [T; 2],
+}
+
+/// Evaluates ṡ at `s`. Errors on the guards (l, φ, θ) and a singular system.
+#[inline]
+pub fn derivative<T: Real>(
+    c: &Coefficients<T>,
+    s: &SVector<T, 10>,
+    rows: &[Row<T>; 3],
+    wind: [T; 2],
+) -> Result<Eval<T>, Faults> {
+    let xd = s[idx::XD];
+    let yd = s[idx::YD];
+    let l = s[idx::L];
+    let ld = s[idx::LD];
+    let phi = s[idx::PHI];
+    let pd = s[idx::PHID];
+    let th = s[idx::THETA];
+    let td = s[idx::THETAD];
+
+    // Negated comparisons so that NaN fails them too.
+    if !(l >= T::from_f64(ROPE_GUARD)) {
+        return Err(Faults::ROPE_TOO_SHORT);
+    }
+    let guard = T::from_f64(ANGLE_GUARD);
+    if !(phi.abs() < guard && th.abs() < guard) {
+        return Err(Faults::ANGLE_OUT_OF_RANGE);
+    }
+
+    let (sp, cp) = phi.sin_cos_small();
+    let (st, ct) = th.sin_cos_small();
+    let g = c.g;
+    let m = c.m;
+    let cpct = cp * ct;
+    let cpst = cp * st;
+
+    // Wind relative to the moving bodies (MODEL.md §4).
+    let vpx = xd + ld * sp + l * cp * pd;
+    let vpy = yd + ld * cpst - l * sp * st * pd + l * cpct * td;
+    let rx = wind[0] - vpx;
+    let ry = wind[1] - vpy;
+    let fx = c.wind_px * rx * rx.abs();
+    let fy = c.wind_py * ry * ry.abs();
+    let rt = wind[0] - xd;
+    let rg = wind[1] - yd;
+    let f_wt = c.wind_t * rt * rt.abs();
+    let f_wg = c.wind_g * rg * rg.abs();
+
+    let l_pd = l * pd;
+    let l_td2 = l * td * td;
+    let t0 = m * (g * cpct + l_pd * pd + cp * cp * l_td2) + fx * sp + fy * cpst;
+
+    // Drive rows: D + u wᵀ with w = m (sinφ, cosφ sinθ, 1).
+    let v = [xd, yd, -ld];
+    let sg_x = (xd * c.inv_eps).tanh();
+    let sg_y = (yd * c.inv_eps).tanh();
+    let s2 = c.c_run[0] * sg_x * cpct - sp;
+    let s3 = c.c_run[1] * sg_y * cpct - cpst;
+    // Load torque at the motor at zero acceleration: trolley, gantry, hoist.
+    let load = [
+        c.c[0] * (c.c_run[0] * sg_x * c.m_t * g - f_wt + s2 * t0),
+        c.c[1] * (c.c_run[1] * sg_y * c.m_gt * g - f_wg + s3 * t0),
+        c.c[2] * t0,
+    ];
+    // The hoist motor's positive sense (hoisting) is −l̇.
+    let sense = [T::ONE, T::ONE, -T::ONE];
+    let u_drive = [-(c.c[0] * s2), -(c.c[1] * s3), c.c[2]];
+    let mut z = [T::ZERO; 3];
+    let mut q = [T::ZERO; 3];
+    let mut torque = [T::ZERO; 3];
+    let mut speed = [T::ZERO; 3];
+    for i in 0..3 {
+        speed[i] = c.kappa[i] * v[i];
+        let t = match rows[i] {
+            Row::Motor { n0 } => {
+                let tm = c.torque_max[i];
+                (c.k[i] * (n0 - speed[i])).clamp_to(-tm, tm)
+            }
+            Row::Brake => -(c.torque_brake[i] * (v[i] * c.inv_eps).tanh()),
+            Row::Fixed { acc } => {
+                z[i] = acc;
+                continue;
+            }
+        };
+        torque[i] = t;
+        z[i] = sense[i] * (t - load[i]) * c.inv_d[i];
+        q[i] = u_drive[i] * c.inv_d[i];
+    }
+    let w = [m * sp, m * cpst, m];
+    let wz = w[0] * z[0] + w[1] * z[1] + w[2] * z[2];
+    let den = T::ONE + w[0] * q[0] + w[1] * q[1] + w[2] * q[2];
+    if !(den.abs() > T::from_f64(1e-6)) {
+        return Err(Faults::SINGULAR);
+    }
+    // Sherman–Morrison: wᵀa = wᵀz / (1 + wᵀq), a = z − q·wᵀa.
+    let wa = wz / den;
+    let a = [z[0] - q[0] * wa, z[1] - q[1] * wa, z[2] - q[2] * wa];
+    let tension = t0 - wa;
+
+    let inv_m = c.inv_m;
+    let rhs_phi = -(T::TWO * ld * pd) - l_td2 * sp * cp - g * sp * ct + (fx * cp - fy * sp * st) * inv_m;
+    let rhs_th = -(T::TWO * ld * cp * td) + T::TWO * sp * l_pd * td - g * st + fy * ct * inv_m;
+    let inv_l = T::ONE / l;
+    let phidd = (rhs_phi - cp * a[0] + sp * st * a[1]) * inv_l;
+    let thdd = (rhs_th - ct * a[1]) * inv_l / cp;
+
+    let ds = SVector::<T, 10>::from([xd, a[0], yd, a[1], ld, a[2], pd, phidd, td, thdd]);
+    Ok(Eval { ds, tension, torque, speed_rpm: speed, wind_force: [fx, fy] })
+}

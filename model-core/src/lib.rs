@@ -1,0 +1,26 @@
+//! Dynamics of a quayside container crane's trolley, hoist and gantry with a spherical
+//! pendulum payload on a variable-length rope (shared/MODEL.md), for a 1 kHz controller.
+//!
+//! `no_std`, no allocation, no panics on any input; generic over [`Real`] (`f32` on the
+//! Cortex-M4F, `f64` as the reference). Faults are flags, never NaN.
+#![cfg_attr(not(feature = "std"), no_std)]
+
+pub mod coefficients;
+pub mod dynamics;
+pub mod faults;
+pub mod inputs;
+pub mod model;
+pub mod params;
+pub mod presets;
+pub mod real;
+pub mod state;
+pub mod wind;
+
+pub use coefficients::Coefficients;
+pub use faults::Faults;
+pub use inputs::{Inputs, Mechanism, Mode, Prescribed};
+pub use model::{Effective, Model, Outputs, DT};
+pub use params::{ParamError, Params};
+pub use real::Real;
+pub use state::State;
+pub use wind::{GustParams, Gusts, Rng, Wind};
