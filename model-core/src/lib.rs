@@ -4,6 +4,8 @@
 //! `no_std`, no allocation, no panics on any input; generic over [`Real`] (`f32` on the
 //! Cortex-M4F, `f64` as the reference). Faults are flags, never NaN.
 #![cfg_attr(not(feature = "std"), no_std)]
+// Guards are written `!(x < limit)` on purpose: NaN fails them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod coefficients;
 pub mod dynamics;

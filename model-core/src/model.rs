@@ -144,6 +144,9 @@ impl<T: Real> Model<T> {
         if !inputs.is_finite() {
             return Err(Faults::NON_FINITE_INPUT);
         }
+        if !self.state.is_finite() {
+            return Err(Faults::NON_FINITE_STATE);
+        }
         let mut s0 = self.state;
         let mut locked = self.locked_by_brake;
         let (rows0, rows_mid, rows1, modes) = self.rows(inputs, &mut s0, &mut locked);

@@ -224,7 +224,7 @@ impl Params {
                 rated_rpm: 900.0,
                 torque_limit_factor: 2.0,
                 brake_factor: 1.5,
-                rated_speed: 60.0 / 60.0,
+                rated_speed: 1.0, // 60 m/min
             },
             trolley: Drive {
                 radius: 0.34,

@@ -202,7 +202,7 @@ pub mod kernels {
     const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
     // π/2 split so that k·PIO2_HI is exact for |k| < 2¹², and the remainder keeps f32 accuracy.
     const PIO2_HI: f32 = 1.570_312_5;
-    const PIO2_LO: f32 = 4.838_267_9e-4;
+    const PIO2_LO: f32 = 4.838_268e-4;
 
     /// (sin, cos) of any finite angle: quadrant reduction, then the polynomial.
     /// Accurate to a few ulp for |x| < 6000 rad; beyond that (never in this model) libm's.
