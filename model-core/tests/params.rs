@@ -36,7 +36,8 @@ fn derived_values_match_model_md() {
 
 #[test]
 fn validation_names_the_field() {
-    let cases: Vec<(Box<dyn Fn(&mut Params)>, &str, Problem)> = vec![
+    type Edit = Box<dyn Fn(&mut Params)>;
+    let cases: Vec<(Edit, &str, Problem)> = vec![
         (Box::new(|p| p.payload.container_mass = -1.0), "payload.container_mass", Problem::NotPositive),
         (Box::new(|p| p.hoist.radius = 0.0), "hoist.radius", Problem::NotPositive),
         (Box::new(|p| p.gantry.radius = f64::NAN), "gantry.radius", Problem::NotPositive),
