@@ -1,0 +1,178 @@
+//! Instructor settings. `InstructorCmd` carries every setting as a level, so each `send`
+//! must transmit the complete set: the settings and the rolling counter persist in a small
+//! JSON state file between invocations (otherwise `send freeze` would clear the wind, and
+//! the cab would reject the restarted counter as skipped).
+
+use protocol::{inject, CanMessage, Frame, InstructorCmd, TxCounter};
+use serde::{Deserialize, Serialize};
+
+/// Persistent instructor settings.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    /// Mean wind speed [m/s].
+    pub wind_mean: f32,
+    /// Wind direction [rad] (blowing towards, counter-clockwise from +x).
+    pub wind_dir: f32,
+    /// Gust intensity (σ / mean), 0..1.
+    pub gust: f32,
+    /// Simulation frozen.
+    pub freeze: bool,
+    /// Fault injection bits (`protocol::inject`).
+    pub faults: u16,
+    /// Scenario number.
+    pub scenario: u8,
+    /// Next rolling counter value.
+    pub counter: u8,
+}
+
+/// Names of the injectable faults, in bit order.
+pub const FAULT_NAMES: [(&str, u16); 12] = [
+    ("lever-hoist-break", inject::LEVER_HOIST_BREAK),
+    ("lever-trolley-break", inject::LEVER_TROLLEY_BREAK),
+    ("lever-gantry-break", inject::LEVER_GANTRY_BREAK),
+    ("lever-hoist-short", inject::LEVER_HOIST_SHORT),
+    ("estop", inject::ESTOP),
+    ("servo-not-ready", inject::SERVO_NOT_READY),
+    ("cyl-end-switch", inject::CYL_END_SWITCH),
+    ("cyl-following", inject::CYL_FOLLOWING),
+    ("host-loss", inject::HOST_LOSS),
+    ("overload-sensor", inject::OVERLOAD_SENSOR),
+    ("wind-sensor", inject::WIND_SENSOR),
+    ("tick-overrun", inject::TICK_OVERRUN),
+];
+
+/// Parses fault names (`none` clears) into bits.
+pub fn parse_faults(names: &[String]) -> Result<u16, String> {
+    let mut bits = 0;
+    for n in names {
+        if n == "none" {
+            continue;
+        }
+        let (_, b) = FAULT_NAMES.iter().find(|(k, _)| k == n).ok_or_else(|| {
+            let all: Vec<&str> = FAULT_NAMES.iter().map(|(k, _)| *k).collect();
+            format!("unknown fault {n:?}; known: none, {}", all.join(", "))
+        })?;
+        bits |= b;
+    }
+    Ok(bits)
+}
+
+impl Settings {
+    /// Loads the state file; a missing file means defaults, a corrupt one is an error.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        match std::fs::read_to_string(path) {
+            Ok(s) => serde_json::from_str(&s).map_err(|e| format!("{}: {e}", path.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
+            Err(e) => Err(format!("{}: {e}", path.display())),
+        }
+    }
+
+    /// Saves the state file.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
+        let s = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
+        std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Checks value ranges before they hit the bus (encode would saturate silently-ish).
+    pub fn validate(&self) -> Result<(), String> {
+        let range = |name: &str, v: f32, lo: f32, hi: f32| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{name} {v} outside {lo}..={hi}"))
+            }
+        };
+        let sig = |n: &str| {
+            InstructorCmd::SIGNALS
+                .iter()
+                .find(|s| s.field == n)
+                .map(|s| (s.min as f32, s.max as f32))
+                .unwrap_or((0.0, 0.0))
+        };
+        let (lo, hi) = sig("wind_mean");
+        range("wind speed [m/s]", self.wind_mean, lo, hi)?;
+        let (lo, hi) = sig("gust");
+        range("gust intensity", self.gust, lo, hi)?;
+        Ok(())
+    }
+
+    /// Encodes and seals the frames of one `send`: `reset` sends one frame with the reset
+    /// bit and then a normal one, so the cab sees a rising edge each time.
+    pub fn frames(&mut self, reset: bool, repeat: usize) -> Vec<Frame> {
+        let mut tx = TxCounter::new();
+        // TxCounter starts at 0: advance it to the persisted counter.
+        for _ in 0..self.counter {
+            tx.seal(&mut Frame::default());
+        }
+        let mut out = Vec::new();
+        let mut msg = InstructorCmd {
+            wind_mean: self.wind_mean,
+            wind_dir: self.wind_dir.rem_euclid(std::f32::consts::TAU),
+            gust: self.gust,
+            freeze: self.freeze,
+            fault_inject: self.faults,
+            scenario: self.scenario,
+            ..Default::default()
+        };
+        if reset {
+            msg.reset = true;
+            out.push(tx.encode(&msg));
+            msg.reset = false;
+        }
+        for _ in 0..repeat.max(1) {
+            out.push(tx.encode(&msg));
+        }
+        self.counter = (self.counter + out.len() as u8) & 0x0F;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::RxGuard;
+
+    #[test]
+    fn consecutive_sends_keep_settings_and_counter_sequence() {
+        let dir = std::env::temp_dir().join(format!("hb-instr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("state.json");
+        let _ = std::fs::remove_file(&path);
+        let mut rx = RxGuard::for_msg::<InstructorCmd>();
+
+        let mut s = Settings::load(&path).unwrap();
+        s.wind_mean = 15.0;
+        s.wind_dir = -std::f32::consts::FRAC_PI_2; // normalised to 3π/2
+        for f in s.frames(false, 2) {
+            assert_eq!(rx.check(&f), Ok(()));
+        }
+        s.save(&path).unwrap();
+
+        let mut s = Settings::load(&path).unwrap();
+        s.freeze = true;
+        let frames = s.frames(true, 1);
+        assert_eq!(frames.len(), 2);
+        for f in &frames {
+            assert_eq!(rx.check(f), Ok(()), "counter continues across invocations");
+        }
+        let first = InstructorCmd::decode(&frames[0]).unwrap();
+        let second = InstructorCmd::decode(&frames[1]).unwrap();
+        assert!(first.reset && !second.reset);
+        assert!(second.freeze && (second.wind_mean - 15.0).abs() < 0.05);
+        assert!((second.wind_dir - 4.712).abs() < 0.002);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn fault_names_and_validation() {
+        let bits = parse_faults(&["estop".into(), "host-loss".into()]).unwrap();
+        assert_eq!(bits, inject::ESTOP | inject::HOST_LOSS);
+        assert_eq!(parse_faults(&["none".into()]), Ok(0));
+        assert!(parse_faults(&["bogus".into()]).unwrap_err().contains("lever-hoist-break"));
+        let s = Settings { wind_mean: 80.0, ..Default::default() };
+        assert!(s.validate().is_err());
+        let s = Settings { gust: f32::NAN, ..Default::default() };
+        assert!(s.validate().is_err());
+    }
+}

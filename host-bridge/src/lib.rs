@@ -1,0 +1,10 @@
+//! Host bridge logic: candump logs, the state mirror and its UDP datagram, instructor
+//! commands, decode tables and plots. `main.rs` only wires these to the command line.
+#![deny(missing_docs)]
+
+pub mod bridge;
+pub mod can;
+pub mod candump;
+pub mod instructor;
+pub mod plot;
+pub mod table;
