@@ -1,1 +1,47 @@
+//! The crane-cab controller: lever processing, crane interlocks and drive references, brakes,
+//! one model-core f32 RK4 step per 1 ms tick, the seat-cylinder command stage, the safety
+//! state machine and the CAN link to the host bridge.
+//!
+//! `no_std`, no allocation, no panics on any input. The logic never touches a register: it is
+//! generic over the traits of [`io`], so the same [`Controller`] runs on the STM32F407 board
+//! (`src/bin/board.rs`) and in hil-tests against emulated hardware.
+//!
+//! | module | concept |
+//! |---|---|
+//! | [`io`] | hardware traits: lever ADC, cylinder feedback, watchdog, clock; the [`io::Board`] bundle |
+//! | [`limits`] | the one table of ratings and limits, derived from model-core's parameters |
+//! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
+//! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
+//! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
+//! | [`interlocks`] | overload and wind supervision |
+//! | [`safety`] | the state machine, e-stop debounce, latched faults, reset, overrun count |
+//! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
+//! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
+//! | [`controller`] | [`Controller::tick`] and the [`Snapshot`] of its state |
 #![no_std]
+// Tests may index and unwrap; the library itself may not (checked by the non-test lint run).
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)
+)]
+#![warn(missing_docs)]
+
+pub mod controller;
+pub mod cylinder;
+pub mod drives;
+pub mod interlocks;
+pub mod io;
+pub mod levers;
+pub mod limits;
+pub mod link;
+pub mod safety;
+pub mod zones;
+
+pub use controller::{Config, Controller, Snapshot};
+pub use io::{Board, Io};
+pub use limits::Limits;
+
+/// Controller tick period [s]; the model steps exactly this (model-core's `DT`).
+pub const TICK_S: f32 = model_core::DT as f32;
+/// Controller ticks per second.
+pub const TICKS_PER_S: u32 = 1000;

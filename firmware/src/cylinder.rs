@@ -1,0 +1,419 @@
+//! The seat cylinder: a cue stage (the seam for issue 7's washout) and the command stage
+//! that owns the safety limits: stroke, velocity and acceleration limiting, homing and the
+//! return to neutral at low speed, enable handshake, and the e-stop enable cut.
+
+use crate::limits::CylinderLimits;
+use crate::TICK_S;
+use model_core::Real;
+use protocol::fault;
+
+/// What a cue sees of the crane each tick.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct CueInput {
+    /// Rope tension [N].
+    pub tension: f32,
+    /// Accelerations (ẍ, ÿ, l̈, φ̈, θ̈) from the model.
+    pub acc: [f32; 5],
+    /// Trolley and gantry speeds [m/s].
+    pub speed: [f32; 2],
+}
+
+/// A motion cue: turns the crane's motion into a cylinder position target [m from neutral].
+/// The command stage limits whatever it returns.
+pub trait Cue {
+    /// One tick.
+    fn target(&mut self, input: &CueInput) -> f32;
+    /// The cue acceleration it is rendering [m/s²] (for the bus).
+    fn cue_acc(&self) -> f32 {
+        0.0
+    }
+    /// Forget any state (called when the cylinder leaves active service).
+    fn reset(&mut self) {}
+}
+
+/// Placeholder cue: the seat stays at neutral.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NeutralCue;
+
+impl Cue for NeutralCue {
+    fn target(&mut self, _: &CueInput) -> f32 {
+        0.0
+    }
+}
+
+/// A position command limited in speed and acceleration that never overshoots its target.
+///
+/// Each tick it picks the fastest speed from which it can still stop at the target with
+/// decrements of `a·dt` per tick (discrete, so it holds exactly, not only in the limit):
+/// from speed m·a·dt the stop covers a·dt²·m(m+1)/2. A target within the stroke is therefore
+/// never passed, and the command stays within the stroke without clipping.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Limiter {
+    /// Position [m].
+    pub pos: f32,
+    /// Velocity [m/s].
+    pub vel: f32,
+}
+
+impl Limiter {
+    /// One tick towards `target` with speed limit `v_max` and acceleration limit `a_max`.
+    pub fn step(&mut self, target: f32, v_max: f32, a_max: f32) -> f32 {
+        let dt = TICK_S;
+        let dv = a_max * dt;
+        let e = target - self.pos;
+        let v_stop = dv * (Real::sqrt(0.25 + 2.0 * e.abs() / (dv * dt)) - 0.5);
+        let v_des = v_stop.min(v_max).copysign(e);
+        self.vel += (v_des - self.vel).clamp(-dv, dv);
+        self.pos += self.vel * dt;
+        self.pos
+    }
+}
+
+/// Service state of the cylinder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CylMode {
+    /// Enable off; the command follows the measured position (bumpless re-enable).
+    #[default]
+    Disabled,
+    /// Enabled, moving to neutral at the neutral speed before the cue takes over.
+    Homing,
+    /// Rendering the cue.
+    Active,
+    /// Returning to neutral at the neutral speed (then disabled if shutting down).
+    ToNeutral,
+}
+
+/// Inputs of one tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CylInputs {
+    /// Cue target [m].
+    pub target: f32,
+    /// Measured position [m].
+    pub feedback: f32,
+    /// Servo drive ready.
+    pub ready: bool,
+    /// End switch hit.
+    pub end_switch: bool,
+    /// E-stop loop open (raw, undebounced: the enable cut does not wait).
+    pub estop_open: bool,
+    /// Go to neutral and disable (latched fault, safe state).
+    pub shutdown: bool,
+    /// Go to neutral and hold there enabled (host lost, frozen, not running).
+    pub hold_neutral: bool,
+}
+
+/// Outputs of one tick.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct CylOutputs {
+    /// Position command [m].
+    pub cmd: f32,
+    /// Enable output.
+    pub enable: bool,
+    /// Faults detected this tick (`protocol::fault` bits).
+    pub faults: u16,
+}
+
+/// The command stage.
+#[derive(Clone, Copy, Debug)]
+pub struct Cylinder {
+    lim: CylinderLimits,
+    cmd: Limiter,
+    mode: CylMode,
+    homed: bool,
+    follow_run: u32,
+}
+
+impl Cylinder {
+    /// Disabled, not homed.
+    pub fn new(lim: CylinderLimits) -> Self {
+        Cylinder { lim, cmd: Limiter::default(), mode: CylMode::Disabled, homed: false, follow_run: 0 }
+    }
+
+    /// One tick.
+    pub fn step(&mut self, i: &CylInputs) -> CylOutputs {
+        let l = self.lim;
+        let fb_ok = i.feedback.is_finite();
+        let fb = if fb_ok { i.feedback.clamp(-l.full_stroke, l.full_stroke) } else { self.cmd.pos };
+        let mut faults = 0;
+        if i.end_switch {
+            faults |= fault::CYL_END_SWITCH;
+        }
+        let enabled = self.mode != CylMode::Disabled;
+        if enabled && !i.ready {
+            faults |= fault::SERVO;
+        }
+        if enabled && !fb_ok {
+            faults |= fault::CYL_FOLLOWING;
+        }
+        if enabled && fb_ok && (self.cmd.pos - fb).abs() > l.following_error {
+            self.follow_run = self.follow_run.saturating_add(1);
+            if self.follow_run >= l.following_ticks {
+                faults |= fault::CYL_FOLLOWING;
+            }
+        } else {
+            self.follow_run = 0;
+        }
+
+        if i.estop_open || (enabled && (!i.ready || !fb_ok)) {
+            // Enable cut at once; the command follows the cylinder as it settles.
+            self.disable(fb);
+            return CylOutputs { cmd: self.cmd.pos, enable: false, faults };
+        }
+        let shutdown = i.shutdown || faults != 0;
+        let target = if i.target.is_finite() { i.target.clamp(-l.stroke, l.stroke) } else { 0.0 };
+        self.mode = match self.mode {
+            CylMode::Disabled if i.ready && !shutdown => {
+                self.cmd = Limiter { pos: fb, vel: 0.0 };
+                CylMode::Homing
+            }
+            CylMode::Disabled => {
+                self.disable(fb);
+                CylMode::Disabled
+            }
+            CylMode::Homing if shutdown => CylMode::ToNeutral,
+            CylMode::Homing => {
+                if self.neutral_step() {
+                    self.homed = true;
+                    CylMode::Active
+                } else {
+                    CylMode::Homing
+                }
+            }
+            CylMode::Active if shutdown || i.hold_neutral => CylMode::ToNeutral,
+            CylMode::Active => {
+                self.cmd.step(target, l.v_max, l.a_max);
+                CylMode::Active
+            }
+            CylMode::ToNeutral => {
+                let there = self.neutral_step();
+                if there && shutdown {
+                    self.disable(fb);
+                    CylMode::Disabled
+                } else if there && !i.hold_neutral && self.homed {
+                    CylMode::Active
+                } else {
+                    CylMode::ToNeutral
+                }
+            }
+        };
+        self.cmd.pos = self.cmd.pos.clamp(-l.stroke, l.stroke);
+        CylOutputs { cmd: self.cmd.pos, enable: self.mode != CylMode::Disabled, faults }
+    }
+
+    /// Moves towards neutral at the neutral speed; true once there and still.
+    fn neutral_step(&mut self) -> bool {
+        let l = self.lim;
+        // The acceleration limit still applies while slowing down from cue speed.
+        self.cmd.step(0.0, l.v_neutral, l.a_max);
+        let there = self.cmd.pos.abs() <= l.neutral_band && self.cmd.vel.abs() <= l.a_max * TICK_S;
+        if there {
+            self.cmd = Limiter::default();
+        }
+        there
+    }
+
+    fn disable(&mut self, fb: f32) {
+        self.mode = CylMode::Disabled;
+        self.homed = false;
+        self.follow_run = 0;
+        self.cmd = Limiter { pos: fb, vel: 0.0 };
+    }
+
+    /// Service state.
+    pub fn mode(&self) -> CylMode {
+        self.mode
+    }
+    /// Position command [m].
+    pub fn cmd(&self) -> f32 {
+        self.cmd.pos
+    }
+    /// Command velocity [m/s].
+    pub fn vel(&self) -> f32 {
+        self.cmd.vel
+    }
+    /// Homed since the last enable.
+    pub fn homed(&self) -> bool {
+        self.homed
+    }
+    /// PWM duty for a command: 50 % is neutral, 0 and 100 % the mechanical ends.
+    pub fn duty(&self, max_duty: u16) -> u16 {
+        let f = (0.5 + 0.5 * self.cmd.pos / self.lim.full_stroke).clamp(0.0, 1.0);
+        (f * f32::from(max_duty) + 0.5) as u16
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::limits::Limits;
+
+    fn lim() -> CylinderLimits {
+        Limits::default().cylinder
+    }
+
+    fn inputs(target: f32, feedback: f32) -> CylInputs {
+        CylInputs {
+            target,
+            feedback,
+            ready: true,
+            end_switch: false,
+            estop_open: false,
+            shutdown: false,
+            hold_neutral: false,
+        }
+    }
+
+    /// Steps with an ideal servo (feedback = command); returns the command trace.
+    fn run(c: &mut Cylinder, i: CylInputs, n: usize, trace: &mut [f32]) {
+        for k in 0..n {
+            let fb = c.cmd();
+            let o = c.step(&CylInputs { feedback: if i.feedback.is_nan() { fb } else { i.feedback }, ..i });
+            if let Some(t) = trace.get_mut(k) {
+                *t = o.cmd;
+            }
+        }
+    }
+
+    fn active(c: &mut Cylinder) {
+        run(c, inputs(0.0, f32::NAN), 10, &mut []);
+        assert_eq!(c.mode(), CylMode::Active);
+    }
+
+    #[test]
+    fn limiter_respects_velocity_and_acceleration_and_never_overshoots() {
+        let l = lim();
+        let mut s = Limiter::default();
+        let mut prev = Limiter::default();
+        let mut max_v: f32 = 0.0;
+        for _ in 0..2000 {
+            s.step(0.05, l.v_max, l.a_max);
+            assert!(s.vel.abs() <= l.v_max + 1e-6);
+            assert!((s.vel - prev.vel).abs() <= l.a_max * TICK_S * 1.0001);
+            assert!(s.pos <= 0.05 + 1e-6, "overshoot {}", s.pos);
+            max_v = max_v.max(s.vel);
+            prev = s;
+        }
+        assert!((s.pos - 0.05).abs() < 1e-5);
+        // 50 mm with a = 5 m/s² peaks at √(a·d) ≈ 0.5 m/s, so the 0.3 m/s limit is reached.
+        assert!((max_v - l.v_max).abs() < 1e-4, "{max_v}");
+    }
+
+    #[test]
+    fn stroke_is_clamped_for_targets_beyond_it() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        let mut trace = [0.0f32; 3000];
+        run(&mut c, inputs(1.0, f32::NAN), 3000, &mut trace);
+        assert!(trace.iter().all(|p| p.abs() <= l.stroke));
+        assert!((c.cmd() - l.stroke).abs() < 1e-5);
+    }
+
+    #[test]
+    fn homing_then_active_and_shutdown_returns_at_low_speed_then_disables() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        // Starts off neutral: the first tick enables and homes at ≤ 20 mm/s.
+        let o = c.step(&inputs(0.0, 0.03));
+        assert!(o.enable && c.mode() == CylMode::Homing);
+        let mut n = 0;
+        while c.mode() == CylMode::Homing && n < 5000 {
+            let fb = c.cmd();
+            c.step(&inputs(0.0, fb));
+            assert!(c.vel().abs() <= l.v_neutral + 1e-6);
+            n += 1;
+        }
+        assert_eq!(c.mode(), CylMode::Active);
+        // 30 mm at 20 mm/s is 1.5 s.
+        assert!((1490..1600).contains(&n), "{n}");
+        assert!(c.homed());
+        // Out to the stroke at full speed, then a fault.
+        run(&mut c, inputs(0.05, f32::NAN), 1000, &mut []);
+        let mut speeds = [0.0f32; 4000];
+        let mut disabled_at = None;
+        for (k, v) in speeds.iter_mut().enumerate() {
+            let fb = c.cmd();
+            let o = c.step(&CylInputs { shutdown: true, ..inputs(0.05, fb) });
+            *v = c.vel();
+            if !o.enable && disabled_at.is_none() {
+                disabled_at = Some(k);
+                assert!(fb.abs() <= l.neutral_band + 1e-6, "disabled only at neutral: {fb}");
+            }
+        }
+        assert!(speeds.iter().all(|v| v.abs() <= l.v_neutral + 1e-6));
+        let k = disabled_at.unwrap_or(usize::MAX);
+        assert!((2400..2600).contains(&k), "50 mm at 20 mm/s ≈ 2.5 s, got {k}");
+        assert_eq!(c.mode(), CylMode::Disabled);
+    }
+
+    #[test]
+    fn neutral_return_from_full_speed_decelerates_within_the_acceleration_limit() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        // Mid-stroke at full speed.
+        run(&mut c, inputs(0.05, f32::NAN), 120, &mut []);
+        assert!(c.vel() > 0.25);
+        let mut v_prev = c.vel();
+        for _ in 0..200 {
+            let fb = c.cmd();
+            c.step(&CylInputs { hold_neutral: true, ..inputs(0.05, fb) });
+            assert!((c.vel() - v_prev).abs() <= l.a_max * TICK_S * 1.0001);
+            assert!(c.cmd().abs() <= l.stroke);
+            v_prev = c.vel();
+        }
+        assert!(c.vel().abs() <= l.v_neutral + 1e-6);
+        assert!(c.mode() == CylMode::ToNeutral);
+    }
+
+    #[test]
+    fn estop_cuts_enable_at_once_and_command_follows_feedback() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        run(&mut c, inputs(0.04, f32::NAN), 500, &mut []);
+        let o = c.step(&CylInputs { estop_open: true, ..inputs(0.04, 0.037) });
+        assert!(!o.enable);
+        assert_eq!(o.cmd, 0.037);
+        assert_eq!(c.mode(), CylMode::Disabled);
+        // Stays disabled while the loop is open, command keeps following.
+        let o = c.step(&CylInputs { estop_open: true, ..inputs(0.04, 0.02) });
+        assert!(!o.enable && o.cmd == 0.02);
+        // Loop closed, no shutdown: re-homes from where it is.
+        let o = c.step(&inputs(0.0, 0.02));
+        assert!(o.enable && c.mode() == CylMode::Homing && !c.homed());
+    }
+
+    #[test]
+    fn servo_not_ready_end_switch_and_following_error_are_faults() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        let o = c.step(&CylInputs { ready: false, ..inputs(0.0, 0.0) });
+        assert!(!o.enable && o.faults & fault::SERVO != 0);
+
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        let o = c.step(&CylInputs { end_switch: true, ..inputs(0.0, 0.0) });
+        assert!(o.faults & fault::CYL_END_SWITCH != 0);
+        assert_eq!(c.mode(), CylMode::ToNeutral);
+
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        let mut seen = 0;
+        for k in 0..l.following_ticks {
+            let o = c.step(&inputs(0.0, 0.02));
+            if o.faults & fault::CYL_FOLLOWING != 0 {
+                seen = k + 1;
+                break;
+            }
+        }
+        assert_eq!(seen, l.following_ticks, "following error after its persistence time");
+    }
+
+    #[test]
+    fn pwm_duty_maps_neutral_to_half() {
+        let c = Cylinder::new(lim());
+        assert_eq!(c.duty(1000), 500);
+    }
+}

@@ -1,0 +1,269 @@
+//! The CAN link to the host bridge, through `protocol`'s frames.
+//!
+//! Out: the state broadcast at the DBC's rates (every `PERIOD_MS` of each message), queued in a
+//! bounded queue; when it is full the oldest frame is dropped and counted, the tick never
+//! waits. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
+//! (CRC, counter); a heartbeat missing for the timeout means the host is lost.
+
+use crate::controller::Snapshot;
+use heapless::Deque;
+use protocol::{
+    CanMessage, CtrlStatus, CtrlTiming, CylinderState, Frame, GantryState, HoistState, InstructorCmd,
+    LeverEcho, PayloadPos, RxError, RxGuard, SwingState, TrolleyState,
+};
+
+/// Transmit queue depth: two 10 ms broadcast cycles of 8 frames plus the timing frame, so
+/// one cycle may wait behind a busy bus without losses.
+pub const TX_QUEUE: usize = 24;
+/// Most frames taken from the CAN controller per tick (bounds the tick's time).
+pub const RX_PER_TICK: usize = 16;
+/// Alarms about dropped or rejected frames stay on this long after the last event [ticks].
+pub const EVENT_ALARM_TICKS: u64 = 1000;
+
+/// Link counters (saturating).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkCounters {
+    /// Frames queued for transmission.
+    pub tx_queued: u32,
+    /// Frames dropped from a full transmit queue.
+    pub tx_dropped: u32,
+    /// Frames the CAN controller reported an error for.
+    pub tx_errors: u32,
+    /// Host frames accepted.
+    pub rx_ok: u32,
+    /// Host frames rejected (CRC, counter, length, undefined values).
+    pub rx_rejected: u32,
+    /// Frames with IDs not for the cab (other nodes, our own broadcast echoed).
+    pub rx_ignored: u32,
+    /// Heartbeats seen while host-loss injection was on.
+    pub rx_injected_loss: u32,
+    /// Times the host was declared lost.
+    pub host_losses: u32,
+    /// Receive errors reported by the CAN controller.
+    pub rx_errors: u32,
+}
+
+/// The link state.
+#[derive(Clone, Debug)]
+pub struct Link {
+    tx: Deque<Frame, TX_QUEUE>,
+    hb: RxGuard,
+    cmd_guard: RxGuard,
+    last_hb: Option<u64>,
+    host_ok: bool,
+    timeout: u64,
+    instructor: Option<InstructorCmd>,
+    reset_prev: bool,
+    reset_edge: bool,
+    seq: u16,
+    last_drop: Option<u64>,
+    last_reject: Option<u64>,
+    /// Counters.
+    pub counters: LinkCounters,
+}
+
+impl Link {
+    /// A link with heartbeat timeout `timeout_ticks`; the host counts as lost until its first
+    /// heartbeat.
+    pub fn new(timeout_ticks: u32) -> Self {
+        Link {
+            tx: Deque::new(),
+            hb: RxGuard::for_msg::<protocol::HostHeartbeat>(),
+            cmd_guard: RxGuard::for_msg::<InstructorCmd>(),
+            last_hb: None,
+            host_ok: false,
+            timeout: u64::from(timeout_ticks),
+            instructor: None,
+            reset_prev: false,
+            reset_edge: false,
+            seq: 0,
+            last_drop: None,
+            last_reject: None,
+            counters: LinkCounters::default(),
+        }
+    }
+
+    /// Handles one received frame at tick `now`. `ignore_heartbeat` injects a host loss.
+    pub fn receive(&mut self, f: &Frame, now: u64, ignore_heartbeat: bool) {
+        let c = &mut self.counters;
+        match f.id {
+            protocol::HostHeartbeat::ID => {
+                if ignore_heartbeat {
+                    c.rx_injected_loss = c.rx_injected_loss.saturating_add(1);
+                    return;
+                }
+                if accept(&mut self.hb, f) && protocol::HostHeartbeat::decode(f).is_ok() {
+                    c.rx_ok = c.rx_ok.saturating_add(1);
+                    self.last_hb = Some(now);
+                    self.host_ok = true;
+                } else {
+                    c.rx_rejected = c.rx_rejected.saturating_add(1);
+                    self.last_reject = Some(now);
+                }
+            }
+            InstructorCmd::ID => match InstructorCmd::decode(f) {
+                Ok(cmd) if accept(&mut self.cmd_guard, f) => {
+                    c.rx_ok = c.rx_ok.saturating_add(1);
+                    if cmd.reset && !self.reset_prev {
+                        self.reset_edge = true;
+                    }
+                    self.reset_prev = cmd.reset;
+                    self.instructor = Some(cmd);
+                }
+                _ => {
+                    c.rx_rejected = c.rx_rejected.saturating_add(1);
+                    self.last_reject = Some(now);
+                }
+            },
+            _ => c.rx_ignored = c.rx_ignored.saturating_add(1),
+        }
+    }
+
+    /// Checks the heartbeat timeout at tick `now`; returns whether the host is present.
+    pub fn supervise(&mut self, now: u64) -> bool {
+        let fresh = self.last_hb.is_some_and(|t| now.saturating_sub(t) <= self.timeout);
+        if self.host_ok && !fresh {
+            self.host_ok = false;
+            self.counters.host_losses = self.counters.host_losses.saturating_add(1);
+            // The host may come back with any counter value.
+            self.hb.resync();
+            self.cmd_guard.resync();
+            self.reset_prev = false;
+        }
+        self.host_ok
+    }
+
+    /// Host heartbeat present.
+    pub fn host_ok(&self) -> bool {
+        self.host_ok
+    }
+    /// The last accepted instructor command.
+    pub fn instructor(&self) -> Option<&InstructorCmd> {
+        self.instructor.as_ref()
+    }
+    /// Takes the instructor's reset request (rising edge of `InstructorReset`).
+    pub fn take_reset(&mut self) -> bool {
+        core::mem::take(&mut self.reset_edge)
+    }
+
+    /// Queues a frame; a full queue drops its oldest frame (counted), never blocks.
+    pub fn enqueue(&mut self, f: Frame, now: u64) {
+        if self.tx.is_full() {
+            let _ = self.tx.pop_front();
+            self.counters.tx_dropped = self.counters.tx_dropped.saturating_add(1);
+            self.last_drop = Some(now);
+        }
+        // Cannot fail: there is room now.
+        let _ = self.tx.push_back(f);
+        self.counters.tx_queued = self.counters.tx_queued.saturating_add(1);
+    }
+    /// The next frame to send.
+    pub fn pop(&mut self) -> Option<Frame> {
+        self.tx.pop_front()
+    }
+    /// Puts a frame the CAN controller handed back (mailbox replaced, bus busy) in front again.
+    pub fn unpop(&mut self, f: Frame) {
+        if self.tx.push_front(f).is_err() {
+            self.counters.tx_dropped = self.counters.tx_dropped.saturating_add(1);
+        }
+    }
+    /// Frames waiting.
+    pub fn queued(&self) -> usize {
+        self.tx.len()
+    }
+    /// Broadcast cycles so far (the `CtrlStateSeq` of the next cycle).
+    pub fn seq(&self) -> u16 {
+        self.seq
+    }
+    /// A frame was dropped within the last [`EVENT_ALARM_TICKS`].
+    pub fn recent_drop(&self, now: u64) -> bool {
+        self.last_drop.is_some_and(|t| now.saturating_sub(t) < EVENT_ALARM_TICKS)
+    }
+    /// A host frame was rejected within the last [`EVENT_ALARM_TICKS`].
+    pub fn recent_reject(&self, now: u64) -> bool {
+        self.last_reject.is_some_and(|t| now.saturating_sub(t) < EVENT_ALARM_TICKS)
+    }
+
+    /// Queues the frames due at tick `now` (each message at its DBC period), from `s`.
+    pub fn broadcast(&mut self, now: u64, s: &Snapshot) {
+        let due = |period: u32| period > 0 && now.is_multiple_of(u64::from(period));
+        if due(CtrlStatus::PERIOD_MS) {
+            let cycle = (self.seq & 0x0F) as u8;
+            let st = &s.model;
+            let frames = [
+                CtrlStatus {
+                    mode: s.mode,
+                    faults: s.faults,
+                    alarms: s.alarms,
+                    cpu_load: s.cpu_load_percent,
+                    frozen: s.frozen,
+                    host_ok: s.host_ok,
+                    state_seq: self.seq,
+                }
+                .encode(),
+                TrolleyState { x: st[0], xd: st[1], xd_ref: s.v_ref[1], brake_open: s.brake_open[1], cycle }
+                    .encode(),
+                GantryState { y: st[2], yd: st[3], yd_ref: s.v_ref[2], brake_open: s.brake_open[2], cycle }
+                    .encode(),
+                HoistState {
+                    l: st[4],
+                    ld: st[5],
+                    tension: s.tension.max(0.0),
+                    brake_open: s.brake_open[0],
+                    slack: s.slack,
+                    cycle,
+                }
+                .encode(),
+                SwingState { phi: st[6], phid: st[7], theta: st[8], thetad: st[9], cycle }.encode(),
+                PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle }.encode(),
+                CylinderState {
+                    cmd: s.cylinder.cmd,
+                    pos: s.cylinder.feedback,
+                    vel: s.cylinder.vel,
+                    cue_acc: s.cylinder.cue_acc,
+                    servo_enable: s.cylinder.enable,
+                    servo_ready: s.cylinder.ready,
+                    homed: s.cylinder.homed,
+                    end_switch: s.cylinder.end_switch,
+                    cycle,
+                }
+                .encode(),
+                LeverEcho {
+                    hoist: s.levers[0],
+                    trolley: s.levers[1],
+                    gantry: s.levers[2],
+                    e_stop: !s.inputs.estop_closed,
+                    key: s.inputs.key,
+                    reset: s.inputs.reset,
+                    lock: false,
+                    unlock: false,
+                    fault_hoist: s.lever_faults[0],
+                    fault_trolley: s.lever_faults[1],
+                    fault_gantry: s.lever_faults[2],
+                    zero_ok: s.levers_zero,
+                    cycle,
+                }
+                .encode(),
+            ];
+            for f in frames {
+                self.enqueue(f, now);
+            }
+            self.seq = self.seq.wrapping_add(1);
+        }
+        if due(CtrlTiming::PERIOD_MS) {
+            let f = CtrlTiming {
+                tick_counter: now as u32,
+                overruns: s.counters.overruns.min(u32::from(u16::MAX)) as u16,
+                tick_time_max: s.tick_time_max_us.min(u32::from(u16::MAX)) as u16,
+            }
+            .encode();
+            self.enqueue(f, now);
+        }
+    }
+}
+
+/// A guard's verdict as accept/reject: a frame after a counter gap is accepted (it is valid
+/// and newer; the gap is counted in the guard's stats), repeats and bad CRCs are not.
+fn accept(g: &mut RxGuard, f: &Frame) -> bool {
+    matches!(g.check(f), Ok(()) | Err(RxError::SkippedCounter { .. }))
+}

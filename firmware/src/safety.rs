@@ -1,0 +1,331 @@
+//! The safety state machine: power-on → waiting for levers at zero → ready → running, and the
+//! safe states e-stop and fault. Latched fault bits are protocol's `fault::*`.
+
+use protocol::fault;
+pub use protocol::CtrlMode as State;
+
+/// Latched faults that put the whole crane into the safe state (drives braking, cylinder to
+/// neutral then disabled). Lever faults are per axis: that lever goes neutral, the rest runs.
+pub const SAFE_STATE_FAULTS: u16 = fault::ESTOP
+    | fault::SERVO
+    | fault::CYL_END_SWITCH
+    | fault::CYL_FOLLOWING
+    | fault::TIMING
+    | fault::FINAL_LIMIT
+    | fault::MODEL;
+
+/// A digital input that must hold a new level for `ticks` samples before it is believed.
+#[derive(Clone, Copy, Debug)]
+pub struct Debounce {
+    state: bool,
+    run: u32,
+    ticks: u32,
+    primed: bool,
+}
+
+impl Debounce {
+    /// Reads `initial` until the first sample, which is taken as it is (no bounce at power-on).
+    pub fn new(initial: bool, ticks: u32) -> Self {
+        Debounce { state: initial, run: 0, ticks: ticks.max(1), primed: false }
+    }
+    /// One sample; returns the debounced level.
+    pub fn update(&mut self, raw: bool) -> bool {
+        if !self.primed {
+            self.primed = true;
+            self.state = raw;
+        }
+        if raw == self.state {
+            self.run = 0;
+        } else {
+            self.run += 1;
+            if self.run >= self.ticks {
+                self.state = raw;
+                self.run = 0;
+            }
+        }
+        self.state
+    }
+    /// The debounced level.
+    pub fn get(&self) -> bool {
+        self.state
+    }
+}
+
+/// What the state machine sees each tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Inputs {
+    /// E-stop loop closed (raw NC input; debounced here).
+    pub estop_closed: bool,
+    /// Reset push button (raw).
+    pub reset_button: bool,
+    /// Reset requested by the instructor (rising edge already taken).
+    pub reset_remote: bool,
+    /// Key switch on (raw).
+    pub key: bool,
+    /// Every lever in neutral and healthy.
+    pub levers_zero: bool,
+    /// Host heartbeat present (or not required).
+    pub host_ok: bool,
+    /// Every drive has its brake set.
+    pub all_stopped: bool,
+}
+
+/// Ticks in PowerOn before the interlock is looked at (inputs and filters settle).
+pub const POWER_ON_TICKS: u32 = 50;
+
+/// The state machine with its latched faults.
+#[derive(Clone, Copy, Debug)]
+pub struct Safety {
+    state: State,
+    faults: u16,
+    estop: Debounce,
+    reset: Debounce,
+    key: Debounce,
+    reset_prev: bool,
+    ticks_in_state: u32,
+    resets_refused: u32,
+    reset_accepted: bool,
+}
+
+impl Safety {
+    /// At power-on; inputs are assumed in their safe level (e-stop open, key off).
+    pub fn new(estop_debounce: u32, input_debounce: u32) -> Self {
+        Safety {
+            state: State::PowerOn,
+            faults: 0,
+            estop: Debounce::new(false, estop_debounce),
+            reset: Debounce::new(false, input_debounce),
+            key: Debounce::new(false, input_debounce),
+            reset_prev: false,
+            ticks_in_state: 0,
+            resets_refused: 0,
+            reset_accepted: false,
+        }
+    }
+
+    /// Latches fault bits (they act on the next [`Safety::update`]).
+    pub fn latch(&mut self, bits: u16) {
+        self.faults |= bits;
+    }
+
+    /// One tick; returns the new state.
+    pub fn update(&mut self, i: &Inputs) -> State {
+        let estop_closed = self.estop.update(i.estop_closed);
+        let key = self.key.update(i.key);
+        let button = self.reset.update(i.reset_button);
+        let reset_edge = (button && !self.reset_prev) || i.reset_remote;
+        self.reset_prev = button;
+        self.reset_accepted = false;
+        if !estop_closed {
+            self.faults |= fault::ESTOP;
+        }
+        if reset_edge {
+            // Reset only with the e-stop loop closed and every lever in neutral.
+            if estop_closed && i.levers_zero {
+                self.faults = 0;
+                self.reset_accepted = true;
+                if matches!(self.state, State::EStop | State::Fault) {
+                    self.enter(State::WaitLeversZero);
+                }
+            } else {
+                self.resets_refused = self.resets_refused.saturating_add(1);
+            }
+        }
+        let next = if !estop_closed || self.faults & fault::ESTOP != 0 {
+            State::EStop
+        } else if self.faults & SAFE_STATE_FAULTS != 0 {
+            State::Fault
+        } else {
+            let permitted = key && i.host_ok;
+            match self.state {
+                State::PowerOn if self.ticks_in_state + 1 >= POWER_ON_TICKS => State::WaitLeversZero,
+                State::PowerOn => State::PowerOn,
+                State::WaitLeversZero if permitted && i.levers_zero => State::Ready,
+                State::WaitLeversZero => State::WaitLeversZero,
+                State::Ready if !permitted => State::WaitLeversZero,
+                State::Ready if !i.levers_zero => State::Running,
+                State::Ready => State::Ready,
+                // Not permitted any more: the drives ramp to a stop, then re-arm the interlock.
+                State::Running if !permitted && i.all_stopped => State::WaitLeversZero,
+                State::Running if i.levers_zero && i.all_stopped => State::Ready,
+                State::Running => State::Running,
+                // Safe states are left only by a reset (handled above).
+                State::EStop | State::Fault => self.state,
+            }
+        };
+        if next != self.state {
+            self.enter(next);
+        } else {
+            self.ticks_in_state = self.ticks_in_state.saturating_add(1);
+        }
+        self.state
+    }
+
+    fn enter(&mut self, s: State) {
+        self.state = s;
+        self.ticks_in_state = 0;
+    }
+
+    /// The state.
+    pub fn state(&self) -> State {
+        self.state
+    }
+    /// Latched fault bits.
+    pub fn faults(&self) -> u16 {
+        self.faults
+    }
+    /// Drives may open their brakes and follow the levers.
+    pub fn motion_permitted(&self, key_and_host: bool) -> bool {
+        matches!(self.state, State::Ready | State::Running) && key_and_host
+    }
+    /// Drives must drop their brakes now.
+    pub fn emergency(&self) -> bool {
+        matches!(self.state, State::EStop | State::Fault)
+    }
+    /// Debounced key switch.
+    pub fn key(&self) -> bool {
+        self.key.get()
+    }
+    /// Debounced e-stop loop (true = closed, healthy).
+    pub fn estop_closed(&self) -> bool {
+        self.estop.get()
+    }
+    /// Debounced reset button.
+    pub fn reset_button(&self) -> bool {
+        self.reset.get()
+    }
+    /// A reset was accepted in the last update.
+    pub fn reset_accepted(&self) -> bool {
+        self.reset_accepted
+    }
+    /// Resets refused (levers not at zero or e-stop open) since power-on.
+    pub fn resets_refused(&self) -> u32 {
+        self.resets_refused
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn healthy() -> Inputs {
+        Inputs {
+            estop_closed: true,
+            reset_button: false,
+            reset_remote: false,
+            key: true,
+            levers_zero: true,
+            host_ok: true,
+            all_stopped: true,
+        }
+    }
+
+    fn run(s: &mut Safety, i: &Inputs, n: u32) -> State {
+        for _ in 0..n {
+            s.update(i);
+        }
+        s.state()
+    }
+
+    #[test]
+    fn estop_open_at_power_on_latches() {
+        let mut s = Safety::new(5, 20);
+        assert_eq!(s.update(&Inputs { estop_closed: false, ..healthy() }), State::EStop);
+    }
+
+    fn booted() -> Safety {
+        let mut s = Safety::new(5, 20);
+        assert_eq!(run(&mut s, &healthy(), POWER_ON_TICKS + 30), State::Ready);
+        s
+    }
+
+    #[test]
+    fn power_on_waits_then_needs_levers_at_zero() {
+        let mut s = Safety::new(5, 20);
+        let off_zero = Inputs { levers_zero: false, ..healthy() };
+        assert_eq!(s.update(&off_zero), State::PowerOn);
+        assert_eq!(
+            run(&mut s, &off_zero, 1000),
+            State::WaitLeversZero,
+            "lever off zero at power-up: no motion"
+        );
+        assert!(!s.motion_permitted(true));
+        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        assert_eq!(run(&mut s, &off_zero, 1), State::Running);
+        assert!(s.motion_permitted(true));
+    }
+
+    #[test]
+    fn estop_is_debounced_latched_and_needs_reset_with_levers_at_zero() {
+        let mut s = booted();
+        let open = Inputs { estop_closed: false, ..healthy() };
+        // Bounce shorter than the debounce: ignored.
+        run(&mut s, &open, 4);
+        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        assert_eq!(run(&mut s, &open, 5), State::EStop);
+        assert!(s.emergency());
+        assert_ne!(s.faults() & fault::ESTOP, 0);
+        // Loop closed again: still latched.
+        assert_eq!(run(&mut s, &healthy(), 100), State::EStop);
+        // Reset with a lever off zero: refused.
+        let bad_reset = Inputs { reset_remote: true, levers_zero: false, ..healthy() };
+        assert_eq!(run(&mut s, &bad_reset, 1), State::EStop);
+        assert_eq!(s.resets_refused(), 1);
+        // Reset pressed (debounced 20 ticks) with levers at zero.
+        let press = Inputs { reset_button: true, ..healthy() };
+        assert_eq!(run(&mut s, &press, 19), State::EStop);
+        assert_eq!(run(&mut s, &press, 1), State::Ready);
+        assert_eq!(s.faults(), 0);
+    }
+
+    #[test]
+    fn reset_with_estop_still_open_is_refused() {
+        let mut s = booted();
+        let open = Inputs { estop_closed: false, ..healthy() };
+        run(&mut s, &open, 10);
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..open }, 1), State::EStop);
+        assert_eq!(s.resets_refused(), 1);
+    }
+
+    #[test]
+    fn latched_fault_goes_to_fault_and_lever_fault_does_not() {
+        let mut s = booted();
+        s.latch(fault::LEVER_TROLLEY);
+        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        s.latch(fault::FINAL_LIMIT);
+        assert_eq!(run(&mut s, &healthy(), 1), State::Fault);
+        assert!(s.emergency());
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), State::Ready);
+        assert_eq!(s.faults(), 0);
+    }
+
+    #[test]
+    fn host_loss_or_key_off_stops_then_rearms_the_interlock() {
+        let mut s = booted();
+        let moving = Inputs { levers_zero: false, all_stopped: false, ..healthy() };
+        assert_eq!(run(&mut s, &moving, 1), State::Running);
+        let lost = Inputs { host_ok: false, ..moving };
+        // Still moving: stays Running (drives ramp down) but motion no longer permitted.
+        assert_eq!(run(&mut s, &lost, 100), State::Running);
+        assert!(!s.motion_permitted(false));
+        let stopped = Inputs { all_stopped: true, ..lost };
+        assert_eq!(run(&mut s, &stopped, 1), State::WaitLeversZero);
+        // Host back but lever still deflected: waits for zero.
+        assert_eq!(run(&mut s, &Inputs { host_ok: true, ..stopped }, 100), State::WaitLeversZero);
+        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        // Key off (debounced) from Ready.
+        assert_eq!(run(&mut s, &Inputs { key: false, ..healthy() }, 20), State::WaitLeversZero);
+    }
+
+    #[test]
+    fn debounce_needs_a_steady_level() {
+        let mut d = Debounce::new(false, 3);
+        assert!(!d.update(false), "first sample taken as is");
+        assert!(!d.update(true));
+        assert!(!d.update(true));
+        assert!(!d.update(false));
+        assert!(!d.update(true));
+        assert!(!d.update(true));
+        assert!(d.update(true));
+    }
+}

@@ -1,0 +1,232 @@
+//! A minimal emulated board for the controller tests (hil-tests has the full one).
+#![allow(dead_code)]
+
+use core::convert::Infallible;
+use embedded_can::ErrorKind;
+use firmware::io::{Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
+use firmware::{Config, Controller};
+use protocol::{CanMessage, Frame, HostHeartbeat, InstructorCmd, TxCounter};
+use std::collections::VecDeque;
+
+pub struct Adc(pub [u16; 3]);
+impl LeverAdc for Adc {
+    fn sample(&mut self) -> [u16; 3] {
+        self.0
+    }
+}
+
+pub struct Pin(pub bool);
+impl embedded_hal::digital::ErrorType for Pin {
+    type Error = Infallible;
+}
+impl embedded_hal::digital::InputPin for Pin {
+    fn is_high(&mut self) -> Result<bool, Infallible> {
+        Ok(self.0)
+    }
+    fn is_low(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.0)
+    }
+}
+impl embedded_hal::digital::OutputPin for Pin {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        self.0 = false;
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        self.0 = true;
+        Ok(())
+    }
+}
+
+pub struct Pwm(pub u16);
+impl embedded_hal::pwm::ErrorType for Pwm {
+    type Error = Infallible;
+}
+impl embedded_hal::pwm::SetDutyCycle for Pwm {
+    fn max_duty_cycle(&self) -> u16 {
+        10_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
+/// Position feedback; the rig sets it to the command each tick (an ideal servo).
+pub struct Feedback(pub f32);
+impl CylinderFeedback for Feedback {
+    fn position(&mut self) -> f32 {
+        self.0
+    }
+}
+
+#[derive(Default)]
+pub struct Bus {
+    pub rx: VecDeque<Frame>,
+    pub tx: Vec<Frame>,
+    /// Mailboxes full: transmit refuses.
+    pub busy: bool,
+}
+impl embedded_can::nb::Can for Bus {
+    type Frame = Frame;
+    type Error = ErrorKind;
+    fn transmit(&mut self, f: &Frame) -> nb::Result<Option<Frame>, ErrorKind> {
+        if self.busy {
+            return Err(nb::Error::WouldBlock);
+        }
+        self.tx.push(*f);
+        Ok(None)
+    }
+    fn receive(&mut self) -> nb::Result<Frame, ErrorKind> {
+        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+#[derive(Default)]
+pub struct Wd(pub u64);
+impl Watchdog for Wd {
+    fn feed(&mut self) {
+        self.0 += 1;
+    }
+}
+
+/// Advances `step` µs per reading: a tick reads twice, so it lasts `step` µs.
+pub struct Clk {
+    pub now: u32,
+    pub step: u32,
+}
+impl Clock for Clk {
+    fn now_us(&mut self) -> u32 {
+        let t = self.now;
+        self.now = self.now.wrapping_add(self.step);
+        t
+    }
+}
+
+pub struct Emu;
+impl Board for Emu {
+    type Adc = Adc;
+    type EStop = Pin;
+    type Reset = Pin;
+    type Key = Pin;
+    type ServoReady = Pin;
+    type EndSwitch = Pin;
+    type ServoEnable = Pin;
+    type Lamp = Pin;
+    type Pwm = Pwm;
+    type Feedback = Feedback;
+    type Can = Bus;
+    type Watchdog = Wd;
+    type Clock = Clk;
+}
+
+pub fn io(zero: u16) -> Io<Emu> {
+    Io {
+        adc: Adc([zero; 3]),
+        estop: Pin(true),
+        reset: Pin(false),
+        key: Pin(true),
+        servo_ready: Pin(true),
+        end_switch: Pin(false),
+        servo_enable: Pin(false),
+        lamp: Pin(false),
+        pwm: Pwm(0),
+        feedback: Feedback(0.0),
+        can: Bus::default(),
+        watchdog: Wd::default(),
+        clock: Clk { now: 0, step: 100 },
+    }
+}
+
+/// The controller on the emulated board with a host sending heartbeats.
+pub struct Rig {
+    pub c: Controller<Emu>,
+    pub heartbeat: bool,
+    pub hb_tx: TxCounter,
+    pub cmd_tx: TxCounter,
+    pub instructor: Option<InstructorCmd>,
+    /// Keep every transmitted frame (else the bus log is cleared each tick).
+    pub keep_tx: bool,
+}
+
+impl Rig {
+    pub fn new(cfg: Config) -> Rig {
+        let zero = cfg.levers[0].raw_zero;
+        let c = Controller::new(cfg, io(zero)).expect("valid params");
+        Rig {
+            c,
+            heartbeat: true,
+            hb_tx: TxCounter::new(),
+            cmd_tx: TxCounter::new(),
+            instructor: None,
+            keep_tx: false,
+        }
+    }
+    pub fn default() -> Rig {
+        Rig::new(Config::default_crane())
+    }
+    /// Lever `axis` (0 hoist, 1 trolley, 2 gantry) at deflection `f` in −1…1.
+    pub fn lever(&mut self, axis: usize, f: f32) {
+        let cal = self.c.config().levers[axis];
+        let raw = if f >= 0.0 {
+            f32::from(cal.raw_zero) + f * f32::from(cal.raw_max - cal.raw_zero)
+        } else {
+            f32::from(cal.raw_zero) + f * f32::from(cal.raw_zero - cal.raw_min)
+        };
+        self.c.io_mut().adc.0[axis] = raw.round() as u16;
+    }
+    pub fn raw(&mut self, axis: usize, raw: u16) {
+        self.c.io_mut().adc.0[axis] = raw;
+    }
+    pub fn step(&mut self) {
+        let t = self.c.ticks();
+        if t % 100 == 0 {
+            if self.heartbeat {
+                let f = self.hb_tx.encode(&HostHeartbeat::default());
+                self.c.io_mut().can.rx.push_back(f);
+            }
+            if let Some(cmd) = self.instructor {
+                let f = self.cmd_tx.encode(&cmd);
+                self.c.io_mut().can.rx.push_back(f);
+            }
+        }
+        if !self.keep_tx {
+            self.c.io_mut().can.tx.clear();
+        }
+        self.c.tick();
+        // Ideal servo: the cylinder is where it was commanded.
+        let cmd = self.c.snapshot().cylinder.cmd;
+        self.c.io_mut().feedback.0 = cmd;
+    }
+    pub fn run(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+    /// Runs until `f` holds or `max` ticks passed; returns the ticks taken.
+    pub fn run_until(&mut self, max: u64, mut f: impl FnMut(&firmware::Snapshot) -> bool) -> Option<u64> {
+        for k in 0..max {
+            self.step();
+            if f(self.c.snapshot()) {
+                return Some(k + 1);
+            }
+        }
+        None
+    }
+    /// Powers up to Ready (levers at zero, heartbeat present).
+    pub fn ready(mut self) -> Rig {
+        let r = self.run_until(1000, |s| s.mode == protocol::CtrlMode::Ready);
+        assert!(r.is_some(), "not Ready: {:?}", self.c.snapshot().mode);
+        self
+    }
+    pub fn instructor(&mut self) -> &mut InstructorCmd {
+        self.instructor.get_or_insert_with(InstructorCmd::default)
+    }
+    pub fn send(&mut self, f: Frame) {
+        self.c.io_mut().can.rx.push_back(f);
+    }
+}
+
+pub fn decode<M: CanMessage>(frames: &[Frame]) -> Vec<M> {
+    frames.iter().filter(|f| f.id == M::ID).filter_map(|f| M::decode(f).ok()).collect()
+}
