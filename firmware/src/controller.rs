@@ -9,7 +9,7 @@ use crate::drives::{Brake, Command, Drive};
 use crate::interlocks::{Overload, WindGuard};
 use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
 use crate::levers::{AxisConfig, Levers};
-use crate::limits::Limits;
+use crate::limits::{Axis, Limits};
 use crate::link::{Link, LinkCounters, RX_PER_TICK};
 use crate::safety::{self, Safety, State as Mode};
 use crate::zones::{self, Zone};
@@ -236,7 +236,13 @@ impl<B: Board, C: Cue> Controller<B, C> {
             wind_vel: [0.0; 2],
             wind_setting: (0.0, 0.0, 0.0),
             levers: Levers::new(cfg.levers),
-            drives: [drive(lim.hoist), drive(lim.trolley), drive(lim.gantry)],
+            // The hoist drive's cap is the empty-spreader speed; the load-dependent limit
+            // comes in through its target.
+            drives: [
+                drive(Axis { v_max: lim.hoist_v_empty, ..lim.hoist }),
+                drive(lim.trolley),
+                drive(lim.gantry),
+            ],
             safety: Safety::new(lim.estop_debounce_ticks, lim.input_debounce_ticks),
             overload: Overload::new(tension / lim.g - lim.spreader_mass),
             wind_guard: WindGuard::default(),
@@ -538,6 +544,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             self.consecutive_overruns = 0;
             self.io.watchdog.feed();
         }
+        self.snap.faults = self.safety.faults();
         self.snap.counters = self.counters;
         self.snap.counters.link = self.link.counters;
         self.tick = now.wrapping_add(1);

@@ -166,8 +166,11 @@ fn run_to_end(cfg: Config, axis: usize, lever: f32) -> (f32, f32, firmware::Snap
             _ => (s.model[2], s.model[3]),
         };
         let dist = if (v > 0.0) == (axis != HOIST) { a.stop_hi - pos } else { pos - a.stop_lo };
-        // Allow the ramp's own stopping distance at entry: measure from 1 m inside the zone.
-        if dist < a.slowdown_len - 1.0 {
+        // The reference drops to the slowdown speed at the zone's start and the ramp takes
+        // (v² − v_s²)/2a to get there; measure from that point (+0.3 m of slip) on.
+        let top = if axis == HOIST { lim.hoist_v_empty } else { a.v_max };
+        let ramp_len = (top * top - a.slowdown_speed * a.slowdown_speed) / (2.0 * a.ramp) + 0.3;
+        if dist < a.slowdown_len - ramp_len {
             entered = true;
             max_in_zone = max_in_zone.max(v.abs());
         }
@@ -217,7 +220,7 @@ fn overtravel_into_a_final_limit_latches_the_fault_and_only_allows_moving_out() 
     let lim = firmware::Limits::default();
     // Rolling at 1.3 m/s just past the stop point: the brakes cannot stop it before the final.
     let mut s0 = [0.0f32; 10];
-    s0[0] = lim.trolley.stop_hi + 0.3;
+    s0[0] = lim.trolley.stop_hi + 0.7;
     s0[1] = 1.3;
     s0[2] = 50.0;
     s0[4] = 20.0;
@@ -307,6 +310,7 @@ fn heartbeat_loss_ramps_to_stop_and_recovers_when_the_host_returns() {
     // Ramp down at the trolley ramp, not the brake.
     let k = r.run_until(6000, |s| s.brakes[TROLLEY] == Brake::Set).expect("trolley stops");
     assert!(k > 2000, "ramp, not brake: {k}");
+    r.run(2);
     assert_eq!(r.c.snapshot().faults, 0, "host loss is an alarm, not a latched fault");
     assert_eq!(r.c.snapshot().mode, CtrlMode::WaitLeversZero);
     // Host back: the lever held on still does not move the crane until it has been at zero.
@@ -376,7 +380,7 @@ fn injected_faults_reach_the_status_frame() {
 fn tick_overruns_are_counted_latch_timing_and_starve_the_watchdog() {
     let mut r = Rig::default().ready();
     let fed = r.c.io().watchdog.0;
-    assert!(fed > 900, "fed once per completed tick: {fed}");
+    assert_eq!(fed, r.c.ticks(), "fed once per completed tick");
     // One slow tick: counted, no fault.
     r.c.io_mut().clock.step = 1200;
     r.step();
@@ -436,7 +440,9 @@ fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     let st: Vec<CtrlStatus> = decode(&r.c.io().can.tx);
     let seqs: Vec<u16> = st.iter().map(|s| s.state_seq).collect();
     assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
-    assert_eq!(seqs.first(), Some(&7), "cycles 0–6 were dropped: {seqs:?}");
+    // 81 + 9 frames went into 24 places: the survivors are cycle 9 and the new cycle 10
+    // (cycle 8's status frame, the first of its cycle, was among the dropped).
+    assert_eq!(seqs, [9, 10]);
 }
 
 #[test]

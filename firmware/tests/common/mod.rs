@@ -90,7 +90,7 @@ impl Watchdog for Wd {
     }
 }
 
-/// Advances `step` µs per reading: a tick reads twice, so it lasts `step` µs.
+/// Advances `step` µs per reading: a tick reads at its start and end, so it lasts `step` µs.
 pub struct Clk {
     pub now: u32,
     pub step: u32,
@@ -193,6 +193,8 @@ impl Rig {
         if !self.keep_tx {
             self.c.io_mut().can.tx.clear();
         }
+        // Ticks start every 1000 µs; the tick itself lasts `clock.step` µs.
+        self.c.io_mut().clock.now = (t as u32).wrapping_mul(1000);
         self.c.tick();
         // Ideal servo: the cylinder is where it was commanded.
         let cmd = self.c.snapshot().cylinder.cmd;
