@@ -295,6 +295,23 @@ impl Mirror {
     /// used) and a snapshot when one is complete (or superseded by a newer cycle).
     pub fn on_frame(&mut self, time: f64, frame: &Frame) -> (Result<Msg, FrameIssue>, Option<VisualState>) {
         self.stats.frames += 1;
+        // Protected host frames are checked before decoding: a corrupted payload may hold
+        // any value, so the CRC verdict is the one to report.
+        let guard = match frame.id {
+            HostHeartbeat::ID => Some(&mut self.hb_guard),
+            InstructorCmd::ID => Some(&mut self.cmd_guard),
+            _ => None,
+        };
+        if let Some(g) = guard {
+            if let Err(e) = g.check(frame) {
+                match e {
+                    RxError::BadCrc => self.stats.bad_crc += 1,
+                    RxError::RepeatedCounter | RxError::SkippedCounter { .. } => self.stats.bad_counter += 1,
+                    RxError::WrongLength | RxError::WrongId => self.stats.wrong_length += 1,
+                }
+                return (Err(FrameIssue::E2e(frame.id, e)), None);
+            }
+        }
         let msg = match decode_any(frame) {
             Ok(m) => m,
             Err(e) => {
@@ -306,22 +323,6 @@ impl Mirror {
                 return (Err(FrameIssue::Decode(e)), None);
             }
         };
-        // Host frames from another host (or our own, when recorded): check them like the cab.
-        let guard = match msg {
-            Msg::HostHeartbeat(_) => Some(&mut self.hb_guard),
-            Msg::InstructorCmd(_) => Some(&mut self.cmd_guard),
-            _ => None,
-        };
-        if let Some(g) = guard {
-            if let Err(e) = g.check(frame) {
-                match e {
-                    RxError::BadCrc => self.stats.bad_crc += 1,
-                    RxError::RepeatedCounter | RxError::SkippedCounter { .. } => self.stats.bad_counter += 1,
-                    _ => self.stats.wrong_length += 1,
-                }
-                return (Err(FrameIssue::E2e(frame.id, e)), None);
-            }
-        }
         self.stats.decoded += 1;
         let mut out = None;
         if let Some(c) = cycle_of(&msg) {

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use host_bridge::bridge::{cycle_frames, Mirror, VisualState};
 use host_bridge::can::Can;
-use host_bridge::candump::{format_line, read_log, LogEntry};
+use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
 use host_bridge::instructor::{parse_faults, Settings};
 use host_bridge::{plot, table};
 use protocol::{CanMessage, HostHeartbeat, HostState, TxCounter};
@@ -151,14 +151,13 @@ fn main() -> ExitCode {
     }
 }
 
-/// Entries with line numbers, and `file:line: message` for each malformed line.
-type Loaded = (Vec<(usize, LogEntry)>, Vec<String>);
+/// Entries with line numbers, and the malformed lines.
+type Loaded = (Vec<(usize, LogEntry)>, Vec<LineError>);
 
 fn load_log(file: &Path) -> Result<Loaded, String> {
     let f = File::open(file).map_err(|e| format!("{}: {e}", file.display()))?;
     let (numbered, errors) = read_log(BufReader::new(f));
-    let errs = errors.iter().map(|e| format!("{}:{}: {}", file.display(), e.line, e.msg)).collect();
-    Ok((numbered, errs))
+    Ok((numbered, errors))
 }
 
 fn udp(visual: &str) -> Result<UdpSocket, String> {
@@ -248,7 +247,7 @@ fn replay(file: &Path, visual: &str, speed: f64, json: bool) -> Result<ExitCode,
     }
     let (entries, errs) = load_log(file)?;
     for e in &errs {
-        eprintln!("{e}");
+        eprintln!("{}:{}: {}", file.display(), e.line, e.msg);
     }
     let out = udp(visual)?;
     let mut mirror = Mirror::new();
@@ -309,26 +308,19 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
 
 fn decode(file: &Path) -> Result<ExitCode, String> {
     let (entries, errs) = load_log(file)?;
-    let parse_errors: Vec<_> = Vec::new();
-    let d = table::decode_log(&entries, &parse_errors);
+    let d = table::decode_log(&entries, &errs);
     // A closed pipe (e.g. `| head`) ends the output; it is not an error worth a panic.
     let _ = std::io::stdout().lock().write_all(d.table.as_bytes());
-    for e in &errs {
-        eprintln!("{e}");
-    }
     for p in &d.problems {
         eprintln!("{}:{}", file.display(), p.trim_start_matches("line "));
     }
-    if !errs.is_empty() {
-        let _ = writeln!(std::io::stdout(), "-- {} malformed lines (see stderr)", errs.len());
-    }
-    Ok(if errs.is_empty() && d.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if d.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
 fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, String> {
     let (entries, errs) = load_log(file)?;
     for e in &errs {
-        eprintln!("{e}");
+        eprintln!("{}:{}: {}", file.display(), e.line, e.msg);
     }
     let e: Vec<LogEntry> = entries.into_iter().map(|x| x.1).collect();
     let s = plot::series(&e);

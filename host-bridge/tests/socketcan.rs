@@ -1,0 +1,171 @@
+//! Real SocketCAN: needs a `vcan0` (or `$HB_CAN_IFACE`). Skips with a message where there is
+//! none; `host-bridge/vm/run-vm-test.sh` runs it inside a VM whose kernel has vcan.
+//!
+//! Env: `HOST_BRIDGE_BIN` overrides the bridge binary (the VM has no cargo tree);
+//! `CANDUMP_LOG` names a file a background `candump -L` writes, to be checked too.
+
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use host_bridge::bridge::{cycle_frames, flags, VisualState};
+use host_bridge::can::Can;
+use host_bridge::candump::{format_line, read_log};
+use protocol::*;
+
+fn iface() -> Option<String> {
+    let name = std::env::var("HB_CAN_IFACE").unwrap_or_else(|_| "vcan0".into());
+    if std::path::Path::new("/sys/class/net").join(&name).exists() {
+        Some(name)
+    } else {
+        println!(
+            "SKIP: no CAN interface {name:?} on this host ({}); the VM test runs this for real",
+            host_bridge::can::VCAN_HINT
+        );
+        None
+    }
+}
+
+fn bridge_bin() -> PathBuf {
+    std::env::var_os("HOST_BRIDGE_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_host-bridge")))
+}
+
+fn have_cansend() -> bool {
+    Command::new("cansend").stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok()
+}
+
+/// Sends with can-utils' cansend when present (proves its frames reach us), else via Rust.
+fn send(can: &Can, f: &Frame, use_cansend: bool) {
+    if use_cansend {
+        let arg = format_line(0.0, &can.iface, f);
+        let arg = arg.rsplit(' ').next().unwrap().to_string();
+        let st = Command::new("cansend").arg(&can.iface).arg(&arg).status().unwrap();
+        assert!(st.success(), "cansend {arg} failed");
+    } else {
+        can.send(f).unwrap();
+    }
+}
+
+#[test]
+fn bridge_on_real_socketcan() {
+    let Some(iface) = iface() else { return };
+    let use_cansend = have_cansend();
+    println!("socketcan test on {iface}, frames via {}", if use_cansend { "cansend" } else { "Rust socket" });
+    let can = Can::open(&iface).expect("open CAN");
+    let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
+    udp.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    let visual = udp.local_addr().unwrap().to_string();
+    let dir = std::env::temp_dir().join(format!("hb-socketcan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = dir.join("record.log");
+
+    let child = Command::new(bridge_bin())
+        .args(["run", "--can", &iface, "--visual", &visual, "--duration", "6", "--record"])
+        .arg(&record)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start host-bridge");
+
+    // 1. The bridge's heartbeat is on the bus, sealed and in sequence.
+    let mut rx = RxGuard::for_msg::<HostHeartbeat>();
+    let t0 = Instant::now();
+    while rx.stats.ok < 3 && t0.elapsed() < Duration::from_secs(3) {
+        if let Some(Ok(f)) = can.recv(Duration::from_millis(100)).unwrap() {
+            if f.id == HostHeartbeat::ID {
+                rx.check(&f).expect("heartbeat passes CRC and counter checks");
+                let hb = HostHeartbeat::decode(&f).unwrap();
+                assert_eq!(hb.state, HostState::Recording);
+            }
+        }
+    }
+    assert!(rx.stats.ok >= 3, "no heartbeat from the bridge: {:?}", rx.stats);
+
+    // 2. State frames in, decoded snapshot out over UDP.
+    while udp.recv(&mut [0u8; 256]).is_ok() {} // nothing stale
+    for c in 0..3u8 {
+        for f in cycle_frames(c, f32::from(c) * 0.01) {
+            send(&can, &f, use_cansend);
+        }
+    }
+    // Bad input on the live bus: reported and counted by the bridge, not fatal.
+    send(&can, &Frame { id: 0x555, len: 1, data: [0; 8] }, use_cansend);
+    let mut bad = TxCounter::new().encode(&InstructorCmd::default());
+    bad.data[3] ^= 1;
+    send(&can, &bad, use_cansend);
+
+    let mut snaps = Vec::new();
+    let t0 = Instant::now();
+    let mut buf = [0u8; 256];
+    while snaps.len() < 3 && t0.elapsed() < Duration::from_secs(3) {
+        if let Ok(n) = udp.recv(&mut buf) {
+            snaps.push(VisualState::from_bytes(&buf[..n]).expect("valid datagram"));
+        }
+    }
+    assert_eq!(snaps.len(), 3, "one datagram per complete cycle");
+    for (c, s) in snaps.iter().enumerate() {
+        let t = c as f32 * 0.01;
+        assert_eq!(s.cycle, c as u8);
+        assert!(s.flags & flags::COMPLETE != 0);
+        // Tolerances: half a DBC resolution step (1 mm, 1e-4 rad, 100 N) plus f32 rounding.
+        assert!((s.trolley_x - (20.0 + t)).abs() <= 0.0005 + 1e-5, "x {}", s.trolley_x);
+        assert!((s.phi - 0.08 * (0.7 * t).sin()).abs() <= 0.5e-4 + 1e-6, "phi {}", s.phi);
+        assert!((s.theta - 0.03 * (0.7 * t).cos()).abs() <= 0.5e-4 + 1e-6);
+        assert!((s.tension - (390_000.0 + 20_000.0 * s.phi)).abs() <= 100.0);
+        assert!((s.hoist_l - 25.0).abs() <= 0.0005);
+        assert_eq!(s.mode, CtrlMode::Running as u8);
+    }
+
+    // 3. `send` puts a sealed instructor command on the bus.
+    let state = dir.join("instructor.json");
+    let st = Command::new(bridge_bin())
+        .args(["send", &iface, "--repeat", "2", "--state"])
+        .arg(&state)
+        .args(["wind", "12.5", "90"])
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut cmd_rx = RxGuard::for_msg::<InstructorCmd>();
+    let mut cmds = Vec::new();
+    let t0 = Instant::now();
+    while cmds.len() < 2 && t0.elapsed() < Duration::from_secs(3) {
+        if let Some(Ok(f)) = can.recv(Duration::from_millis(100)).unwrap() {
+            if f.id == InstructorCmd::ID {
+                cmd_rx.check(&f).expect("sealed instructor command");
+                cmds.push(InstructorCmd::decode(&f).unwrap());
+            }
+        }
+    }
+    assert_eq!(cmds.len(), 2);
+    assert!((cmds[1].wind_mean - 12.5).abs() < 0.05);
+    assert!((cmds[1].wind_dir - std::f32::consts::FRAC_PI_2).abs() < 0.002);
+
+    // 4. The bridge ends on its own, reports the bad frames and recorded everything.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "bridge failed: {err}");
+    assert!(err.contains("unknown CAN ID 0x555"), "{err}");
+    assert!(err.contains("BadCrc"), "{err}");
+    let (rec, rec_err) = read_log(std::fs::File::open(&record).map(std::io::BufReader::new).unwrap());
+    assert!(rec_err.is_empty(), "{rec_err:?}");
+    assert!(rec.iter().filter(|e| e.1.frame.id == SwingState::ID).count() >= 3);
+    assert!(rec.iter().filter(|e| e.1.frame.id == HostHeartbeat::ID).count() >= 3);
+    println!("bridge stderr:\n{err}");
+
+    // 5. candump saw the heartbeat (VM run: candump -L writes CANDUMP_LOG in the background).
+    if let Some(p) = std::env::var_os("CANDUMP_LOG") {
+        let (entries, errs) = read_log(std::io::BufReader::new(std::fs::File::open(p).unwrap()));
+        assert!(errs.is_empty(), "candump log unreadable: {errs:?}");
+        let mut g = RxGuard::for_msg::<HostHeartbeat>();
+        let hbs: Vec<_> = entries.iter().filter(|e| e.1.frame.id == HostHeartbeat::ID).collect();
+        assert!(hbs.len() >= 3, "candump saw {} heartbeats", hbs.len());
+        for e in hbs.iter().take(3) {
+            g.check(&e.1.frame).expect("heartbeat as candump saw it");
+        }
+        println!("candump saw {} heartbeats", hbs.len());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
