@@ -203,13 +203,14 @@ impl Cylinder {
     /// Moves towards neutral at the neutral speed; true once there and still.
     fn neutral_step(&mut self) -> bool {
         let l = self.lim;
+        // Snap to neutral only from a speed one acceleration step can take away.
+        if self.cmd.pos.abs() <= l.neutral_band && self.cmd.vel.abs() <= l.a_max * TICK_S {
+            self.cmd = Limiter::default();
+            return true;
+        }
         // The acceleration limit still applies while slowing down from cue speed.
         self.cmd.step(0.0, l.v_neutral, l.a_max);
-        let there = self.cmd.pos.abs() <= l.neutral_band && self.cmd.vel.abs() <= l.a_max * TICK_S;
-        if there {
-            self.cmd = Limiter::default();
-        }
-        there
+        false
     }
 
     fn disable(&mut self, fb: f32) {
