@@ -42,3 +42,34 @@ impl core::ops::BitOrAssign for Faults {
         *self = self.union(rhs);
     }
 }
+
+impl Faults {
+    /// Each flag with its name, in bit order.
+    pub const NAMED: [(Faults, &'static str); 6] = [
+        (Faults::ROPE_TOO_SHORT, "rope too short"),
+        (Faults::ANGLE_OUT_OF_RANGE, "swing angle out of range"),
+        (Faults::SINGULAR, "singular drive system"),
+        (Faults::NON_FINITE_INPUT, "non-finite input"),
+        (Faults::NON_FINITE_STATE, "non-finite state"),
+        (Faults::BAD_PARAMS, "invalid parameters"),
+    ];
+}
+
+impl core::fmt::Display for Faults {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.is_empty() {
+            return f.write_str("no fault");
+        }
+        let mut first = true;
+        for (flag, name) in Faults::NAMED {
+            if self.contains(flag) {
+                if !first {
+                    f.write_str(", ")?;
+                }
+                f.write_str(name)?;
+                first = false;
+            }
+        }
+        Ok(())
+    }
+}

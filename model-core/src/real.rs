@@ -97,11 +97,11 @@ impl Real for f64 {
     }
     #[inline]
     fn sin_cos_small(self) -> (Self, Self) {
-        (libm::sin(self), libm::cos(self))
+        libm::sincos(self)
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {
-        (libm::sin(self), libm::cos(self))
+        libm::sincos(self)
     }
     #[inline]
     fn tanh(self) -> Self {

@@ -1,0 +1,182 @@
+//! `sitl`: the crane model and (soon) the whole controller, run on the host.
+
+use clap::{Args, Parser, Subcommand};
+use hil_tests::csv::Writer;
+use hil_tests::runs::{self, DriveRefs, Kinematics, RunError, Summary};
+use model_core::{Params, State};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "sitl",
+    version,
+    about = "Software-in-the-loop runs of the crane cab controller's dynamics",
+    long_about = "Software-in-the-loop runs of the crane cab controller's dynamics (shared/MODEL.md).\n\
+                  Every run steps the model at the controller's fixed 1 ms and writes a CSV with columns\n\
+                  t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
+    PaperCase {
+        #[command(flatten)]
+        common: Common,
+    },
+    /// All three drives in motor mode following n0 references from a CSV.
+    Drive {
+        /// CSV with columns t,n0_hoist,n0_trolley,n0_gantry (s, rpm; linear between rows,
+        /// positive = hoisting up / towards +X / towards +Y). The run lasts until the last row.
+        #[arg(long, value_name = "FILE.csv")]
+        refs: PathBuf,
+        #[command(flatten)]
+        wind: WindArgs,
+        /// Initial rope length [m].
+        #[arg(long, default_value_t = 20.0)]
+        l0: f64,
+        /// Initial trolley position [m].
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        x0: f64,
+        /// Initial gantry position [m].
+        #[arg(long, default_value_t = 0.0)]
+        y0: f64,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Trolley, gantry and hoist prescribed from a recorded crane log; the swing evolves.
+    Replay {
+        /// CSV with columns t,x,y,l and optionally xd,xdd,yd,ydd,ld,ldd (s, m, m/s, m/s²).
+        /// Missing rates come from a natural cubic spline through the positions (C²,
+        /// through every sample). The payload starts at rest, hanging.
+        #[arg(long, value_name = "FILE.csv")]
+        kinematics: PathBuf,
+        #[command(flatten)]
+        wind: WindArgs,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Args)]
+struct WindArgs {
+    /// Steady wind velocity along X [m/s].
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    wind_x: f64,
+    /// Steady wind velocity along Y [m/s].
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    wind_y: f64,
+}
+
+#[derive(Args)]
+struct Common {
+    /// Output CSV ("-" for standard output).
+    #[arg(long, value_name = "OUT.csv")]
+    csv: PathBuf,
+    /// Run the model in f32, as the controller does (default).
+    #[arg(long, conflicts_with = "f64")]
+    f32: bool,
+    /// Run the model in f64 (the reference).
+    #[arg(long)]
+    f64: bool,
+    /// Row interval [s]; a whole number of 1 ms ticks.
+    #[arg(long, default_value_t = 0.01)]
+    every: f64,
+    /// TOML file overriding parameters of the default crane (tables as model_core::Params).
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+}
+
+impl Common {
+    fn every_ticks(&self) -> Result<u64, String> {
+        let ticks = self.every / model_core::DT;
+        if !(ticks >= 1.0 && (ticks - ticks.round()).abs() < 1e-6) {
+            return Err(format!("--every {} s is not a positive whole number of 1 ms ticks", self.every));
+        }
+        Ok(ticks.round() as u64)
+    }
+
+    fn params(&self) -> Result<Params, String> {
+        match &self.params {
+            Some(p) => Params::from_toml_file(p).map_err(|e| e.to_string()),
+            None => Ok(Params::default_crane()),
+        }
+    }
+}
+
+fn open(path: &Path) -> Result<Writer<BufWriter<Box<dyn std::io::Write>>>, String> {
+    let w: Box<dyn std::io::Write> = if path == Path::new("-") {
+        Box::new(std::io::stdout())
+    } else {
+        Box::new(File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?)
+    };
+    Writer::new(BufWriter::new(w), &[]).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(summary) => {
+            eprintln!("sitl: {summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("sitl: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<Summary, String> {
+    let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
+    match cli.command {
+        Command::PaperCase { common } => {
+            let (p, every) = (common.params()?, common.every_ticks()?);
+            let mut out = open(&common.csv)?;
+            let r = if common.f64 {
+                runs::run_paper_case::<f64, _>(p, every, &mut out)
+            } else {
+                runs::run_paper_case::<f32, _>(p, every, &mut out)
+            };
+            finish(out, result(r))
+        }
+        Command::Drive { refs, wind, l0, x0, y0, common } => {
+            let (p, every) = (common.params()?, common.every_ticks()?);
+            let refs = DriveRefs::read(&refs).map_err(|e| e.to_string())?;
+            let w = [wind.wind_x, wind.wind_y];
+            let mut out = open(&common.csv)?;
+            let r = if common.f64 {
+                runs::run_drive::<f64, _>(p, &refs, State::at_rest(x0, y0, l0), w, every, &mut out)
+            } else {
+                let s = State::at_rest(x0 as f32, y0 as f32, l0 as f32);
+                runs::run_drive::<f32, _>(p, &refs, s, w, every, &mut out)
+            };
+            finish(out, result(r))
+        }
+        Command::Replay { kinematics, wind, common } => {
+            let (p, every) = (common.params()?, common.every_ticks()?);
+            let kin = Kinematics::read(&kinematics).map_err(|e| e.to_string())?;
+            let w = [wind.wind_x, wind.wind_y];
+            let mut out = open(&common.csv)?;
+            let r = if common.f64 {
+                runs::run_replay::<f64, _>(p, &kin, w, every, &mut out)
+            } else {
+                runs::run_replay::<f32, _>(p, &kin, w, every, &mut out)
+            };
+            finish(out, result(r))
+        }
+    }
+}
+
+/// Flushes what was written, also when the run stopped on a fault (nothing is lost).
+fn finish<W: std::io::Write>(out: Writer<W>, r: Result<Summary, String>) -> Result<Summary, String> {
+    let flushed = out.finish().map_err(|e| format!("writing the CSV: {e}"));
+    let s = r?;
+    flushed?;
+    Ok(s)
+}

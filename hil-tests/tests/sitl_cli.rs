@@ -1,0 +1,108 @@
+//! The `sitl` binary as a user meets it: outputs, and clear errors for bad files.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn sitl(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sitl")).args(args).output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// A file in a directory of its own (tests run in parallel and reuse names).
+fn tmp(name: &str, text: &str) -> PathBuf {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("sitl-cli-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn paper_case_writes_the_model_columns_every_10_ms() {
+    let (ok, stdout, stderr) = sitl(&["paper-case", "--csv", "-"]);
+    assert!(ok, "{stderr}");
+    let mut lines = stdout.lines();
+    assert_eq!(lines.next().unwrap(), "t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 3001);
+    assert!((rows[1][0] - 0.01).abs() < 1e-12);
+    // MODEL.md §7: x(30 s) ≈ 40.1 m.
+    assert!((rows[3000][1] - 40.1).abs() < 0.05, "{}", rows[3000][1]);
+    assert!(stderr.contains("30000 ticks"));
+}
+
+#[test]
+fn drive_follows_references_and_every_sets_the_interval() {
+    let refs = tmp("refs.csv", "t,n0_hoist,n0_trolley,n0_gantry\n0,0,0,0\n2,600,0,-1000\n");
+    let (ok, stdout, stderr) = sitl(&[
+        "drive",
+        "--refs",
+        refs.to_str().unwrap(),
+        "--l0",
+        "30",
+        "--y0",
+        "100",
+        "--every",
+        "0.5",
+        "--f64",
+        "--csv",
+        "-",
+    ]);
+    assert!(ok, "{stderr}");
+    let rows: Vec<Vec<f64>> =
+        stdout.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 5);
+    let last = rows.last().unwrap();
+    assert!(last[5] < 30.0, "hoisting shortens the rope: {}", last[5]);
+    assert!(last[3] < 100.0 && last[4] < 0.0, "gantry moves towards −Y");
+}
+
+#[test]
+fn bad_files_give_file_line_column() {
+    let cases = [
+        ("t,n0_hoist,n0_trolley,n0_gantry\n0,0,0,0\n1,0,abc,0\n", "refs.csv:3:5", "expected a number"),
+        ("t,n0_hoist,n0_trolley\n0,0,0\n", "refs.csv:1:1", "missing column `n0_gantry`"),
+        ("t,n0_hoist,n0_trolley,n0_gantry,speed\n", "refs.csv:1:33", "unknown column `speed`"),
+        ("t,n0_hoist,n0_trolley,n0_gantry\n0,0,0,0\n0,1,1,1\n", "refs.csv:3:1", "must increase"),
+        ("t,n0_hoist,n0_trolley,n0_gantry\n0,0,0\n", "refs.csv:2:6", "missing cell"),
+        ("t,n0_hoist,n0_trolley,n0_gantry\n0,NaN,0,0\n", "refs.csv:2:3", "must be finite"),
+        ("", "refs.csv:1:1", "empty file"),
+    ];
+    for (text, at, what) in cases {
+        let refs = tmp("refs.csv", text);
+        let (ok, _, stderr) = sitl(&["drive", "--refs", refs.to_str().unwrap(), "--csv", "-"]);
+        assert!(!ok, "{text:?} must fail");
+        assert!(stderr.contains(at) && stderr.contains(what), "{text:?}: {stderr}");
+    }
+    let params = tmp("p.toml", "[trolley]\nk = 28.5\nkk = 1\n");
+    let (ok, _, stderr) = sitl(&["paper-case", "--params", params.to_str().unwrap(), "--csv", "-"]);
+    assert!(!ok && stderr.contains("p.toml") && stderr.contains("line 3, column 1"), "{stderr}");
+    let (ok, _, stderr) = sitl(&["paper-case", "--every", "0.0005", "--csv", "-"]);
+    assert!(!ok && stderr.contains("--every"), "{stderr}");
+}
+
+#[test]
+fn a_model_fault_stops_the_run_with_the_rows_kept() {
+    let refs = tmp("up.csv", "t,n0_hoist,n0_trolley,n0_gantry\n0,1480,0,0\n60,1480,0,0\n");
+    let out = refs.with_file_name("up-out.csv");
+    let (ok, _, stderr) =
+        sitl(&["drive", "--refs", refs.to_str().unwrap(), "--l0", "8", "--csv", out.to_str().unwrap()]);
+    assert!(!ok && stderr.contains("rope too short"), "{stderr}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let last: Vec<f64> = text.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(text.lines().count() > 100 && last[5] < 1.1, "rows up to the fault are kept");
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in ["paper-case", "drive", "replay"] {
+        let (ok, stdout, _) = sitl(&[sub, "--help"]);
+        assert!(ok && stdout.contains("--csv") && stdout.contains("--params"), "{sub}: {stdout}");
+    }
+}
