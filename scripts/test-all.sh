@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The whole test run (README command 2, and what CI runs): installs what is missing, then
+# format, lints for host and target, all tests, the target builds and the ecosystem checks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH="$HOME/.cargo/bin:$PATH"
+step() { printf '\n=== %s\n' "$*"; }
+
+step "setup (installs only what is missing)"
+bash scripts/setup.sh
+
+# --- workspace ---
+step "cargo fmt --check"
+cargo fmt --all --check
+step "clippy, host, all targets"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+step "clippy, thumbv7em-none-eabihf (no_std crates)"
+cargo clippy -p model-core -p protocol --target thumbv7em-none-eabihf --locked -- -D warnings
+step "model-core builds for the Cortex-M4F (proves no_std)"
+cargo build -p model-core --target thumbv7em-none-eabihf --release --locked
+step "cargo test --workspace"
+cargo test --workspace --locked
