@@ -180,7 +180,7 @@ impl Rig {
     }
     pub fn step(&mut self) {
         let t = self.c.ticks();
-        if t % 100 == 0 {
+        if t.is_multiple_of(100) {
             if self.heartbeat {
                 let f = self.hb_tx.encode(&HostHeartbeat::default());
                 self.c.io_mut().can.rx.push_back(f);
