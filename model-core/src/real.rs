@@ -34,7 +34,7 @@ pub trait Real:
     fn from_i32(v: i32) -> Self;
     fn to_f64(self) -> f64;
 
-    /// (sin, cos) for |x| ≤ 1.6 rad: the swing angles inside the model's guard (1.2 rad).
+    /// (sin, cos) for |x| ≤ 1.2 rad, the model's angle guard (cos ≥ 0 there).
     fn sin_cos_small(self) -> (Self, Self);
     /// (sin, cos) of any finite angle.
     fn sin_cos(self) -> (Self, Self);
@@ -145,7 +145,7 @@ impl Real for f32 {
     }
     #[inline]
     fn sin_cos_small(self) -> (Self, Self) {
-        kernels::sin_cos_poly(self)
+        kernels::sin_cos_guarded(self)
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {
@@ -177,6 +177,21 @@ impl Real for f32 {
 
 /// Single-precision kernels: multiply/add only, no f64.
 pub mod kernels {
+    /// Taylor series of sin to degree 11 on |x| ≤ 1.2 (truncation ≤ 1.2¹³/13! ≈ 2e-9, far
+    /// below f32 rounding); cos = √(1 − sin²), exact-rounded VSQRT, one instruction on the
+    /// M4F. Valid while cos ≥ 0; the model's angle guard is 1.2 rad.
+    #[inline]
+    pub fn sin_cos_guarded(x: f32) -> (f32, f32) {
+        let x2 = x * x;
+        let s = x
+            * (1.0
+                + x2 * (-1.0 / 6.0
+                    + x2 * (1.0 / 120.0
+                        + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0))))));
+        let c2 = 1.0 - s * s;
+        (s, libm::sqrtf(if c2 > 0.0 { c2 } else { 0.0 }))
+    }
+
     /// Taylor series of sin and cos to degree 13/14 on |x| ≤ 1.6: the truncation error
     /// (≤ 1.6¹⁵/15! ≈ 9e-10) is far below f32 rounding, so the result is within a few ulp.
     #[inline]

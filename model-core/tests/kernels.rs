@@ -71,3 +71,16 @@ fn exp_relative_error_bound() {
     assert_eq!(kernels::exp(-200.0), 0.0);
     assert_eq!(kernels::exp(200.0), f32::INFINITY);
 }
+
+#[test]
+fn sin_cos_guarded_within_bound_on_the_guard_range() {
+    // cos = √(1 − sin²): near 1.2 rad, 1 − sin² = 0.13 loses ~2 sin·ε to cancellation.
+    let mut worst: f64 = 0.0;
+    for x in sweep(-1.2, 1.2, 400_000) {
+        let (s, c) = kernels::sin_cos_guarded(x);
+        let xf = x as f64;
+        worst = worst.max((s as f64 - xf.sin()).abs()).max((c as f64 - xf.cos()).abs());
+    }
+    println!("guarded sin/cos |x| <= 1.2: max abs error {worst:.2e} ({:.2} ulp of 1)", worst / ulp_at_one());
+    assert!(worst <= 3.0 * ulp_at_one(), "{worst:e}");
+}
