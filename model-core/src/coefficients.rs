@@ -24,6 +24,8 @@ pub struct Coefficients<T> {
     pub inv_d: [T; 3],
     /// Running resistance coefficients c2 (trolley), c3 (gantry).
     pub c_run: [T; 2],
+    /// Own-weight running resistance at the motor: c_t c2 m_t g, c_g c3 (m_g + m_t) g [N·m].
+    pub friction: [T; 2],
     /// Wind: factor·area for payload X, payload Y, trolley X, gantry Y.
     pub wind_px: T,
     pub wind_py: T,
@@ -62,6 +64,10 @@ impl<T: Real> Coefficients<T> {
             torque_brake: drives.map(|d| f(d.brake_torque())),
             inv_d: d.map(|d| f(1.0 / d)),
             c_run: [f(p.trolley_resistance.coefficient()), f(p.gantry_resistance.coefficient())],
+            friction: [
+                f(c[0] * p.trolley_resistance.coefficient() * m_t * p.environment.g),
+                f(c[1] * p.gantry_resistance.coefficient() * m_gt * p.environment.g),
+            ],
             wind_px: f(w * pl.length * pl.height),
             wind_py: f(w * pl.width * pl.height),
             wind_t: f(w * p.structure.trolley_area),

@@ -87,41 +87,45 @@ pub fn derivative<T: Real>(
     let l_td2 = l * td * td;
     let t0 = m * (g * cpct + l_pd * pd + cp * cp * l_td2) + fx * sp + fy * cpst;
 
-    // Drive rows: D + u wᵀ with w = m (sinφ, cosφ sinθ, 1).
-    let v = [xd, yd, -ld];
-    let sg_x = (xd * c.inv_eps).tanh();
-    let sg_y = (yd * c.inv_eps).tanh();
-    let s2 = c.c_run[0] * sg_x * cpct - sp;
-    let s3 = c.c_run[1] * sg_y * cpct - cpst;
-    // Load torque at the motor at zero acceleration: trolley, gantry, hoist.
-    let load = [
-        c.c[0] * (c.c_run[0] * sg_x * c.m_t * g - f_wt + s2 * t0),
-        c.c[1] * (c.c_run[1] * sg_y * c.m_gt * g - f_wg + s3 * t0),
-        c.c[2] * t0,
-    ];
-    // The hoist motor's positive sense (hoisting) is −l̇.
-    let sense = [T::ONE, T::ONE, -T::ONE];
-    let u_drive = [-(c.c[0] * s2), -(c.c[1] * s3), c.c[2]];
+    // Drive rows: D + u wᵀ with w = m (sinφ, cosφ sinθ, 1). A fixed (locked or
+    // prescribed) row is just a_i = acc: its resistance and load terms are not needed.
+    let speed = [c.kappa[0] * xd, c.kappa[1] * yd, -(c.kappa[2] * ld)];
     let mut z = [T::ZERO; 3];
     let mut q = [T::ZERO; 3];
     let mut torque = [T::ZERO; 3];
-    let mut speed = [T::ZERO; 3];
     for i in 0..3 {
-        speed[i] = c.kappa[i] * v[i];
-        let t = match rows[i] {
+        let row = rows[i];
+        if let Row::Fixed { acc } = row {
+            z[i] = acc;
+            continue;
+        }
+        // sg of the mechanism's speed in its motor's positive sense, and for the travel
+        // drives the load torque at zero acceleration (friction, wind, rope) and u_i.
+        let (sg, load, u) = match i {
+            0 => {
+                let sg = (xd * c.inv_eps).tanh();
+                let s2 = c.c_run[0] * sg * cpct - sp;
+                (sg, c.friction[0] * sg + c.c[0] * (s2 * t0 - f_wt), -(c.c[0] * s2))
+            }
+            1 => {
+                let sg = (yd * c.inv_eps).tanh();
+                let s3 = c.c_run[1] * sg * cpct - cpst;
+                (sg, c.friction[1] * sg + c.c[1] * (s3 * t0 - f_wg), -(c.c[1] * s3))
+            }
+            _ => (-(ld * c.inv_eps).tanh(), c.c[2] * t0, c.c[2]),
+        };
+        let t = match row {
             Row::Motor { n0 } => {
                 let tm = c.torque_max[i];
                 (c.k[i] * (n0 - speed[i])).clamp_to(-tm, tm)
             }
-            Row::Brake => -(c.torque_brake[i] * (v[i] * c.inv_eps).tanh()),
-            Row::Fixed { acc } => {
-                z[i] = acc;
-                continue;
-            }
+            _ => -(c.torque_brake[i] * sg),
         };
         torque[i] = t;
-        z[i] = sense[i] * (t - load[i]) * c.inv_d[i];
-        q[i] = u_drive[i] * c.inv_d[i];
+        // The hoist motor's positive sense (hoisting) is −l̇.
+        let zt = (t - load) * c.inv_d[i];
+        z[i] = if i == 2 { -zt } else { zt };
+        q[i] = u * c.inv_d[i];
     }
     let w = [m * sp, m * cpst, m];
     let wz = w[0] * z[0] + w[1] * z[1] + w[2] * z[2];
