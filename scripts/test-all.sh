@@ -20,3 +20,9 @@ step "model-core builds for the Cortex-M4F (proves no_std)"
 cargo build -p model-core --target thumbv7em-none-eabihf --release --locked
 step "cargo test --workspace"
 cargo test --workspace --locked
+
+# --- firmware ---
+step "firmware: clippy for the board target"
+cargo clippy -p firmware --target thumbv7em-none-eabihf --release --locked -- -D warnings
+step "firmware: board image size (flash <= 128 KiB, static RAM <= 32 KiB)"
+bash firmware/check-size.sh
