@@ -1,6 +1,8 @@
-//! Host side of the cab controller: the SITL runner's model jobs, their CSV formats, and
-//! (with the firmware) the emulated cab.
+//! Host side of the cab controller: the SITL runner's model jobs, their CSV formats, the
+//! emulated cab hardware and the whole-Controller SITL.
 
 pub mod csv;
+pub mod emu;
 pub mod kinematics;
 pub mod runs;
+pub mod sitl;

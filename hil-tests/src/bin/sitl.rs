@@ -20,7 +20,31 @@ use std::process::ExitCode;
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    job: JobArgs,
+}
+
+/// The main job (no subcommand): the whole Controller on emulated hardware through a
+/// ship-to-shore cycle.
+#[derive(Args)]
+struct JobArgs {
+    /// Scenario TOML (targets or lever series, wind, faults); default: the built-in cycle.
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: Option<PathBuf>,
+    /// Per-tick CSV: the model columns, then lever_hoist,lever_trolley,lever_gantry,mode,
+    /// cyl_cmd,cyl_pos,cab_acc ("-" for standard output).
+    #[arg(long = "csv", value_name = "OUT.csv")]
+    csv_out: Option<PathBuf>,
+    /// Every CAN frame in candump -L format, simulated seconds from the start.
+    #[arg(long, value_name = "OUT.log")]
+    candump: Option<PathBuf>,
+    /// Pace the run at 1 kHz wall clock.
+    #[arg(long)]
+    realtime: bool,
+    /// Seed of lever noise, bus fault draws and gusts.
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 #[derive(Subcommand)]
@@ -120,7 +144,20 @@ fn open(path: &Path) -> Result<Writer<BufWriter<Box<dyn std::io::Write>>>, Strin
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    if cli.command.is_none() {
+        return match hil_tests::sitl::job::run_job(&job_options(&cli.job)) {
+            Ok(summary) => {
+                println!("{summary}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("sitl: error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    match run(cli) {
         Ok(summary) => {
             eprintln!("sitl: {summary}");
             ExitCode::SUCCESS
@@ -132,9 +169,23 @@ fn main() -> ExitCode {
     }
 }
 
+fn job_options(a: &JobArgs) -> hil_tests::sitl::job::JobOptions {
+    hil_tests::sitl::job::JobOptions {
+        scenario: a.scenario.clone(),
+        csv: a.csv_out.clone(),
+        candump: a.candump.clone(),
+        realtime: a.realtime,
+        seed: a.seed,
+        progress: true,
+    }
+}
+
 fn run(cli: Cli) -> Result<Summary, String> {
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
-    match cli.command {
+    let Some(command) = cli.command else {
+        return Err("no subcommand".into());
+    };
+    match command {
         Command::PaperCase { common } => {
             let (p, every) = (common.params()?, common.every_ticks()?);
             let mut out = open(&common.csv)?;

@@ -1,0 +1,170 @@
+//! The host bridge's end of the bus: heartbeat every N ms and instructor commands, both
+//! sealed with the protocol's counter and CRC, and every cab frame decoded through
+//! host-bridge's state mirror, with the checks that nothing was lost.
+
+use host_bridge::bridge::Mirror;
+use protocol::{
+    CanMessage, CtrlMode, CtrlStatus, CtrlTiming, Frame, HostHeartbeat, InstructorCmd, Msg, TxCounter,
+};
+
+/// One change of the cab's reported status.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StatusEvent {
+    /// Wire time [s].
+    pub t: f64,
+    /// Safety state.
+    pub mode: CtrlMode,
+    /// Latched faults.
+    pub faults: u16,
+    /// Alarms.
+    pub alarms: u16,
+    /// Host heartbeat seen by the cab.
+    pub host_ok: bool,
+}
+
+/// What the host learnt from the bus.
+#[derive(Clone, Debug, Default)]
+pub struct HostReport {
+    /// Frames received from the cab.
+    pub frames: u64,
+    /// Frames that did not decode (the mirror says why in its stats).
+    pub undecodable: u64,
+    /// CtrlStatus frames.
+    pub status_frames: u64,
+    /// Broadcast cycles missing by `CtrlStateSeq` (0 = continuous).
+    pub seq_missing: u64,
+    /// Breaks in the 4-bit cycle counter of the 10 ms state frames, summed over messages.
+    pub cycle_breaks: u64,
+    /// Latest status.
+    pub status: Option<CtrlStatus>,
+    /// Latest timing frame.
+    pub timing: Option<CtrlTiming>,
+    /// Union of all faults reported.
+    pub faults_seen: u16,
+    /// Union of all alarms reported.
+    pub alarms_seen: u16,
+    /// Every change of mode / faults / alarms / host_ok.
+    pub events: Vec<StatusEvent>,
+}
+
+impl HostReport {
+    /// First wire time [s] at which `pred` held for a reported status.
+    pub fn first(&self, pred: impl Fn(&StatusEvent) -> bool) -> Option<f64> {
+        self.events.iter().find(|e| pred(e)).map(|e| e.t)
+    }
+}
+
+/// Heartbeat period [ms] (the DBC's cycle time).
+pub const HEARTBEAT_MS: u64 = HostHeartbeat::PERIOD_MS as u64;
+/// Instructor command period [ms] (the DBC's cycle time; sent as levels).
+pub const INSTRUCTOR_MS: u64 = InstructorCmd::PERIOD_MS as u64;
+
+/// The host node.
+#[derive(Debug)]
+pub struct Host {
+    /// Send the heartbeat.
+    pub heartbeat: bool,
+    /// Heartbeat period [ms].
+    pub heartbeat_ms: u64,
+    /// Instructor settings sent every [`INSTRUCTOR_MS`] (none: the console is not running).
+    pub instructor: Option<InstructorCmd>,
+    hb_tx: TxCounter,
+    cmd_tx: TxCounter,
+    /// host-bridge's state mirror, fed every cab frame.
+    pub mirror: Mirror,
+    /// Findings.
+    pub report: HostReport,
+    last_seq: Option<u16>,
+    last_cycle: [Option<u8>; 8],
+}
+
+impl Default for Host {
+    fn default() -> Self {
+        Host {
+            heartbeat: true,
+            heartbeat_ms: HEARTBEAT_MS,
+            instructor: None,
+            hb_tx: TxCounter::new(),
+            cmd_tx: TxCounter::new(),
+            mirror: Mirror::new(),
+            report: HostReport::default(),
+            last_seq: None,
+            last_cycle: [None; 8],
+        }
+    }
+}
+
+impl Host {
+    /// The frames the host sends at millisecond `ms`.
+    pub fn due(&mut self, ms: u64, out: &mut Vec<Frame>) {
+        if self.heartbeat && self.heartbeat_ms > 0 && ms.is_multiple_of(self.heartbeat_ms) {
+            out.push(self.hb_tx.encode(&HostHeartbeat::default()));
+        }
+        if let Some(cmd) = self.instructor {
+            if ms.is_multiple_of(INSTRUCTOR_MS) {
+                out.push(self.cmd_tx.encode(&cmd));
+            }
+        }
+    }
+
+    /// The instructor console's settings (created at their defaults on first use).
+    pub fn instructor(&mut self) -> &mut InstructorCmd {
+        self.instructor.get_or_insert_with(InstructorCmd::default)
+    }
+
+    /// Takes one frame from the cab, seen on the wire at `t` [s].
+    pub fn receive(&mut self, t: f64, f: &Frame) {
+        let r = &mut self.report;
+        r.frames += 1;
+        let (msg, _) = self.mirror.on_frame(t, f);
+        let Ok(msg) = msg else {
+            r.undecodable += 1;
+            return;
+        };
+        let cycle = match msg {
+            Msg::CtrlStatus(s) => {
+                r.status_frames += 1;
+                if let Some(p) = self.last_seq {
+                    r.seq_missing += u64::from(s.state_seq.wrapping_sub(p).wrapping_sub(1));
+                }
+                self.last_seq = Some(s.state_seq);
+                r.faults_seen |= s.faults;
+                r.alarms_seen |= s.alarms;
+                let changed = r.status.is_none_or(|p| {
+                    (p.mode, p.faults, p.alarms, p.host_ok) != (s.mode, s.faults, s.alarms, s.host_ok)
+                });
+                if changed {
+                    r.events.push(StatusEvent {
+                        t,
+                        mode: s.mode,
+                        faults: s.faults,
+                        alarms: s.alarms,
+                        host_ok: s.host_ok,
+                    });
+                }
+                r.status = Some(s);
+                None
+            }
+            Msg::CtrlTiming(tm) => {
+                r.timing = Some(tm);
+                None
+            }
+            Msg::TrolleyState(m) => Some((0, m.cycle)),
+            Msg::GantryState(m) => Some((1, m.cycle)),
+            Msg::HoistState(m) => Some((2, m.cycle)),
+            Msg::SwingState(m) => Some((3, m.cycle)),
+            Msg::PayloadPos(m) => Some((4, m.cycle)),
+            Msg::CylinderState(m) => Some((5, m.cycle)),
+            Msg::LeverEcho(m) => Some((6, m.cycle)),
+            _ => None,
+        };
+        if let Some((i, c)) = cycle {
+            if let Some(slot) = self.last_cycle.get_mut(i) {
+                if slot.is_some_and(|p| c.wrapping_sub(p) & 0x0F != 1) {
+                    r.cycle_breaks += 1;
+                }
+                *slot = Some(c);
+            }
+        }
+    }
+}

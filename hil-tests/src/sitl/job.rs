@@ -1,0 +1,146 @@
+//! The `sitl` main job: setup from a scenario file (or the default cycle), recording to CSV
+//! and candump, progress on stderr, the summary table.
+
+use super::cycle::{self, CycleSetup};
+use super::rig::Rig;
+use crate::csv::Writer;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Extra CSV columns after the model's.
+pub const JOB_COLUMNS: [&str; 7] =
+    ["lever_hoist", "lever_trolley", "lever_gantry", "mode", "cyl_cmd", "cyl_pos", "cab_acc"];
+/// CAN interface name written to candump logs.
+pub const IFACE: &str = "can0";
+
+/// What the command line asked for.
+#[derive(Clone, Debug, Default)]
+pub struct JobOptions {
+    /// Scenario file.
+    pub scenario: Option<PathBuf>,
+    /// CSV output.
+    pub csv: Option<PathBuf>,
+    /// candump output.
+    pub candump: Option<PathBuf>,
+    /// Pace at wall clock.
+    pub realtime: bool,
+    /// Seed override.
+    pub seed: Option<u64>,
+    /// Progress line on stderr.
+    pub progress: bool,
+}
+
+fn create(p: &PathBuf) -> Result<Box<dyn Write>, String> {
+    if p.as_os_str() == "-" {
+        return Ok(Box::new(std::io::stdout()));
+    }
+    Ok(Box::new(File::create(p).map_err(|e| format!("{}: cannot create: {e}", p.display()))?))
+}
+
+/// One CSV row of the rig's state.
+pub fn csv_row(rig: &Rig) -> [f64; 19] {
+    let s = rig.snap();
+    let m = s.model;
+    let lev = s.levers;
+    [
+        s.tick as f64 * 1e-3,
+        m[0] as f64,
+        m[1] as f64,
+        m[2] as f64,
+        m[3] as f64,
+        m[4] as f64,
+        m[5] as f64,
+        m[6] as f64,
+        m[7] as f64,
+        m[8] as f64,
+        m[9] as f64,
+        s.tension as f64,
+        lev[0] as f64,
+        lev[1] as f64,
+        lev[2] as f64,
+        s.mode as u8 as f64,
+        s.cylinder.cmd as f64,
+        rig.hw.servo.position() as f64,
+        rig.hw.servo.acceleration() as f64,
+    ]
+}
+
+/// Runs the job and returns the summary table.
+pub fn run_job(o: &JobOptions) -> Result<String, String> {
+    let mut setup = match &o.scenario {
+        Some(p) => super::scenario::load(p)?,
+        None => CycleSetup::default_cycle(),
+    };
+    if let Some(s) = o.seed {
+        setup.seed = s;
+        setup.cfg.wind_seed = s;
+    }
+    let mut csv = match &o.csv {
+        Some(p) => Some(Writer::new(BufWriter::new(create(p)?), &JOB_COLUMNS).map_err(|e| e.to_string())?),
+        None => None,
+    };
+    let mut dump = match &o.candump {
+        Some(p) => Some(BufWriter::new(create(p)?)),
+        None => None,
+    };
+    let mut io_err: Option<String> = None;
+    let start = Instant::now();
+    let mut first = true;
+    let (rig, sum) = cycle::run(&setup, |rig| {
+        if first && dump.is_some() {
+            rig.hw.bus.enable_log();
+            first = false;
+        }
+        let t = rig.c.ticks();
+        if let Some(w) = csv.as_mut() {
+            if let Err(e) = w.row(&csv_row(rig)) {
+                io_err.get_or_insert(format!("writing the CSV: {e}"));
+            }
+        }
+        if let Some(d) = dump.as_mut() {
+            for (us, f) in rig.hw.bus.take_log() {
+                let line = host_bridge::candump::format_line(us as f64 * 1e-6, IFACE, &f);
+                if let Err(e) = writeln!(d, "{line}") {
+                    io_err.get_or_insert(format!("writing the candump log: {e}"));
+                }
+            }
+        }
+        if o.progress && t.is_multiple_of(5000) {
+            let s = rig.snap();
+            eprint!(
+                "\rsitl: t {:6.1} s  x {:6.2} m  l {:5.2} m  swing {:+.3} rad  {:?}   ",
+                t as f64 * 1e-3,
+                s.model[0],
+                s.model[4],
+                s.model[6],
+                s.mode
+            );
+        }
+        if o.realtime {
+            let due = Duration::from_micros(t * 1000);
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    })?;
+    if o.progress {
+        eprintln!();
+    }
+    if let Some(w) = csv {
+        w.finish().map_err(|e| format!("writing the CSV: {e}"))?.flush().map_err(|e| e.to_string())?;
+    }
+    if let Some(mut d) = dump {
+        d.flush().map_err(|e| format!("writing the candump log: {e}"))?;
+    }
+    if let Some(e) = io_err {
+        return Err(e);
+    }
+    let _ = rig;
+    Ok(format!(
+        "SITL summary ({}):\n{}",
+        o.scenario.as_ref().map_or("default ship-to-shore cycle".into(), |p| p.display().to_string()),
+        sum.table()
+    ))
+}

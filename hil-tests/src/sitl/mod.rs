@@ -1,0 +1,7 @@
+//! The SITL runner: the rig, the scripted trainee, the cycle, scenario files, recording.
+
+pub mod cycle;
+pub mod job;
+pub mod operator;
+pub mod rig;
+pub mod scenario;

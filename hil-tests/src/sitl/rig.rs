@@ -1,0 +1,129 @@
+//! The Controller wired to the emulated board and the host, stepped one 1 ms tick at a time.
+
+use crate::emu::{self, Emu, Handles};
+use firmware::{Config, Controller, Snapshot};
+use model_core::ParamError;
+use protocol::{fault, CtrlMode, Frame};
+
+/// The whole emulated cab.
+pub struct Rig {
+    /// The real Controller.
+    pub c: Controller<Emu>,
+    /// The harness's side of the hardware.
+    pub hw: Handles,
+    /// The host node on the bus.
+    pub host: emu::host::Host,
+    /// Extra host-side frames to send at the start of the next tick (garbage, bad CRCs).
+    pub inject_frames: Vec<Frame>,
+    /// Times the watchdog would have bitten.
+    pub watchdog_bites: u64,
+    tx: Vec<Frame>,
+    rx: Vec<(u64, Frame)>,
+}
+
+impl Rig {
+    /// A cab powered on with `cfg`; `seed` drives lever noise and bus fault draws.
+    pub fn new(cfg: Config, seed: u64) -> Result<Rig, ParamError> {
+        let (io, hw) = emu::board(&cfg, seed);
+        let c = Controller::new(cfg, io)?;
+        Ok(Rig {
+            c,
+            hw,
+            host: emu::host::Host::default(),
+            inject_frames: Vec::new(),
+            watchdog_bites: 0,
+            tx: Vec::new(),
+            rx: Vec::new(),
+        })
+    }
+
+    /// Simulated time [µs] of the next tick's start.
+    pub fn now_us(&self) -> u64 {
+        self.c.ticks() * 1000
+    }
+    /// Simulated time [s] of the next tick's start.
+    pub fn time(&self) -> f64 {
+        self.c.ticks() as f64 * 1e-3
+    }
+    /// The Controller's state after the last tick.
+    pub fn snap(&self) -> &Snapshot {
+        self.c.snapshot()
+    }
+
+    /// One tick: host frames out, the Controller's tick, the wire, the servo, the watchdog.
+    pub fn step(&mut self) {
+        let now = self.now_us();
+        self.tx.clear();
+        self.host.due(now / 1000, &mut self.tx);
+        self.tx.append(&mut self.inject_frames);
+        for f in &self.tx {
+            self.hw.bus.host_send(now, *f);
+        }
+        self.hw.clock.set(now as u32);
+        self.c.tick();
+        self.rx.clear();
+        self.hw.bus.advance(now, &mut self.rx);
+        for (t, f) in &self.rx {
+            self.host.receive(*t as f64 * 1e-6, f);
+        }
+        self.hw.servo.step(firmware::TICK_S);
+        if self.hw.watchdog.tick() {
+            self.watchdog_bites += 1;
+        }
+    }
+
+    /// Runs `n` ticks.
+    pub fn run(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Runs until `f` holds (checked after each tick) or `max` ticks passed; the ticks taken.
+    pub fn run_until(&mut self, max: u64, mut f: impl FnMut(&Rig) -> bool) -> Option<u64> {
+        for k in 0..max {
+            self.step();
+            if f(self) {
+                return Some(k + 1);
+            }
+        }
+        None
+    }
+
+    /// Powers up to Ready (levers at zero, key on, heartbeat present); the ticks taken.
+    pub fn power_up(&mut self) -> Option<u64> {
+        self.run_until(5000, |r| r.snap().mode == CtrlMode::Ready)
+    }
+
+    /// Presses the cab's reset button for 100 ms and releases it; true if the latched
+    /// faults cleared.
+    pub fn press_reset(&mut self) -> bool {
+        self.hw.inputs.reset.set(true);
+        self.run(100);
+        self.hw.inputs.reset.set(false);
+        self.run(50);
+        self.snap().faults == 0
+    }
+
+    /// Latched faults, by `protocol::fault` bit, as a short text.
+    pub fn fault_names(bits: u16) -> String {
+        const NAMES: [(u16, &str); 10] = [
+            (fault::ESTOP, "estop"),
+            (fault::LEVER_HOIST, "lever_hoist"),
+            (fault::LEVER_TROLLEY, "lever_trolley"),
+            (fault::LEVER_GANTRY, "lever_gantry"),
+            (fault::SERVO, "servo"),
+            (fault::CYL_END_SWITCH, "cyl_end_switch"),
+            (fault::CYL_FOLLOWING, "cyl_following"),
+            (fault::TIMING, "timing"),
+            (fault::FINAL_LIMIT, "final_limit"),
+            (fault::MODEL, "model"),
+        ];
+        let v: Vec<&str> = NAMES.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+        if v.is_empty() {
+            "none".into()
+        } else {
+            v.join(",")
+        }
+    }
+}
