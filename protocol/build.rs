@@ -126,17 +126,11 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             return Err(format!("{}: only 11-bit IDs are allowed", m.name));
         };
         if id > 0x7FF || m.size > 8 {
-            return Err(format!(
-                "{}: id or DLC out of range for classic CAN",
-                m.name
-            ));
+            return Err(format!("{}: id or DLC out of range for classic CAN", m.name));
         }
         let cycle = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
         if cycle <= 0 {
-            return Err(format!(
-                "{}: GenMsgCycleTime must be > 0 (worst-case period)",
-                m.name
-            ));
+            return Err(format!("{}: GenMsgCycleTime must be > 0 (worst-case period)", m.name));
         }
         let e2e = attr_int(dbc.resolved_message_attribute(m.id, "E2EProtected")).unwrap_or(0) == 1;
         let prefix = first_word(&m.name);
@@ -147,10 +141,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
                 return Err(format!("{}.{}: only little-endian signals", m.name, s.name));
             }
             if s.size == 0 || s.start_bit + s.size > m.size * 8 || s.size > 32 {
-                return Err(format!(
-                    "{}.{}: signal outside the frame or > 32 bit",
-                    m.name, s.name
-                ));
+                return Err(format!("{}.{}: signal outside the frame or > 32 bit", m.name, s.name));
             }
             let bits = ((1u128 << s.size) - 1) as u64;
             if used & (bits << s.start_bit) != 0 {
@@ -158,10 +149,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             }
             used |= bits << s.start_bit;
             let sn = snake(&s.name);
-            let field = sn
-                .strip_prefix(&format!("{prefix}_"))
-                .unwrap_or(&sn)
-                .to_string();
+            let field = sn.strip_prefix(&format!("{prefix}_")).unwrap_or(&sn).to_string();
             let signed = s.value_type == ValueType::Signed;
             let values: Vec<(i64, String)> = dbc
                 .value_descriptions_for_signal(m.id, &s.name)
@@ -186,10 +174,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             } else {
                 // f32 carries 24 bits exactly; wider raw values would lose steps.
                 if s.size > 24 {
-                    return Err(format!(
-                        "{}.{}: scaled signals must be <= 24 bit",
-                        m.name, s.name
-                    ));
+                    return Err(format!("{}.{}: scaled signals must be <= 24 bit", m.name, s.name));
                 }
                 Kind::Float
             };
@@ -230,17 +215,10 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             return Err(format!("{}: more than 32 signals", m.name));
         }
         if e2e {
-            let ok_crc = sigs
-                .iter()
-                .any(|s| s.field == "crc" && s.start == 0 && s.size == 8);
-            let ok_ctr = sigs
-                .iter()
-                .any(|s| s.field == "counter" && s.start == 8 && s.size == 4);
+            let ok_crc = sigs.iter().any(|s| s.field == "crc" && s.start == 0 && s.size == 8);
+            let ok_ctr = sigs.iter().any(|s| s.field == "counter" && s.start == 8 && s.size == 4);
             if !(ok_crc && ok_ctr) {
-                return Err(format!(
-                    "{}: E2EProtected needs *Crc at 0|8 and *Counter at 8|4",
-                    m.name
-                ));
+                return Err(format!("{}: E2EProtected needs *Crc at 0|8 and *Counter at 8|4", m.name));
             }
         }
         let from_host = m.transmitter.as_deref() == Some("HOST");
@@ -252,12 +230,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
         let name = &m.name;
         // Enums from value tables.
         for s in sigs.iter().filter(|s| s.kind == Kind::Enum) {
-            writeln!(
-                o,
-                "/// Values of signal `{}` (DBC value table).",
-                s.dbc_name
-            )
-            .unwrap();
+            writeln!(o, "/// Values of signal `{}` (DBC value table).", s.dbc_name).unwrap();
             writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]").unwrap();
             writeln!(o, "#[repr(u8)]\npub enum {} {{", s.dbc_name).unwrap();
             for (i, (v, n)) in s.values.iter().enumerate() {
@@ -267,26 +240,15 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
                 writeln!(o, "    /// DBC value {v} `{n}`.\n    {n} = {v},").unwrap();
             }
             writeln!(o, "}}\nimpl {} {{", s.dbc_name).unwrap();
-            writeln!(
-                o,
-                "    /// Maps a raw value; `None` for values the DBC does not define."
-            )
-            .unwrap();
-            writeln!(
-                o,
-                "    pub const fn from_raw(raw: u8) -> Option<Self> {{\n        match raw {{"
-            )
-            .unwrap();
+            writeln!(o, "    /// Maps a raw value; `None` for values the DBC does not define.").unwrap();
+            writeln!(o, "    pub const fn from_raw(raw: u8) -> Option<Self> {{\n        match raw {{")
+                .unwrap();
             for (v, n) in &s.values {
                 writeln!(o, "            {v} => Some(Self::{n}),").unwrap();
             }
             writeln!(o, "            _ => None,\n        }}\n    }}").unwrap();
             writeln!(o, "    /// The DBC's name of this value.").unwrap();
-            writeln!(
-                o,
-                "    pub const fn name(self) -> &'static str {{\n        match self {{"
-            )
-            .unwrap();
+            writeln!(o, "    pub const fn name(self) -> &'static str {{\n        match self {{").unwrap();
             for (_, n) in &s.values {
                 writeln!(o, "            Self::{n} => {n:?},").unwrap();
             }
@@ -296,12 +258,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
         // Signal metadata.
         let up = upper(name);
         writeln!(o, "/// Signal layouts of `{name}`, in DBC order.").unwrap();
-        writeln!(
-            o,
-            "pub static {up}_SIGNALS: [SignalInfo; {}] = [",
-            sigs.len()
-        )
-        .unwrap();
+        writeln!(o, "pub static {up}_SIGNALS: [SignalInfo; {}] = [", sigs.len()).unwrap();
         for s in sigs {
             writeln!(
                 o,
@@ -313,20 +270,11 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
         writeln!(o, "];").unwrap();
 
         // Struct.
-        writeln!(
-            o,
-            "/// `{name}` (ID 0x{id:03X}, {} bytes, every {cycle} ms).",
-            m.size
-        )
-        .unwrap();
+        writeln!(o, "/// `{name}` (ID 0x{id:03X}, {} bytes, every {cycle} ms).", m.size).unwrap();
         if !doc.is_empty() {
             writeln!(o, "///\n#[doc = {doc:?}]").unwrap();
         }
-        writeln!(
-            o,
-            "#[derive(Debug, Clone, Copy, PartialEq, Default)]\npub struct {name} {{"
-        )
-        .unwrap();
+        writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]\npub struct {name} {{").unwrap();
         for s in sigs {
             let mut d = format!("`{}`", s.dbc_name);
             if !s.unit.is_empty() {
@@ -338,13 +286,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             if !s.doc.is_empty() {
                 write!(d, ": {}", s.doc).unwrap();
             }
-            writeln!(
-                o,
-                "    #[doc = {d:?}]\n    pub {}: {},",
-                s.field,
-                s.rust_type()
-            )
-            .unwrap();
+            writeln!(o, "    #[doc = {d:?}]\n    pub {}: {},", s.field, s.rust_type()).unwrap();
         }
         writeln!(o, "}}").unwrap();
 
@@ -356,17 +298,9 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
         writeln!(o, "    const PERIOD_MS: u32 = {cycle};").unwrap();
         writeln!(o, "    const E2E: bool = {e2e};").unwrap();
         writeln!(o, "    const FROM_HOST: bool = {from_host};").unwrap();
-        writeln!(
-            o,
-            "    const SIGNALS: &'static [SignalInfo] = &{up}_SIGNALS;"
-        )
-        .unwrap();
+        writeln!(o, "    const SIGNALS: &'static [SignalInfo] = &{up}_SIGNALS;").unwrap();
         writeln!(o, "    fn encode_checked(&self) -> (Frame, Clamped) {{").unwrap();
-        writeln!(
-            o,
-            "        let mut data = [0u8; 8];\n        let mut clamped = 0u32;"
-        )
-        .unwrap();
+        writeln!(o, "        let mut data = [0u8; 8];\n        let mut clamped = 0u32;").unwrap();
         for (i, s) in sigs.iter().enumerate() {
             let f = &s.field;
             let raw = match s.kind {
@@ -381,36 +315,17 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
                     )
                 }
                 Kind::Bool => format!("let (r, c) = (i64::from(self.{f}), false);"),
-                Kind::Uint(_) => format!(
-                    "let (r, c) = int_to_raw(u64::from(self.{f}), {});",
-                    s.raw_max
-                ),
+                Kind::Uint(_) => format!("let (r, c) = int_to_raw(u64::from(self.{f}), {});", s.raw_max),
                 Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u64, {});", s.raw_max),
             };
             writeln!(o, "        {{\n            {raw}").unwrap();
-            writeln!(
-                o,
-                "            set_bits(&mut data, {}, {}, r);",
-                s.start, s.size
-            )
-            .unwrap();
+            writeln!(o, "            set_bits(&mut data, {}, {}, r);", s.start, s.size).unwrap();
             writeln!(o, "            if c {{ clamped |= 1 << {i}; }}\n        }}").unwrap();
         }
-        writeln!(
-            o,
-            "        (Frame {{ id: Self::ID, len: Self::LEN, data }}, Clamped(clamped))\n    }}"
-        )
-        .unwrap();
-        writeln!(
-            o,
-            "    fn decode(frame: &Frame) -> Result<Self, DecodeError> {{"
-        )
-        .unwrap();
-        writeln!(
-            o,
-            "        let data = check_frame(frame, Self::ID, Self::LEN)?;"
-        )
-        .unwrap();
+        writeln!(o, "        (Frame {{ id: Self::ID, len: Self::LEN, data }}, Clamped(clamped))\n    }}")
+            .unwrap();
+        writeln!(o, "    fn decode(frame: &Frame) -> Result<Self, DecodeError> {{").unwrap();
+        writeln!(o, "        let data = check_frame(frame, Self::ID, Self::LEN)?;").unwrap();
         writeln!(o, "        Ok(Self {{").unwrap();
         for s in sigs {
             let get = if s.signed {
@@ -434,20 +349,16 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
             writeln!(o, "            {}: {expr},", s.field).unwrap();
         }
         writeln!(o, "        }})\n    }}").unwrap();
-        writeln!(
-            o,
-            "    fn for_each_signal(&self, mut f: impl FnMut(&'static SignalInfo, SignalValue)) {{"
-        )
-        .unwrap();
+        writeln!(o, "    fn for_each_signal(&self, mut f: impl FnMut(&'static SignalInfo, SignalValue)) {{")
+            .unwrap();
         for (i, s) in sigs.iter().enumerate() {
             let v = match s.kind {
                 Kind::Float => format!("SignalValue::Float(self.{})", s.field),
                 Kind::Bool => format!("SignalValue::Bool(self.{})", s.field),
                 Kind::Uint(_) => format!("SignalValue::Uint(u32::from(self.{}))", s.field),
-                Kind::Enum => format!(
-                    "SignalValue::Enum {{ raw: self.{0} as u8, name: self.{0}.name() }}",
-                    s.field
-                ),
+                Kind::Enum => {
+                    format!("SignalValue::Enum {{ raw: self.{0} as u8, name: self.{0}.name() }}", s.field)
+                }
             };
             writeln!(o, "        f(&{up}_SIGNALS[{i}], {v});").unwrap();
         }
@@ -456,11 +367,7 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
 
     // The enum over all messages.
     writeln!(o, "/// Any message of the DBC.").unwrap();
-    writeln!(
-        o,
-        "#[derive(Debug, Clone, Copy, PartialEq)]\npub enum Msg {{"
-    )
-    .unwrap();
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq)]\npub enum Msg {{").unwrap();
     for (m, ..) in &msgs {
         writeln!(o, "    #[allow(missing_docs)]\n    {0}({0}),", m.name).unwrap();
     }
@@ -478,33 +385,16 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
     writeln!(o, "    /// Encodes the contained message.\n    pub fn encode(&self) -> Frame {{\n        self.encode_checked().0\n    }}").unwrap();
     writeln!(o, "    /// Visits every signal with its DBC layout and value.\n    pub fn for_each_signal(&self, f: impl FnMut(&'static SignalInfo, SignalValue)) {{\n        match self {{").unwrap();
     for (m, ..) in &msgs {
-        writeln!(
-            o,
-            "            Self::{}(m) => m.for_each_signal(f),",
-            m.name
-        )
-        .unwrap();
+        writeln!(o, "            Self::{}(m) => m.for_each_signal(f),", m.name).unwrap();
     }
     writeln!(o, "        }}\n    }}\n}}").unwrap();
     writeln!(o, "/// Decodes any frame of the DBC by its ID.").unwrap();
-    writeln!(
-        o,
-        "pub fn decode_any(frame: &Frame) -> Result<Msg, DecodeError> {{\n    match frame.id {{"
-    )
-    .unwrap();
-    for (m, ..) in &msgs {
-        writeln!(
-            o,
-            "        {0}::ID => {0}::decode(frame).map(Msg::{0}),",
-            m.name
-        )
+    writeln!(o, "pub fn decode_any(frame: &Frame) -> Result<Msg, DecodeError> {{\n    match frame.id {{")
         .unwrap();
+    for (m, ..) in &msgs {
+        writeln!(o, "        {0}::ID => {0}::decode(frame).map(Msg::{0}),", m.name).unwrap();
     }
-    writeln!(
-        o,
-        "        id => Err(DecodeError::UnknownId(id)),\n    }}\n}}"
-    )
-    .unwrap();
+    writeln!(o, "        id => Err(DecodeError::UnknownId(id)),\n    }}\n}}").unwrap();
 
     writeln!(o, "/// Every message of the DBC, in DBC order.").unwrap();
     writeln!(o, "pub static MESSAGES: [MessageInfo; {}] = [", msgs.len()).unwrap();

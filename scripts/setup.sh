@@ -11,6 +11,8 @@ command -v qemu-system-x86_64 >/dev/null 2>&1 || need_apt+=(qemu-system-x86)
 command -v candump            >/dev/null 2>&1 || need_apt+=(can-utils)
 [ -x /bin/busybox ] && /bin/busybox --list 2>/dev/null | grep -q '^ip$' || need_apt+=(busybox-static)
 command -v cpio               >/dev/null 2>&1 || need_apt+=(cpio)
+command -v readelf            >/dev/null 2>&1 || need_apt+=(binutils)   # VM test: strip, readelf
+command -v xz                 >/dev/null 2>&1 || need_apt+=(xz-utils)   # VM test: .ko.xz modules
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" -ne 0 ]; then
     echo "setup: need Debian packages ${need_apt[*]} (run as root or install them)" >&2

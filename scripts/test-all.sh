@@ -26,3 +26,9 @@ step "firmware: clippy for the board target"
 cargo clippy -p firmware --target thumbv7em-none-eabihf --release --locked -- -D warnings
 step "firmware: board image size (flash <= 128 KiB, static RAM <= 32 KiB)"
 bash firmware/check-size.sh
+
+# --- protocol/host-bridge ---
+step "protocol: worst-case bus load from the DBC (<= 30 % at 500 kbit/s)"
+cargo test -p protocol --test bus_load --locked -- --nocapture
+step "host-bridge: real SocketCAN in a qemu VM (Debian kernel, vcan, candump/cansend)"
+bash host-bridge/vm/run-vm-test.sh

@@ -118,7 +118,9 @@ fn bridge_on_real_socketcan() {
         assert_eq!(s.mode, CtrlMode::Running as u8);
     }
 
-    // 3. `send` puts a sealed instructor command on the bus.
+    // 3. `send` puts a sealed instructor command on the bus. Drop what is queued first:
+    //    the deliberately corrupted InstructorCmd above is on our socket too (cansend).
+    while let Ok(Some(_)) = can.recv(Duration::from_millis(1)) {}
     let state = dir.join("instructor.json");
     let st = Command::new(bridge_bin())
         .args(["send", &iface, "--repeat", "2", "--state"])

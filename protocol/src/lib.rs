@@ -32,12 +32,7 @@
 //! repeated and skipped counters.
 #![no_std]
 #![deny(missing_docs)]
-#![deny(
-    clippy::indexing_slicing,
-    clippy::unwrap_used,
-    clippy::expect_used,
-    clippy::panic
-)]
+#![deny(clippy::indexing_slicing, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use embedded_can::{Id, StandardId};
 
@@ -98,11 +93,7 @@ impl embedded_can::Frame for Frame {
         for (dst, src) in d.iter_mut().zip(data) {
             *dst = *src;
         }
-        Some(Self {
-            id: sid.as_raw(),
-            len: data.len() as u8,
-            data: d,
-        })
+        Some(Self { id: sid.as_raw(), len: data.len() as u8, data: d })
     }
 
     /// Remote frames are not used on this bus.
@@ -172,10 +163,7 @@ impl core::fmt::Display for DecodeError {
                 write!(f, "ID 0x{id:03X}: length {got}, DBC says {expected}")
             }
             Self::InvalidValue { id, signal } => {
-                write!(
-                    f,
-                    "ID 0x{id:03X}: {signal} has a value the DBC does not define"
-                )
+                write!(f, "ID 0x{id:03X}: {signal} has a value the DBC does not define")
             }
         }
     }
@@ -384,17 +372,10 @@ fn raw_to_phys(raw: i64, factor: f32, offset: f32) -> f32 {
 #[inline]
 fn check_frame(frame: &Frame, id: u16, len: u8) -> Result<&[u8; 8], DecodeError> {
     if frame.id != id {
-        return Err(DecodeError::WrongId {
-            expected: id,
-            got: frame.id,
-        });
+        return Err(DecodeError::WrongId { expected: id, got: frame.id });
     }
     if frame.len != len {
-        return Err(DecodeError::WrongLength {
-            id,
-            expected: len,
-            got: frame.len,
-        });
+        return Err(DecodeError::WrongLength { id, expected: len, got: frame.len });
     }
     Ok(&frame.data)
 }
@@ -416,11 +397,7 @@ fn crc8_update(mut crc: u8, bytes: &[u8]) -> u8 {
     for &b in bytes {
         crc ^= b;
         for _ in 0..8 {
-            crc = if crc & 0x80 != 0 {
-                (crc << 1) ^ 0x1D
-            } else {
-                crc << 1
-            };
+            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x1D } else { crc << 1 };
         }
     }
     crc
@@ -535,14 +512,7 @@ impl RxGuard {
             id,
             len,
             last: None,
-            stats: RxStats {
-                ok: 0,
-                wrong_id: 0,
-                wrong_length: 0,
-                bad_crc: 0,
-                repeated: 0,
-                skipped: 0,
-            },
+            stats: RxStats { ok: 0, wrong_id: 0, wrong_length: 0, bad_crc: 0, repeated: 0, skipped: 0 },
         }
     }
 

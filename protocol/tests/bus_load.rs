@@ -63,21 +63,13 @@ fn exact_frames_never_exceed_the_worst_case_bound() {
             2 => [0x0F, 0x83, 0xE0, 0xF8, 0x3E, 0x0F, 0x83, 0xE0],
             _ => [0xFF; 8],
         };
-        let f = Frame {
-            id: (x >> 40) as u16 & 0x7FF,
-            len,
-            data,
-        };
+        let f = Frame { id: (x >> 40) as u16 & 0x7FF, len, data };
         let e = exact_bits(&f);
         assert!(e <= worst_case_bits(len as u32), "{f:?}: {e} bits");
         worst_seen[len as usize] = worst_seen[len as usize].max(e);
     }
     // The bound is not vacuous: stuffing-heavy frames get within a few bits of it.
-    assert!(
-        worst_seen[8] >= 125,
-        "worst 8-byte frame seen {}",
-        worst_seen[8]
-    );
+    assert!(worst_seen[8] >= 125, "worst 8-byte frame seen {}", worst_seen[8]);
 }
 
 #[test]

@@ -10,22 +10,13 @@ fn crc8_j1850_check_values() {
     assert_eq!(crc8_j1850(&[0xF2, 0x01, 0x83]), 0x37);
     assert_eq!(crc8_j1850(&[0x0F, 0xAA, 0x00, 0x55]), 0x79);
     assert_eq!(crc8_j1850(&[0x00, 0xFF, 0x55, 0x11]), 0xB8);
-    assert_eq!(
-        crc8_j1850(&[0x33, 0x22, 0x55, 0xAA, 0xBB, 0xCC, 0xDD, 0xEE, 0xFF]),
-        0xCB
-    );
+    assert_eq!(crc8_j1850(&[0x33, 0x22, 0x55, 0xAA, 0xBB, 0xCC, 0xDD, 0xEE, 0xFF]), 0xCB);
     assert_eq!(crc8_j1850(&[0x92, 0x6B, 0x55]), 0x8C);
     assert_eq!(crc8_j1850(&[0xFF, 0xFF, 0xFF, 0xFF]), 0x74);
 }
 
 fn cmd(wind: f32) -> InstructorCmd {
-    InstructorCmd {
-        wind_mean: wind,
-        wind_dir: 1.0,
-        gust: 0.2,
-        freeze: true,
-        ..Default::default()
-    }
+    InstructorCmd { wind_mean: wind, wind_dir: 1.0, gust: 0.2, freeze: true, ..Default::default() }
 }
 
 #[test]
@@ -50,10 +41,7 @@ fn rx_guard_accepts_a_clean_sequence_across_wrap() {
     let mut tx = TxCounter::new();
     let mut rx = RxGuard::for_msg::<HostHeartbeat>();
     for _ in 0..40 {
-        let f = tx.encode(&HostHeartbeat {
-            state: HostState::Ok,
-            ..Default::default()
-        });
+        let f = tx.encode(&HostHeartbeat { state: HostState::Ok, ..Default::default() });
         assert_eq!(rx.check(&f), Ok(()));
     }
     assert_eq!(rx.stats.ok, 40);
@@ -74,11 +62,7 @@ fn rx_guard_rejects_and_counts_each_fault() {
         for bit in 0..8 {
             let mut bad = good;
             bad.data[byte] ^= 1 << bit;
-            assert_eq!(
-                rx.check(&bad),
-                Err(RxError::BadCrc),
-                "byte {byte} bit {bit}"
-            );
+            assert_eq!(rx.check(&bad), Err(RxError::BadCrc), "byte {byte} bit {bit}");
         }
     }
     assert_eq!(rx.check(&good), Ok(()));
@@ -94,17 +78,7 @@ fn rx_guard_rejects_and_counts_each_fault() {
     assert_eq!(rx.check(&f), Err(RxError::SkippedCounter { missed: 2 }));
     assert_eq!(rx.check(&tx.encode(&cmd(6.0))), Ok(()));
     let s = rx.stats;
-    assert_eq!(
-        (
-            s.ok,
-            s.repeated,
-            s.bad_crc,
-            s.wrong_length,
-            s.wrong_id,
-            s.skipped
-        ),
-        (3, 1, 64, 1, 1, 1)
-    );
+    assert_eq!((s.ok, s.repeated, s.bad_crc, s.wrong_length, s.wrong_id, s.skipped), (3, 1, 64, 1, 1, 1));
     // After resync any counter is accepted once.
     rx.resync();
     assert_eq!(rx.check(&f0), Ok(()));

@@ -46,11 +46,7 @@ fn random_frame(m: &MessageInfo, rng: &mut Rng) -> Frame {
         }
         put(&mut data, s, rng.range(lo, hi));
     }
-    Frame {
-        id: m.id,
-        len: m.len,
-        data,
-    }
+    Frame { id: m.id, len: m.len, data }
 }
 
 #[test]
@@ -63,24 +59,14 @@ fn every_message_round_trips_bit_exact() {
             assert_eq!(msg.name(), m.name);
             let (back, clamped) = msg.encode_checked();
             assert_eq!(back, f, "{}: raw -> physical -> raw must be exact", m.name);
-            assert!(
-                !clamped.any(),
-                "{}: in-range values reported clamped",
-                m.name
-            );
+            assert!(!clamped.any(), "{}: in-range values reported clamped", m.name);
         }
     }
 }
 
 #[test]
 fn physical_values_survive_within_half_a_step() {
-    let s = SwingState {
-        phi: 0.12345,
-        phid: -0.4321,
-        theta: -1.5,
-        thetad: 1.0,
-        cycle: 7,
-    };
+    let s = SwingState { phi: 0.12345, phid: -0.4321, theta: -1.5, thetad: 1.0, cycle: 7 };
     let d = SwingState::decode(&s.encode()).unwrap();
     // Half a resolution step (from the DBC) plus f32 rounding.
     let tol = |info: &SignalInfo| info.factor as f32 * 0.5 + 1e-6;
@@ -91,35 +77,18 @@ fn physical_values_survive_within_half_a_step() {
     assert!((d.thetad - s.thetad).abs() <= tol(&sig[3]));
     assert_eq!(d.cycle, 7);
 
-    let h = HoistState {
-        l: 23.4567,
-        ld: -1.0005,
-        tension: 412_345.0,
-        brake_open: true,
-        slack: false,
-        cycle: 15,
-    };
+    let h =
+        HoistState { l: 23.4567, ld: -1.0005, tension: 412_345.0, brake_open: true, slack: false, cycle: 15 };
     let d = HoistState::decode(&h.encode()).unwrap();
     assert!((d.l - 23.4567).abs() <= 0.0005 + 1e-5);
-    assert!(
-        (d.tension - 412_300.0).abs() < 1.0,
-        "tension in 100 N steps: {}",
-        d.tension
-    );
+    assert!((d.tension - 412_300.0).abs() < 1.0, "tension in 100 N steps: {}", d.tension);
     assert!(d.brake_open && !d.slack);
 }
 
 #[test]
 fn known_bytes_match_the_dbc_layout() {
     // TrolleyX = 1.000 m -> raw 1000 = 0x3E8 at bit 0; TrolleyXd = -0.001 -> 0xFFFF at bit 20.
-    let f = TrolleyState {
-        x: 1.0,
-        xd: -0.001,
-        xd_ref: 0.0,
-        brake_open: true,
-        cycle: 0xA,
-    }
-    .encode();
+    let f = TrolleyState { x: 1.0, xd: -0.001, xd_ref: 0.0, brake_open: true, cycle: 0xA }.encode();
     assert_eq!(f.id, 0x100);
     assert_eq!(f.len, 8);
     assert_eq!(f.data, [0xE8, 0x03, 0xF0, 0xFF, 0x0F, 0x00, 0x10, 0xA0]);
@@ -127,13 +96,8 @@ fn known_bytes_match_the_dbc_layout() {
 
 #[test]
 fn out_of_range_saturates_and_reports() {
-    let (f, c) = TrolleyState {
-        x: 1.0e6,
-        xd: -1.0e6,
-        xd_ref: f32::INFINITY,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) =
+        TrolleyState { x: 1.0e6, xd: -1.0e6, xd_ref: f32::INFINITY, ..Default::default() }.encode_checked();
     assert_eq!(c.0, 0b111);
     let d = TrolleyState::decode(&f).unwrap();
     assert!((d.x - 524.287).abs() < 1e-3);
@@ -141,35 +105,19 @@ fn out_of_range_saturates_and_reports() {
     assert!((d.xd_ref - 32.767).abs() < 1e-3);
 
     // The DBC range [-1|1] is tighter than the 12-bit field: it is the one that counts.
-    let (f, c) = LeverEcho {
-        hoist: 1.5,
-        trolley: -7.0,
-        gantry: 0.5,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) = LeverEcho { hoist: 1.5, trolley: -7.0, gantry: 0.5, ..Default::default() }.encode_checked();
     assert_eq!(c.count(), 2);
     let d = LeverEcho::decode(&f).unwrap();
     assert_eq!((d.hoist, d.trolley), (1.0, -1.0));
     assert!((d.gantry - 0.5).abs() < 1e-6);
 
     // Integer fields saturate at the DBC max instead of wrapping into neighbours.
-    let (f, c) = InstructorCmd {
-        fault_inject: 0xFFFF,
-        scenario: 3,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) = InstructorCmd { fault_inject: 0xFFFF, scenario: 3, ..Default::default() }.encode_checked();
     assert!(c.any());
     let d = InstructorCmd::decode(&f).unwrap();
     assert_eq!((d.fault_inject, d.scenario), (0x0FFF, 3));
     // Unsigned physical ranges: negative -> 0.
-    let (f, c) = HoistState {
-        l: -3.0,
-        tension: -100.0,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) = HoistState { l: -3.0, tension: -100.0, ..Default::default() }.encode_checked();
     assert_eq!(c.count(), 2);
     let d = HoistState::decode(&f).unwrap();
     assert_eq!((d.l, d.tension), (0.0, 0.0));
@@ -177,21 +125,12 @@ fn out_of_range_saturates_and_reports() {
 
 #[test]
 fn nan_encodes_as_neutral_and_is_reported() {
-    let (f, c) = SwingState {
-        phi: f32::NAN,
-        phid: 0.5,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) = SwingState { phi: f32::NAN, phid: 0.5, ..Default::default() }.encode_checked();
     assert_eq!(c.0, 0b1);
     let d = SwingState::decode(&f).unwrap();
     assert_eq!(d.phi, 0.0);
     assert!((d.phid - 0.5).abs() < 1e-4);
-    let (f, c) = InstructorCmd {
-        wind_mean: f32::NAN,
-        ..Default::default()
-    }
-    .encode_checked();
+    let (f, c) = InstructorCmd { wind_mean: f32::NAN, ..Default::default() }.encode_checked();
     assert!(c.any());
     assert_eq!(InstructorCmd::decode(&f).unwrap().wind_mean, 0.0);
 }
@@ -199,13 +138,7 @@ fn nan_encodes_as_neutral_and_is_reported() {
 #[test]
 fn resolutions_meet_the_requirements() {
     // positions 1 mm, angles 1e-4 rad, speeds 1 mm/s, tension 100 N (issue 3).
-    let motion = [
-        "TrolleyState",
-        "GantryState",
-        "HoistState",
-        "SwingState",
-        "PayloadPos",
-    ];
+    let motion = ["TrolleyState", "GantryState", "HoistState", "SwingState", "PayloadPos"];
     let mut checked = 0;
     for m in MESSAGES.iter().filter(|m| motion.contains(&m.name)) {
         for s in m.signals {
@@ -215,12 +148,7 @@ fn resolutions_meet_the_requirements() {
                 "N" => 100.0,
                 _ => continue,
             };
-            assert!(
-                s.factor <= limit * (1.0 + 1e-9),
-                "{}: factor {} > {limit}",
-                s.name,
-                s.factor
-            );
+            assert!(s.factor <= limit * (1.0 + 1e-9), "{}: factor {} > {limit}", s.name, s.factor);
             checked += 1;
         }
     }
@@ -232,17 +160,9 @@ fn decoders_never_panic_and_check_length_and_id() {
     let mut rng = Rng(99);
     for _ in 0..200_000 {
         let v = rng.next();
-        let id = if v & 1 == 0 {
-            MESSAGES[(v >> 8) as usize % MESSAGES.len()].id
-        } else {
-            (v >> 16) as u16
-        };
+        let id = if v & 1 == 0 { MESSAGES[(v >> 8) as usize % MESSAGES.len()].id } else { (v >> 16) as u16 };
         let len = (rng.next() % 12) as u8; // also > 8: fields are public
-        let f = Frame {
-            id,
-            len,
-            data: rng.next().to_le_bytes(),
-        };
+        let f = Frame { id, len, data: rng.next().to_le_bytes() };
         match (decode_any(&f), message_info(id)) {
             (Err(DecodeError::UnknownId(x)), None) => assert_eq!(x, id),
             (Err(DecodeError::WrongLength { expected, got, .. }), Some(m)) => {
@@ -260,23 +180,11 @@ fn decoders_never_panic_and_check_length_and_id() {
     }
     // Typed decode of another message's frame.
     let f = HostHeartbeat::default().encode();
-    assert_eq!(
-        SwingState::decode(&f),
-        Err(DecodeError::WrongId {
-            expected: 0x103,
-            got: 0x010
-        })
-    );
+    assert_eq!(SwingState::decode(&f), Err(DecodeError::WrongId { expected: 0x103, got: 0x010 }));
     // Undefined enum value.
     let mut f = CtrlStatus::default().encode();
     f.data[0] = 0x0F;
-    assert!(matches!(
-        CtrlStatus::decode(&f),
-        Err(DecodeError::InvalidValue {
-            signal: "CtrlMode",
-            ..
-        })
-    ));
+    assert!(matches!(CtrlStatus::decode(&f), Err(DecodeError::InvalidValue { signal: "CtrlMode", .. })));
 }
 
 #[test]
@@ -303,18 +211,8 @@ fn periods_and_ids_come_from_the_dbc() {
     ids.dedup();
     assert_eq!(ids.len(), MESSAGES.len(), "IDs unique");
     // Host -> cab frames outrank every cab frame on arbitration.
-    let max_host = MESSAGES
-        .iter()
-        .filter(|m| m.from_host)
-        .map(|m| m.id)
-        .max()
-        .unwrap();
-    let min_cab = MESSAGES
-        .iter()
-        .filter(|m| !m.from_host)
-        .map(|m| m.id)
-        .min()
-        .unwrap();
+    let max_host = MESSAGES.iter().filter(|m| m.from_host).map(|m| m.id).max().unwrap();
+    let min_cab = MESSAGES.iter().filter(|m| !m.from_host).map(|m| m.id).min().unwrap();
     assert!(max_host < min_cab);
     // Every host -> cab frame is protected.
     assert!(MESSAGES.iter().filter(|m| m.from_host).all(|m| m.e2e));
