@@ -1,5 +1,5 @@
 //! `host-bridge plot`: time histories of swing angles and rates (as the paper's figures 5–8),
-//! rope tension and cylinder stroke. Text uses an embedded DejaVu font (no system fonts).
+//! rope tension, cylinder stroke and the cab's cue acceleration. Text uses an embedded DejaVu font (no system fonts).
 
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -24,6 +24,8 @@ pub struct Series {
     pub cyl_cmd: Vec<(f64, f64)>,
     #[allow(missing_docs)]
     pub cyl_pos: Vec<(f64, f64)>,
+    /// cab cue acceleration [m/s²] (washout input)
+    pub cue_acc: Vec<(f64, f64)>,
 }
 
 /// Collects the series; time is relative to the first entry.
@@ -43,6 +45,7 @@ pub fn series(entries: &[LogEntry]) -> Series {
             Ok(Msg::CylinderState(m)) => {
                 s.cyl_cmd.push((t, f64::from(m.cmd) * 1000.0));
                 s.cyl_pos.push((t, f64::from(m.pos) * 1000.0));
+                s.cue_acc.push((t, f64::from(m.cue_acc)));
             }
             _ => {}
         }
@@ -73,11 +76,11 @@ pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), String> {
         .filter_map(|v| v.last().map(|p| p.0))
         .fold(0.0f64, f64::max)
         .max(1e-3);
-    let root = BitMapBackend::new(out, (1200, 1000)).into_drawing_area();
+    let root = BitMapBackend::new(out, (1200, 1200)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let panels = root.split_evenly((4, 1));
+    let panels = root.split_evenly((5, 1));
     type Curves<'a> = Vec<(&'a [(f64, f64)], RGBColor, &'a str)>;
-    let spec: [(&str, &str, Curves); 4] = [
+    let spec: [(&str, &str, Curves); 5] = [
         (
             "Swing angles",
             "rad",
@@ -90,6 +93,7 @@ pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), String> {
             "mm",
             vec![(&s.cyl_cmd, MAGENTA, "command"), (&s.cyl_pos, GREEN, "position")],
         ),
+        ("Cab cue acceleration", "m/s^2", vec![(&s.cue_acc, BLACK, "cue (washout input)")]),
     ];
     for (area, (title, unit, curves)) in panels.iter().zip(spec) {
         let sets: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.0).collect();
