@@ -1,0 +1,210 @@
+//! Runs the `model` bin on QEMU's mps2-an386 Cortex-M4F and checks it against the host:
+//! the f32 state bit-identical at every 100th tick, the whole output equal to
+//! `expected/model.txt`, and the instruction budget of one RK4 step.
+//!
+//! Skips (printing `SKIPPED`) when `qemu-system-arm` is not installed, unless
+//! `HIL_QEMU_REQUIRED=1` (CI sets it), then it fails. `HIL_QEMU_BLESS=1` rewrites the
+//! expected file from this run instead of comparing (the bit and budget checks still run).
+
+use hil_tests_qemu::{paper_case_model, state_line, StateLine, PRINT_EVERY, RK4_STEP_BUDGET, TICKS};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const TARGET: &str = "thumbv7em-none-eabihf";
+/// `-icount shift=0`: one guest instruction = 1 ns of virtual time, so SysTick counts
+/// instructions deterministically.
+const QEMU_ARGS: &[&str] = &[
+    "-M",
+    "mps2-an386",
+    "-cpu",
+    "cortex-m4",
+    "-icount",
+    "shift=0",
+    "-semihosting-config",
+    "enable=on,target=native",
+    "-nographic",
+    "-monitor",
+    "none",
+    "-serial",
+    "none",
+];
+const QEMU_TIMEOUT: Duration = Duration::from_secs(120);
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("workspace root")
+}
+
+fn qemu_available() -> bool {
+    Command::new("qemu-system-arm")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Builds `bin` for the Cortex-M4F in a target directory of its own (the outer `cargo test`
+/// may hold the lock on the usual one) and returns the ELF.
+fn build_target_bin(bin: &str) -> PathBuf {
+    let target_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("qemu-build");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(workspace_root())
+        .args(["build", "-q", "-p", "hil-tests-qemu", "--release", "--target", TARGET, "--bin", bin])
+        .arg("--target-dir")
+        .arg(&target_dir)
+        .status()
+        .expect("run cargo build");
+    assert!(status.success(), "cargo build of the {TARGET} bin `{bin}` failed");
+    target_dir.join(TARGET).join("release").join(bin)
+}
+
+/// Runs the ELF under QEMU; returns (exit status success, stdout).
+fn run_qemu(elf: &Path) -> (bool, String) {
+    let mut child = Command::new("qemu-system-arm")
+        .args(QEMU_ARGS)
+        .arg("-kernel")
+        .arg(elf)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start qemu-system-arm");
+    let mut stdout = child.stdout.take().expect("piped stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        stdout.read_to_string(&mut s).map(|_| s)
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().expect("wait for qemu") {
+            break st;
+        }
+        if start.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("qemu-system-arm did not finish within {QEMU_TIMEOUT:?} (a hang on the target?)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let out = reader.join().expect("reader thread").expect("qemu stdout is UTF-8");
+    (status.success(), out)
+}
+
+fn parse_state_line(line: &str) -> Option<StateLine> {
+    let mut it = line.strip_prefix("tick ")?.split(' ');
+    let tick = it.next()?.parse().ok()?;
+    let mut bits = [0u32; 10];
+    for b in bits.iter_mut() {
+        *b = u32::from_str_radix(it.next()?, 16).ok()?;
+    }
+    it.next().is_none().then_some(StateLine { tick, bits })
+}
+
+/// The same run on the host: the lines the target must print.
+fn host_state_lines() -> Vec<StateLine> {
+    let (mut model, inputs) = paper_case_model();
+    let mut lines = vec![state_line(0, &model.state().to_array())];
+    while model.tick() < TICKS {
+        model.step(&inputs).expect("paper case steps without a fault");
+        if model.tick() % PRINT_EVERY == 0 {
+            lines.push(state_line(model.tick(), &model.state().to_array()));
+        }
+    }
+    lines
+}
+
+/// The numbers after `key` on the line that starts with `prefix`.
+fn field(out: &str, prefix: &str, key: &str) -> u64 {
+    let line = out.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no `{prefix}` line"));
+    let rest = line.split(key).nth(1).unwrap_or_else(|| panic!("no `{key}` in `{line}`"));
+    rest.split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("bad `{key}` in `{line}`"))
+}
+
+fn llvm_size(elf: &Path) -> Option<String> {
+    let sysroot = Command::new("rustc").args(["--print", "sysroot"]).output().ok()?;
+    let sysroot = String::from_utf8(sysroot.stdout).ok()?;
+    let tool = Path::new(sysroot.trim()).join("lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-size");
+    let out = Command::new(tool).arg(elf).output().ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+#[test]
+fn model_on_cortex_m4f_matches_host_bit_for_bit() {
+    if !qemu_available() {
+        if std::env::var("HIL_QEMU_REQUIRED").is_ok_and(|v| v == "1") {
+            panic!("qemu-system-arm not found and HIL_QEMU_REQUIRED=1 (apt-get install qemu-system-arm)");
+        }
+        println!("SKIPPED: qemu-system-arm not found; install it (apt-get install qemu-system-arm) to run the on-target test");
+        return;
+    }
+    let elf = build_target_bin("model");
+    let (ok, out) = run_qemu(&elf);
+    print!("{out}");
+    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("expected/model.txt");
+    if std::env::var("HIL_QEMU_BLESS").is_ok_and(|v| v == "1") {
+        std::fs::write(&expected_path, &out).expect("write expected/model.txt");
+        println!("blessed {}", expected_path.display());
+    }
+    assert!(ok, "the target run exited with failure (panic or model fault); output above");
+
+    // 1. Bit-identical state at every 100th tick.
+    let target: Vec<StateLine> = out
+        .lines()
+        .filter(|l| l.starts_with("tick "))
+        .map(|l| parse_state_line(l).unwrap_or_else(|| panic!("malformed state line `{l}`")))
+        .collect();
+    let host = host_state_lines();
+    assert_eq!(host.len() as u64, TICKS / PRINT_EVERY + 1);
+    for (h, t) in host.iter().zip(&target) {
+        assert_eq!(h, t, "target state differs from the host f32 build at tick {}", h.tick);
+    }
+    assert_eq!(target.len(), host.len(), "target printed {} state lines, host {}", target.len(), host.len());
+
+    // 2. SysTick counts instructions: the known loop must come out exact.
+    let insns = field(&out, "calibration loop", "loop");
+    let counts = field(&out, "calibration loop", "=");
+    let per = field(&out, "rk4 step insns", "resolution");
+    assert!(
+        counts > 0 && insns == counts * per,
+        "SysTick calibration not exact: {insns} insns in {counts} counts"
+    );
+
+    // 3. The budget, mean and worst case.
+    let steps = field(&out, "rk4 step insns", "steps");
+    let mean = field(&out, "rk4 step insns", "mean");
+    let max = field(&out, "rk4 step insns", "max");
+    assert_eq!(steps, TICKS);
+    assert!(
+        mean <= RK4_STEP_BUDGET as u64,
+        "mean {mean} instructions per RK4 step over the budget {RK4_STEP_BUDGET}"
+    );
+    assert!(
+        max <= RK4_STEP_BUDGET as u64,
+        "worst RK4 step {max} instructions over the budget {RK4_STEP_BUDGET}"
+    );
+
+    // 4. Flash and RAM of the image, beside the counts.
+    if let Some(size) = llvm_size(&elf) {
+        print!("llvm-size:\n{size}");
+    }
+
+    // 5. The whole output against the checked-in file (RTIC's way); blessing writes it first
+    //    and the checks above still have to pass.
+    let expected = std::fs::read_to_string(&expected_path).unwrap_or_else(|e| {
+        panic!("{}: {e} (bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)", expected_path.display())
+    });
+    if expected != out {
+        let first = expected.lines().zip(out.lines()).position(|(a, b)| a != b);
+        panic!(
+            "output differs from {} (first differing line {:?}; if the change is intended, bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)",
+            expected_path.display(),
+            first.map(|i| i + 1)
+        );
+    }
+}
