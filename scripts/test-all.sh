@@ -27,6 +27,10 @@ cargo clippy -p firmware --target thumbv7em-none-eabihf --release --locked -- -D
 step "firmware: board image size (flash <= 128 KiB, static RAM <= 32 KiB)"
 bash firmware/check-size.sh
 
+# --- qemu ---
+step "hil-tests-qemu: model on the Cortex-M4F under QEMU, bit-compared with the host, instruction budget"
+HIL_QEMU_REQUIRED="${CI:+1}" cargo test -p hil-tests-qemu --locked -- --nocapture
+
 # --- protocol/host-bridge ---
 step "protocol: worst-case bus load from the DBC (<= 30 % at 500 kbit/s)"
 cargo test -p protocol --test bus_load --locked -- --nocapture
