@@ -205,6 +205,8 @@ fn run(
             can.send(&f).map_err(|e| format!("{iface}: send heartbeat: {e}"))?;
             if let Some(w) = rec.as_mut() {
                 let _ = writeln!(w, "{}", format_line(now(), iface, &f));
+                // Flush every heartbeat: a killed bridge loses at most 100 ms of recording.
+                w.flush().map_err(|e| format!("recording: {e}"))?;
             }
             next_hb += hb_period;
         }

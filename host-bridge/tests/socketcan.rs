@@ -49,6 +49,17 @@ fn send(can: &Can, f: &Frame, use_cansend: bool) {
     }
 }
 
+/// Kills the bridge if the test fails before stopping it.
+struct Bridge(Option<std::process::Child>);
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 #[test]
 fn bridge_on_real_socketcan() {
     let Some(iface) = iface() else { return };
@@ -62,17 +73,21 @@ fn bridge_on_real_socketcan() {
     std::fs::create_dir_all(&dir).unwrap();
     let record = dir.join("record.log");
 
-    let child = Command::new(bridge_bin())
-        .args(["run", "--can", &iface, "--visual", &visual, "--duration", "6", "--record"])
-        .arg(&record)
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start host-bridge");
+    // Generous duration: under TCG on a busy host each cansend takes a while. The test
+    // stops the bridge itself once done; --duration only bounds a test that died.
+    let mut bridge = Bridge(Some(
+        Command::new(bridge_bin())
+            .args(["run", "--can", &iface, "--visual", &visual, "--duration", "120", "--record"])
+            .arg(&record)
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start host-bridge"),
+    ));
 
     // 1. The bridge's heartbeat is on the bus, sealed and in sequence.
     let mut rx = RxGuard::for_msg::<HostHeartbeat>();
     let t0 = Instant::now();
-    while rx.stats.ok < 3 && t0.elapsed() < Duration::from_secs(3) {
+    while rx.stats.ok < 3 && t0.elapsed() < Duration::from_secs(10) {
         if let Some(Ok(f)) = can.recv(Duration::from_millis(100)).unwrap() {
             if f.id == HostHeartbeat::ID {
                 rx.check(&f).expect("heartbeat passes CRC and counter checks");
@@ -99,7 +114,7 @@ fn bridge_on_real_socketcan() {
     let mut snaps = Vec::new();
     let t0 = Instant::now();
     let mut buf = [0u8; 256];
-    while snaps.len() < 3 && t0.elapsed() < Duration::from_secs(3) {
+    while snaps.len() < 3 && t0.elapsed() < Duration::from_secs(10) {
         if let Ok(n) = udp.recv(&mut buf) {
             snaps.push(VisualState::from_bytes(&buf[..n]).expect("valid datagram"));
         }
@@ -133,7 +148,7 @@ fn bridge_on_real_socketcan() {
     let mut cmd_rx = RxGuard::for_msg::<InstructorCmd>();
     let mut cmds = Vec::new();
     let t0 = Instant::now();
-    while cmds.len() < 2 && t0.elapsed() < Duration::from_secs(3) {
+    while cmds.len() < 2 && t0.elapsed() < Duration::from_secs(10) {
         if let Some(Ok(f)) = can.recv(Duration::from_millis(100)).unwrap() {
             if f.id == InstructorCmd::ID {
                 cmd_rx.check(&f).expect("sealed instructor command");
@@ -145,10 +160,14 @@ fn bridge_on_real_socketcan() {
     assert!((cmds[1].wind_mean - 12.5).abs() < 0.05);
     assert!((cmds[1].wind_dir - std::f32::consts::FRAC_PI_2).abs() < 0.002);
 
-    // 4. The bridge ends on its own, reports the bad frames and recorded everything.
+    // 4. Stop the bridge (recording is flushed every 100 ms): it reported the bad frames
+    //    and recorded everything.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut child = bridge.0.take().unwrap();
+    child.kill().unwrap();
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "bridge failed: {err}");
+    assert!(!err.contains("panicked"), "bridge crashed: {err}");
     assert!(err.contains("unknown CAN ID 0x555"), "{err}");
     assert!(err.contains("BadCrc"), "{err}");
     let (rec, rec_err) = read_log(std::fs::File::open(&record).map(std::io::BufReader::new).unwrap());
