@@ -2,9 +2,11 @@
 //!
 //! Tick order: CAN in → inputs → levers → interlocks and safety → drive references and
 //! brakes → one model-core f32 RK4 step → cue and cylinder command → outputs → CAN out →
-//! timing and watchdog. The model's tension and positions are the crane logic's sensors.
+//! timing and watchdog. The cue step runs the cab vibration model, then the cue (by default
+//! the [`Washout`]). The model's tension and positions are the crane logic's sensors.
 
-use crate::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder, NeutralCue};
+use crate::cueing::{Washout, WashoutParams};
+use crate::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder};
 use crate::drives::{Brake, Command, Drive};
 use crate::interlocks::{Overload, WindGuard};
 use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
@@ -15,7 +17,9 @@ use crate::safety::{self, Safety, State as Mode};
 use crate::zones::{self, Zone};
 use embedded_can::nb::Can;
 use embedded_hal::pwm::SetDutyCycle;
-use model_core::{Effective, Inputs, Model, ParamError, Params, State, Wind};
+use model_core::{
+    Effective, Inputs, Model, ParamError, Params, State, Vibration, VibrationInput, VibrationParams, Wind,
+};
 use protocol::{alarm, fault, inject, Frame};
 
 /// Model steps between gust updates (the gust filter runs at 100 Hz).
@@ -24,6 +28,8 @@ pub const WIND_DIVIDER: u64 = 10;
 pub const MISSED_TICK_US: u32 = 1500;
 /// Tick period [µs].
 pub const TICK_US: u32 = 1000;
+/// XOR'ed into `Config::wind_seed` for the vibration model's roughness stream.
+pub const VIBRATION_SEED: u64 = 0x5EA7_C0DE;
 /// Mean wind the anemometer reports while `inject::WIND_SENSOR` is set [m/s].
 pub const INJECT_WIND: f32 = 30.0;
 /// Load-cell gain while `inject::OVERLOAD_SENSOR` is set.
@@ -188,7 +194,7 @@ pub struct Snapshot {
 }
 
 /// The cab controller over the hardware of board `B`, with motion cue `C`.
-pub struct Controller<B: Board, C: Cue = NeutralCue> {
+pub struct Controller<B: Board, C: Cue = Washout> {
     io: Io<B>,
     cfg: Config,
     lim: Limits,
@@ -202,6 +208,7 @@ pub struct Controller<B: Board, C: Cue = NeutralCue> {
     overload: Overload,
     wind_guard: WindGuard,
     cylinder: Cylinder,
+    vibration: Vibration<f32>,
     cue: C,
     link: Link,
     tick: u64,
@@ -213,10 +220,11 @@ pub struct Controller<B: Board, C: Cue = NeutralCue> {
     counters: Counters,
 }
 
-impl<B: Board> Controller<B, NeutralCue> {
-    /// A controller with the neutral placeholder cue. Fails only on an invalid parameter set.
+impl<B: Board> Controller<B, Washout> {
+    /// A controller with the default washout cue. Fails only on an invalid parameter set.
     pub fn new(cfg: Config, io: Io<B>) -> Result<Self, ParamError> {
-        Self::with_cue(cfg, io, NeutralCue)
+        let lim = Limits::from_params(&cfg.params);
+        Self::with_cue(cfg, io, Washout::new(WashoutParams::for_cylinder(&lim.cylinder)))
     }
 }
 
@@ -247,6 +255,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             overload: Overload::new(tension / lim.g - lim.spreader_mass),
             wind_guard: WindGuard::default(),
             cylinder: Cylinder::new(lim.cylinder),
+            vibration: Vibration::new(vibration_params(&cfg.params), cfg.wind_seed ^ VIBRATION_SEED),
             cue,
             link: Link::new(lim.heartbeat_timeout_ticks),
             tick: 0,
@@ -423,10 +432,22 @@ impl<B: Board, C: Cue> Controller<B, C> {
 
         // Cue and cylinder.
         let st = *self.model.state();
+        let acc = out.map_or([0.0; 5], |o| o.acc);
+        let cab_acc = self.vibration.step(&VibrationInput {
+            x: st.x(),
+            xd: st.xd(),
+            xdd: acc[0],
+            y: st.y(),
+            yd: st.yd(),
+            ydd: acc[1],
+            tension: tension_now,
+        });
         let cue_in = CueInput {
             tension: tension_now,
-            acc: out.map_or([0.0; 5], |o| o.acc),
+            acc,
             speed: [st.xd(), st.yd()],
+            pos: [st.x(), st.y()],
+            cab_acc,
         };
         let cue_target = self.cue.target(&cue_in);
         let running = matches!(state, Mode::Ready | Mode::Running);
@@ -631,6 +652,10 @@ impl<B: Board, C: Cue> Controller<B, C> {
     pub fn io_mut(&mut self) -> &mut Io<B> {
         &mut self.io
     }
+    /// The cab vibration model.
+    pub fn vibration(&self) -> &Vibration<f32> {
+        &self.vibration
+    }
     /// The motion cue.
     pub fn cue(&self) -> &C {
         &self.cue
@@ -643,6 +668,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
     pub fn into_io(self) -> Io<B> {
         self.io
     }
+}
+
+/// The vibration model's defaults with the legs and the outreach tip of this crane.
+pub fn vibration_params(p: &Params) -> VibrationParams {
+    VibrationParams { x_tip: p.structure.x_max, ..VibrationParams::default() }
 }
 
 fn empty_snapshot() -> Snapshot {

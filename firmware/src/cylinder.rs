@@ -16,6 +16,10 @@ pub struct CueInput {
     pub acc: [f32; 5],
     /// Trolley and gantry speeds [m/s].
     pub speed: [f32; 2],
+    /// Trolley x and gantry y [m].
+    pub pos: [f32; 2],
+    /// Cab vertical acceleration from model-core's vibration model [m/s², + up].
+    pub cab_acc: f32,
 }
 
 /// A motion cue: turns the crane's motion into a cylinder position target [m from neutral].
@@ -31,7 +35,7 @@ pub trait Cue {
     fn reset(&mut self) {}
 }
 
-/// Placeholder cue: the seat stays at neutral.
+/// Placeholder cue: the seat stays at neutral (the default is [`crate::cueing::Washout`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NeutralCue;
 

@@ -15,6 +15,7 @@
 //! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
 //! | [`interlocks`] | overload and wind supervision |
 //! | [`safety`] | the state machine, e-stop debounce, latched faults, reset, overrun count |
+//! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
 //! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
 //! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
 //! | [`controller`] | [`Controller::tick`] and the [`Snapshot`] of its state |
@@ -27,6 +28,7 @@
 #![warn(missing_docs)]
 
 pub mod controller;
+pub mod cueing;
 pub mod cylinder;
 pub mod drives;
 pub mod interlocks;

@@ -16,6 +16,7 @@ pub mod params;
 pub mod presets;
 pub mod real;
 pub mod state;
+pub mod vibration;
 pub mod wind;
 
 pub use coefficients::Coefficients;
@@ -25,4 +26,5 @@ pub use model::{Effective, Model, Outputs, DT};
 pub use params::{ParamError, Params};
 pub use real::Real;
 pub use state::State;
+pub use vibration::{Vibration, VibrationInput, VibrationParams};
 pub use wind::{GustParams, Gusts, Rng, Wind};
