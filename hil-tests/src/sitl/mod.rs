@@ -1,5 +1,6 @@
 //! The SITL runner: the rig, the scripted trainee, the cycle, scenario files, recording.
 
+pub mod compare;
 pub mod cycle;
 pub mod job;
 pub mod operator;

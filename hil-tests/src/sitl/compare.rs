@@ -1,0 +1,82 @@
+//! The f32 Controller against an f64 model run on the same drive references.
+//!
+//! The Controller does not expose the exact `model_core::Inputs` it stepped with, so they
+//! are rebuilt from the Snapshot: a mechanism whose brake is open was in motor mode with the
+//! drive's n0, otherwise braking; the wind is the velocity given to the model. This is exact
+//! for the Controller as written (drives.rs returns `Motor { n0 }` iff the brake is open),
+//! except while frozen (no step at all), which the comparison rejects.
+
+use firmware::Snapshot;
+use model_core::{Inputs, Mode, Model, Params, State};
+
+/// The model inputs of the step the Controller just took, widened to f64.
+pub fn inputs_of(s: &Snapshot) -> Inputs<f64> {
+    let m = |i: usize| {
+        if s.brake_open[i] {
+            Mode::Motor { n0: f64::from(s.n0[i]) }
+        } else {
+            Mode::Braking
+        }
+    };
+    Inputs { hoist: m(0), trolley: m(1), gantry: m(2), wind: [f64::from(s.wind[0]), f64::from(s.wind[1])] }
+}
+
+/// Largest differences seen so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Divergence {
+    /// Positions x, y, l [m].
+    pub pos: f64,
+    /// Angles φ, θ [rad].
+    pub angle: f64,
+    /// Tick of the largest position difference.
+    pub pos_tick: u64,
+    /// Tick of the largest angle difference.
+    pub angle_tick: u64,
+    /// Steps compared.
+    pub steps: u64,
+}
+
+/// The f64 shadow model.
+pub struct Shadow {
+    model: Model<f64>,
+    /// Differences.
+    pub div: Divergence,
+    /// Steps the f64 model refused (a fault the f32 one did not have, or vice versa).
+    pub faults: u64,
+}
+
+impl Shadow {
+    /// A shadow of a Controller with these parameters and initial state.
+    pub fn new(params: Params, initial: &State<f32>) -> Result<Shadow, model_core::ParamError> {
+        let a = initial.to_array().map(f64::from);
+        Ok(Shadow { model: Model::new(params, State::from_array(a))?, div: Divergence::default(), faults: 0 })
+    }
+
+    /// Steps with the Controller's last inputs and compares the states.
+    pub fn follow(&mut self, s: &Snapshot) {
+        if s.frozen {
+            return;
+        }
+        if self.model.step(&inputs_of(s)).is_err() {
+            self.faults += 1;
+        }
+        let a = self.model.state().to_array();
+        let b = s.model.map(f64::from);
+        let d = &mut self.div;
+        d.steps += 1;
+        for i in [0, 2, 4] {
+            let e = (a[i] - b[i]).abs();
+            if e > d.pos {
+                d.pos = e;
+                d.pos_tick = s.tick;
+            }
+        }
+        for i in [6, 8] {
+            let e = (a[i] - b[i]).abs();
+            if e > d.angle {
+                d.angle = e;
+                d.angle_tick = s.tick;
+            }
+        }
+    }
+}
