@@ -46,10 +46,11 @@ pub struct VibrationParams {
     /// Gantry-rail joint spacing [m] (18).
     pub gantry_joint: f64,
     /// Velocity kick per joint per m/s of travel speed [m/s per m/s] (assumed 0.02 trolley,
-    /// 0.004 gantry into the structure).
+    /// 0.02 gantry into the structure).
     pub trolley_kick: f64,
     pub gantry_kick: f64,
-    /// Roughness: rms forcing per m/s of travel speed [m/s² per m/s] (assumed 0.3) and the
+    /// Roughness: rms forcing per m/s of travel speed [m/s² per m/s] (assumed 0.1: well-kept rails,
+    /// the joints dominate) and the
     /// low-pass corner of its white noise [Hz] (assumed 15).
     pub roughness: f64,
     pub roughness_hz: f64,
@@ -74,8 +75,8 @@ impl Default for VibrationParams {
             trolley_wheelbase: 4.0,
             gantry_joint: 18.0,
             trolley_kick: 0.02,
-            gantry_kick: 0.004,
-            roughness: 0.3,
+            gantry_kick: 0.02,
+            roughness: 0.1,
             roughness_hz: 15.0,
             jolt: 0.3,
             update_every: 16,
@@ -244,7 +245,8 @@ impl<T: Real> Vibration<T> {
             slope: T::from_f64((p.f_legs - p.f_tip) / span),
             zeta: T::from_f64(p.zeta),
             wheelbase: T::from_f64(p.trolley_wheelbase),
-            spacing: [p.trolley_joint, p.trolley_joint, p.gantry_joint].map(|s| T::from_f64(s.abs().max(0.1))),
+            spacing: [p.trolley_joint, p.trolley_joint, p.gantry_joint]
+                .map(|s| T::from_f64(s.abs().max(0.1))),
             kick: [T::from_f64(p.trolley_kick), T::from_f64(p.gantry_kick)],
             roughness: T::from_f64(p.roughness),
             jolt: T::from_f64(p.jolt),
@@ -317,7 +319,8 @@ impl<T: Real> Vibration<T> {
         let n_g = T::from_i32(i32::from(hit[2]));
 
         // Uniform in [-√3, √3): unit variance from one draw.
-        let r = T::from_i32((self.rng.next_u32() >> 8) as i32) * T::from_f64(2.0 * 1.732_050_8 / 16_777_216.0)
+        let r = T::from_i32((self.rng.next_u32() >> 8) as i32)
+            * T::from_f64(2.0 * 1.732_050_8 / 16_777_216.0)
             - T::from_f64(1.732_050_8);
         self.rough = c.rough_a * self.rough + c.rough_b * r;
         let jolt = c.jolt * (xdd + ydd);
