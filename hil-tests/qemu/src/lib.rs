@@ -48,5 +48,7 @@ pub fn paper_case_model() -> (Model<f32>, Inputs<f32>) {
     }
 }
 
+pub mod emu;
+
 #[cfg(target_os = "none")]
 pub mod target;

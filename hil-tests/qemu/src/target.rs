@@ -147,3 +147,16 @@ impl Stats {
         self.n += 1;
     }
 }
+
+extern "C" {
+    fn DefaultHandler();
+}
+
+/// The device interrupt vectors. The `firmware` dependency brings the STM32 PAC into the
+/// graph, which switches on cortex-m-rt's `device` feature: cortex-m-rt then expects the
+/// device crate to supply `__INTERRUPTS`. This image is for mps2-an386 (32 external IRQs,
+/// none enabled), so every entry is cortex-m-rt's `DefaultHandler`.
+#[link_section = ".vector_table.interrupts"]
+#[no_mangle]
+#[used]
+pub static __INTERRUPTS: [unsafe extern "C" fn(); 32] = [DefaultHandler; 32];

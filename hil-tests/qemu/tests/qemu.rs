@@ -109,7 +109,7 @@ fn host_state_lines() -> Vec<StateLine> {
     let mut lines = vec![state_line(0, &model.state().to_array())];
     while model.tick() < TICKS {
         model.step(&inputs).expect("paper case steps without a fault");
-        if model.tick() % PRINT_EVERY == 0 {
+        if model.tick().is_multiple_of(PRINT_EVERY) {
             lines.push(state_line(model.tick(), &model.state().to_array()));
         }
     }
@@ -134,23 +134,104 @@ fn llvm_size(elf: &Path) -> Option<String> {
     out.status.success().then(|| String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
-#[test]
-fn model_on_cortex_m4f_matches_host_bit_for_bit() {
-    if !qemu_available() {
-        if std::env::var("HIL_QEMU_REQUIRED").is_ok_and(|v| v == "1") {
-            panic!("qemu-system-arm not found and HIL_QEMU_REQUIRED=1 (apt-get install qemu-system-arm)");
-        }
-        println!("SKIPPED: qemu-system-arm not found; install it (apt-get install qemu-system-arm) to run the on-target test");
-        return;
+/// False (after printing SKIPPED) when QEMU is missing and not required.
+fn qemu_or_skip() -> bool {
+    if qemu_available() {
+        return true;
     }
-    let elf = build_target_bin("model");
+    if std::env::var("HIL_QEMU_REQUIRED").is_ok_and(|v| v == "1") {
+        panic!("qemu-system-arm not found and HIL_QEMU_REQUIRED=1 (apt-get install qemu-system-arm)");
+    }
+    println!("SKIPPED: qemu-system-arm not found; install it (apt-get install qemu-system-arm) to run the on-target test");
+    false
+}
+
+/// Builds and runs `bin`, prints its output, blesses `expected/<bin>.txt` if asked.
+fn run_bin(bin: &str) -> (PathBuf, bool, String, PathBuf) {
+    let elf = build_target_bin(bin);
     let (ok, out) = run_qemu(&elf);
     print!("{out}");
-    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("expected/model.txt");
+    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("expected/{bin}.txt"));
     if std::env::var("HIL_QEMU_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&expected_path, &out).expect("write expected/model.txt");
+        std::fs::write(&expected_path, &out).expect("write the expected file");
         println!("blessed {}", expected_path.display());
     }
+    (elf, ok, out, expected_path)
+}
+
+fn check_expected(expected_path: &Path, out: &str) {
+    let expected = std::fs::read_to_string(expected_path).unwrap_or_else(|e| {
+        panic!("{}: {e} (bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)", expected_path.display())
+    });
+    if expected != out {
+        let first = expected.lines().zip(out.lines()).position(|(a, b)| a != b);
+        panic!(
+            "output differs from {} (first differing line {:?}; if the change is intended, bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)",
+            expected_path.display(),
+            first.map(|i| i + 1)
+        );
+    }
+}
+
+fn check_calibration(out: &str, line: &str) {
+    let insns = field(out, "calibration loop", "loop");
+    let counts = field(out, "calibration loop", "=");
+    let per = field(out, line, "resolution");
+    assert!(
+        counts > 0 && insns == counts * per,
+        "SysTick calibration not exact: {insns} insns in {counts} counts"
+    );
+}
+
+#[test]
+fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
+    use hil_tests_qemu::emu::{
+        scripted_controller, scripted_tick, ControllerLine, CONTROLLER_TICKS, TICK_BUDGET,
+    };
+    if !qemu_or_skip() {
+        return;
+    }
+    let (elf, ok, out, expected_path) = run_bin("controller");
+    assert!(ok, "the target run exited with failure; output above");
+
+    let mut c = scripted_controller();
+    let mut host = vec![ControllerLine::of(&c).to_string()];
+    while c.ticks() < CONTROLLER_TICKS {
+        scripted_tick(&mut c);
+        if c.ticks().is_multiple_of(PRINT_EVERY) {
+            host.push(ControllerLine::of(&c).to_string());
+        }
+    }
+    let target: Vec<&str> = out.lines().filter(|l| l.starts_with("tick ")).collect();
+    for (h, t) in host.iter().zip(&target) {
+        assert_eq!(h, t, "target Controller differs from the host build");
+    }
+    assert_eq!(target.len(), host.len(), "target printed {} state lines, host {}", target.len(), host.len());
+    // The script really moves the crane: the trolley travelled and the rope shortened.
+    let end = c.model().state();
+    assert!(end.x() > 1.0 && end.l() < 19.5, "scripted move did not move the crane: {end:?}");
+
+    check_calibration(&out, "full-tick insns");
+    assert_eq!(field(&out, "full-tick insns", "ticks"), CONTROLLER_TICKS);
+    assert_eq!(field(&out, "counters", "model_faults"), 0);
+    if let Some(size) = llvm_size(&elf) {
+        print!("llvm-size:\n{size}");
+    }
+    let mean = field(&out, "full-tick insns", "mean");
+    let max = field(&out, "full-tick insns", "max");
+    assert!(
+        max <= TICK_BUDGET as u64,
+        "worst full tick {max} instructions (mean {mean}) over the budget {TICK_BUDGET}"
+    );
+    check_expected(&expected_path, &out);
+}
+
+#[test]
+fn model_on_cortex_m4f_matches_host_bit_for_bit() {
+    if !qemu_or_skip() {
+        return;
+    }
+    let (elf, ok, out, expected_path) = run_bin("model");
     assert!(ok, "the target run exited with failure (panic or model fault); output above");
 
     // 1. Bit-identical state at every 100th tick.
@@ -167,13 +248,7 @@ fn model_on_cortex_m4f_matches_host_bit_for_bit() {
     assert_eq!(target.len(), host.len(), "target printed {} state lines, host {}", target.len(), host.len());
 
     // 2. SysTick counts instructions: the known loop must come out exact.
-    let insns = field(&out, "calibration loop", "loop");
-    let counts = field(&out, "calibration loop", "=");
-    let per = field(&out, "rk4 step insns", "resolution");
-    assert!(
-        counts > 0 && insns == counts * per,
-        "SysTick calibration not exact: {insns} insns in {counts} counts"
-    );
+    check_calibration(&out, "rk4 step insns");
 
     // 3. The budget, mean and worst case.
     let steps = field(&out, "rk4 step insns", "steps");
@@ -194,17 +269,6 @@ fn model_on_cortex_m4f_matches_host_bit_for_bit() {
         print!("llvm-size:\n{size}");
     }
 
-    // 5. The whole output against the checked-in file (RTIC's way); blessing writes it first
-    //    and the checks above still have to pass.
-    let expected = std::fs::read_to_string(&expected_path).unwrap_or_else(|e| {
-        panic!("{}: {e} (bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)", expected_path.display())
-    });
-    if expected != out {
-        let first = expected.lines().zip(out.lines()).position(|(a, b)| a != b);
-        panic!(
-            "output differs from {} (first differing line {:?}; if the change is intended, bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)",
-            expected_path.display(),
-            first.map(|i| i + 1)
-        );
-    }
+    // 5. The whole output against the checked-in file (RTIC's way).
+    check_expected(&expected_path, &out);
 }

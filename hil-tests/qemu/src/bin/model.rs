@@ -47,7 +47,7 @@ mod mcu {
                 break;
             }
             stats.add(target::elapsed(t0, t1) * per_count);
-            if model.tick() % PRINT_EVERY == 0 {
+            if model.tick().is_multiple_of(PRINT_EVERY) {
                 print_state(&model);
             }
         }

@@ -1,0 +1,255 @@
+//! A no_std emulated [`Board`] for the Controller run on QEMU and on the host: a scripted
+//! lever sequence, fixed healthy inputs, a silent CAN bus, a tick-driven clock. Everything is
+//! a pure function of the tick count, so host and target see the same inputs.
+
+use core::convert::Infallible;
+use firmware::io::{Board, CylinderFeedback, Io, LeverAdc, Watchdog};
+use firmware::levers::AxisConfig;
+use firmware::{Config, Controller};
+
+/// Ticks of the scripted Controller run (the first 10 s of a crane move).
+pub const CONTROLLER_TICKS: u64 = 10_000;
+/// Cortex-M4F instructions one full Controller tick may take, worst case (issue 6).
+pub const TICK_BUDGET: u32 = 6_000;
+
+/// Lever positions (−1…1: hoist, trolley, gantry) at `tick` of the script: reset pressed
+/// 0.1–0.2 s; from 1 s the trolley lever goes to 80 % over 1 s and holds; hoisting at 50 %
+/// from 2 s to 4 s; from 7 s the trolley lever comes back to zero over 1 s.
+pub fn script_levers(tick: u64) -> [f32; 3] {
+    let t = tick as i64;
+    let ramp = |from: i64, to: i64| -> f32 { ((t - from).clamp(0, to - from) as f32) / ((to - from) as f32) };
+    let trolley = 0.8 * (ramp(1_000, 2_000) - ramp(7_000, 8_000));
+    let hoist = if (2_000..4_000).contains(&t) { 0.5 } else { 0.0 };
+    [hoist, trolley, 0.0]
+}
+
+/// Reset button of the script.
+pub fn script_reset(tick: u64) -> bool {
+    (100..200).contains(&tick)
+}
+
+/// ADC counts for lever position `p` under calibration `c` (integer, deterministic).
+pub fn lever_counts(c: &AxisConfig, p: f32) -> u16 {
+    let p = p.clamp(-1.0, 1.0);
+    let span = if p >= 0.0 { c.raw_max - c.raw_zero } else { c.raw_zero - c.raw_min } as f32;
+    let v = c.raw_zero as f32 + p * span;
+    (v + 0.5) as u16
+}
+
+/// The emulated hardware; `tick` is advanced by the runner before each Controller tick.
+pub struct Emu;
+
+/// Shared tick counter the pieces read (single-threaded use only).
+static mut TICK: u64 = 0;
+
+fn tick() -> u64 {
+    // SAFETY: single-threaded runs; written only by `set_tick` between Controller ticks.
+    unsafe { core::ptr::addr_of!(TICK).read() }
+}
+
+/// Sets the tick the emulated inputs show.
+pub fn set_tick(t: u64) {
+    // SAFETY: as in `tick`.
+    unsafe { core::ptr::addr_of_mut!(TICK).write(t) }
+}
+
+/// Lever ADC following [`script_levers`].
+pub struct Adc(pub [AxisConfig; 3]);
+impl LeverAdc for Adc {
+    fn sample(&mut self) -> [u16; 3] {
+        let p = script_levers(tick());
+        [lever_counts(&self.0[0], p[0]), lever_counts(&self.0[1], p[1]), lever_counts(&self.0[2], p[2])]
+    }
+}
+
+/// An input pin at a fixed level.
+pub struct Fixed(pub bool);
+impl embedded_hal::digital::ErrorType for Fixed {
+    type Error = Infallible;
+}
+impl embedded_hal::digital::InputPin for Fixed {
+    fn is_high(&mut self) -> Result<bool, Infallible> {
+        Ok(self.0)
+    }
+    fn is_low(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.0)
+    }
+}
+
+/// The reset button following [`script_reset`].
+pub struct ResetButton;
+impl embedded_hal::digital::ErrorType for ResetButton {
+    type Error = Infallible;
+}
+impl embedded_hal::digital::InputPin for ResetButton {
+    fn is_high(&mut self) -> Result<bool, Infallible> {
+        Ok(script_reset(tick()))
+    }
+    fn is_low(&mut self) -> Result<bool, Infallible> {
+        Ok(!script_reset(tick()))
+    }
+}
+
+/// An output pin that keeps its level.
+#[derive(Default)]
+pub struct Out(pub bool);
+impl embedded_hal::digital::ErrorType for Out {
+    type Error = Infallible;
+}
+impl embedded_hal::digital::OutputPin for Out {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        self.0 = false;
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        self.0 = true;
+        Ok(())
+    }
+}
+
+/// The cylinder command PWM; keeps the duty.
+#[derive(Default)]
+pub struct Pwm(pub u16);
+impl embedded_hal::pwm::ErrorType for Pwm {
+    type Error = Infallible;
+}
+impl embedded_hal::pwm::SetDutyCycle for Pwm {
+    fn max_duty_cycle(&self) -> u16 {
+        10_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
+/// Cylinder feedback at neutral.
+pub struct Feedback;
+impl CylinderFeedback for Feedback {
+    fn position(&mut self) -> f32 {
+        0.0
+    }
+}
+
+/// A bus with nobody else on it: nothing received, every frame sent.
+#[derive(Default)]
+pub struct Bus {
+    pub sent: u32,
+}
+/// The bus never fails.
+#[derive(Debug)]
+pub struct BusError;
+impl embedded_can::Error for BusError {
+    fn kind(&self) -> embedded_can::ErrorKind {
+        embedded_can::ErrorKind::Other
+    }
+}
+impl embedded_can::nb::Can for Bus {
+    type Frame = protocol::Frame;
+    type Error = BusError;
+    fn transmit(&mut self, _frame: &Self::Frame) -> nb::Result<Option<Self::Frame>, BusError> {
+        self.sent = self.sent.wrapping_add(1);
+        Ok(None)
+    }
+    fn receive(&mut self) -> nb::Result<Self::Frame, BusError> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+/// Watchdog that counts feeds.
+#[derive(Default)]
+pub struct Dog(pub u32);
+impl Watchdog for Dog {
+    fn feed(&mut self) {
+        self.0 = self.0.wrapping_add(1);
+    }
+}
+
+/// Clock at 1000 µs per tick (the tick's start), so timing is the same on host and target.
+pub struct TickClock;
+impl firmware::io::Clock for TickClock {
+    fn now_us(&mut self) -> u32 {
+        (tick() as u32).wrapping_mul(1000)
+    }
+}
+
+impl Board for Emu {
+    type Adc = Adc;
+    type EStop = Fixed;
+    type Reset = ResetButton;
+    type Key = Fixed;
+    type ServoReady = Fixed;
+    type EndSwitch = Fixed;
+    type ServoEnable = Out;
+    type Lamp = Out;
+    type Pwm = Pwm;
+    type Feedback = Feedback;
+    type Can = Bus;
+    type Watchdog = Dog;
+    type Clock = TickClock;
+}
+
+/// The scripted controller: the default crane, no host needed.
+pub fn scripted_controller() -> Controller<Emu> {
+    let cfg = Config { require_host: false, ..Config::default_crane() };
+    let io = Io::<Emu> {
+        adc: Adc(cfg.levers),
+        estop: Fixed(true),
+        reset: ResetButton,
+        key: Fixed(true),
+        servo_ready: Fixed(true),
+        end_switch: Fixed(false),
+        servo_enable: Out::default(),
+        lamp: Out::default(),
+        pwm: Pwm::default(),
+        feedback: Feedback,
+        can: Bus::default(),
+        watchdog: Dog::default(),
+        clock: TickClock,
+    };
+    match Controller::new(cfg, io) {
+        Ok(c) => c,
+        Err(e) => panic!("default crane rejected: {e:?}"),
+    }
+}
+
+/// One scripted tick: inputs of tick `t`, then the Controller's tick.
+#[inline(never)]
+pub fn scripted_tick(c: &mut Controller<Emu>) {
+    set_tick(c.ticks());
+    c.tick();
+}
+
+/// The values compared host vs target: model state, cylinder command and cue acceleration.
+pub fn controller_values(c: &Controller<Emu>) -> [f32; 12] {
+    let s = c.model().state().to_array();
+    let snap = c.snapshot();
+    [s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], snap.cylinder.cmd, snap.cylinder.cue_acc]
+}
+
+/// The printed line of the Controller run at a tick (shared by target and host).
+pub struct ControllerLine {
+    pub tick: u64,
+    pub mode: firmware::safety::State,
+    pub bits: [u32; 12],
+}
+
+impl ControllerLine {
+    pub fn of(c: &Controller<Emu>) -> Self {
+        ControllerLine {
+            tick: c.ticks(),
+            mode: c.snapshot().mode,
+            bits: controller_values(c).map(f32::to_bits),
+        }
+    }
+}
+
+impl core::fmt::Display for ControllerLine {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "tick {} {:?}", self.tick, self.mode)?;
+        for b in self.bits {
+            write!(f, " {b:08x}")?;
+        }
+        Ok(())
+    }
+}
