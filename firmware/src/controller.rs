@@ -442,13 +442,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
             ydd: acc[1],
             tension: tension_now,
         });
-        let cue_in = CueInput {
-            tension: tension_now,
-            acc,
-            speed: [st.xd(), st.yd()],
-            pos: [st.x(), st.y()],
-            cab_acc,
-        };
+        let cue_in =
+            CueInput { tension: tension_now, acc, speed: [st.xd(), st.yd()], pos: [st.x(), st.y()], cab_acc };
         let cue_target = self.cue.target(&cue_in);
         let running = matches!(state, Mode::Ready | Mode::Running);
         let cyl = self.cylinder.step(&CylInputs {

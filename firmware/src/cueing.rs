@@ -92,7 +92,17 @@ impl Washout {
     /// A washout at rest.
     pub fn new(p: WashoutParams) -> Self {
         let w = core::f32::consts::TAU * if p.f_hp.is_finite() { p.f_hp.max(0.01) } else { 0.7 };
-        Washout { p, a2: 2.0 * w, a1: 2.0 * w * w, a0: w * w * w, w: 0.0, x: 0.0, v: 0.0, input: 0.0, acc: 0.0 }
+        Washout {
+            p,
+            a2: 2.0 * w,
+            a1: 2.0 * w * w,
+            a0: w * w * w,
+            w: 0.0,
+            x: 0.0,
+            v: 0.0,
+            input: 0.0,
+            acc: 0.0,
+        }
     }
 
     /// The parameters.

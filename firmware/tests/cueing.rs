@@ -19,7 +19,8 @@ struct Seat {
 
 impl Seat {
     fn new() -> Seat {
-        let mut s = Seat { cue: Washout::new(WashoutParams::for_cylinder(&lim())), cyl: Cylinder::new(lim()) };
+        let mut s =
+            Seat { cue: Washout::new(WashoutParams::for_cylinder(&lim())), cyl: Cylinder::new(lim()) };
         for _ in 0..10 {
             s.tick(0.0);
         }
