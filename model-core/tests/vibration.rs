@@ -47,7 +47,7 @@ fn energy_spectrum(speed: f32, trolley: bool, p: VibrationParams) -> (Vec<f64>, 
 /// Returns (weakest of the first `k` joint harmonics / mean of the non-harmonic bins,
 /// strongest bin's frequency).
 fn harmonics_stand_out(spec: &[f64], step: usize, k: usize) -> (f64, f64) {
-    let harm = |b: usize| b % step == 0;
+    let harm = |b: usize| b.is_multiple_of(step);
     let h_min = (1..=k).map(|n| spec[n * step - 1]).fold(f64::MAX, f64::min);
     let others: Vec<f64> = spec.iter().enumerate().filter(|(i, _)| !harm(i + 1)).map(|(_, a)| *a).collect();
     let o_mean = others.iter().sum::<f64>() / others.len() as f64;
