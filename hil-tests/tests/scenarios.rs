@@ -11,7 +11,7 @@ use hil_tests::sitl::cycle::{self, CycleSetup};
 use hil_tests::sitl::operator::lever_for;
 use hil_tests::sitl::rig::Rig;
 use model_core::State;
-use protocol::{alarm, fault, inject, CanMessage, CtrlMode, Frame, HostHeartbeat, TxCounter};
+use protocol::{alarm, fault, inject, CtrlMode, Frame, HostHeartbeat, TxCounter};
 
 const HOIST: usize = 0;
 const TROLLEY: usize = 1;
