@@ -19,7 +19,7 @@ use crate::TICK_S;
 pub struct WashoutParams {
     /// Gain from cab to seat acceleration (1: the seat renders the cab's vibration 1:1).
     pub scale: f32,
-    /// High-pass corner [Hz]. 0.7 Hz: gain ≥ 0.95 from 1 Hz up, a sustained offset gone
+    /// High-pass corner [Hz]. 0.7 Hz: gain ≥ 0.94 from 1 Hz up, a sustained offset gone
     /// within 3 s.
     pub f_hp: f32,
     /// Acceleration soft limit: linear up to this knee [m/s²] …
