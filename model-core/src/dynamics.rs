@@ -39,7 +39,8 @@ pub struct Eval<T: Real> {
 }
 
 /// Evaluates ṡ at `s`. Errors on the guards (l, φ, θ) and a singular system.
-#[inline]
+/// Inlined into the RK4 step: on the M4F the call and its spills cost ~80 instructions each.
+#[inline(always)]
 pub fn derivative<T: Real>(
     c: &Coefficients<T>,
     s: &SVector<T, 10>,

@@ -52,6 +52,9 @@ pub struct Model<T: Real> {
     tick: u64,
     locked_by_brake: [bool; 3],
     faults: Faults,
+    /// The state is finite. Checked where a state comes in from outside; a step's result
+    /// is checked before it is kept, so the tick path need not test the old state again.
+    state_finite: bool,
 }
 
 /// Default step: 1 ms, the controller's tick.
@@ -79,6 +82,7 @@ impl<T: Real> Model<T> {
             tick: 0,
             locked_by_brake: [false; 3],
             faults: Faults::NONE,
+            state_finite: initial.is_finite(),
         })
     }
 
@@ -94,6 +98,7 @@ impl<T: Real> Model<T> {
     /// Replaces the state (e.g. a scenario start); clears the summation remainders.
     pub fn set_state(&mut self, s: State<T>) {
         self.state = s;
+        self.state_finite = s.is_finite();
         self.comp = SVector::from_element(T::ZERO);
     }
     /// Steps taken so far.
@@ -121,6 +126,9 @@ impl<T: Real> Model<T> {
         if !inputs.is_finite() {
             return Err(Faults::NON_FINITE_INPUT);
         }
+        if !self.state_finite {
+            return Err(Faults::NON_FINITE_STATE);
+        }
         let mut s = self.state;
         let mut locked = self.locked_by_brake;
         let (rows, _, _, modes) = self.rows(inputs, &mut s, &mut locked);
@@ -144,7 +152,7 @@ impl<T: Real> Model<T> {
         if !inputs.is_finite() {
             return Err(Faults::NON_FINITE_INPUT);
         }
-        if !self.state.is_finite() {
+        if !self.state_finite {
             return Err(Faults::NON_FINITE_STATE);
         }
         let mut s0 = self.state;

@@ -161,8 +161,7 @@ impl Real for f32 {
     }
     #[inline]
     fn sqrt(self) -> Self {
-        // IEEE sqrt is correctly rounded everywhere (VSQRT.F32 on the M4F).
-        libm::sqrtf(self)
+        kernels::sqrt(self)
     }
     #[inline]
     fn atan2(self, x: Self) -> Self {
@@ -178,8 +177,8 @@ impl Real for f32 {
 /// Single-precision kernels: multiply/add only, no f64.
 pub mod kernels {
     /// Taylor series of sin to degree 11 on |x| ≤ 1.2 (truncation ≤ 1.2¹³/13! ≈ 2e-9, far
-    /// below f32 rounding); cos = √(1 − sin²), exact-rounded VSQRT, one instruction on the
-    /// M4F. Valid while cos ≥ 0; the model's angle guard is 1.2 rad.
+    /// below f32 rounding); cos = √(1 − sin²) by [`sqrt`]. Valid while cos ≥ 0; the
+    /// model's angle guard is 1.2 rad.
     #[inline]
     pub fn sin_cos_guarded(x: f32) -> (f32, f32) {
         let x2 = x * x;
@@ -189,7 +188,43 @@ pub mod kernels {
                     + x2 * (1.0 / 120.0
                         + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0))))));
         let c2 = 1.0 - s * s;
-        (s, libm::sqrtf(if c2 > 0.0 { c2 } else { 0.0 }))
+        (s, sqrt(if c2 > 0.0 { c2 } else { 0.0 }))
+    }
+
+    /// IEEE square root, correctly rounded, so every platform gives the same bits. On the
+    /// Cortex-M4F it is the one VSQRT.F32 instruction: libm's `sqrtf` is a software
+    /// routine on thumbv7em (~280 instructions).
+    #[inline(always)]
+    pub fn sqrt(x: f32) -> f32 {
+        #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+        {
+            // SAFETY: a leaf function of one FPU instruction, hard-float ABI (s0 in, s0 out).
+            unsafe { model_core_vsqrt(x) }
+        }
+        #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+        {
+            libm::sqrtf(x)
+        }
+    }
+
+    // inline asm cannot name S registers on this target (the `sreg` class wants the vfp2
+    // feature, which thumbv7em-none-eabihf does not report), so a three-instruction leaf.
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    core::arch::global_asm!(
+        ".section .text.model_core_vsqrt,\"ax\",%progbits",
+        ".fpu fpv4-sp-d16",
+        ".global model_core_vsqrt",
+        ".type model_core_vsqrt,%function",
+        ".thumb_func",
+        "model_core_vsqrt:",
+        "vsqrt.f32 s0, s0",
+        "bx lr",
+        ".size model_core_vsqrt, .-model_core_vsqrt",
+    );
+
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    extern "C" {
+        fn model_core_vsqrt(x: f32) -> f32;
     }
 
     /// Taylor series of sin and cos to degree 13/14 on |x| ≤ 1.6: the truncation error
