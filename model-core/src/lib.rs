@@ -1,5 +1,5 @@
 //! Dynamics of a quayside container crane's trolley, hoist and gantry with a spherical
-//! pendulum payload on a variable-length rope (shared/MODEL.md), for a 1 kHz controller.
+//! pendulum payload on a variable-length rope (docs/MODEL.md), for a 1 kHz controller.
 //!
 //! `no_std`, no allocation, no panics on any input; generic over [`Real`] (`f32` on the
 //! Cortex-M4F, `f64` as the reference). Faults are flags, never NaN.

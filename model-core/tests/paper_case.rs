@@ -1,4 +1,4 @@
-//! MODEL.md §7 against the independent f64 solution (shared/reference/paper_case.csv).
+//! MODEL.md §7 against the independent f64 solution (tests/data/paper_case.csv, a copy of the project's reference solution).
 
 mod common;
 use common::*;

@@ -14,7 +14,7 @@ use std::process::ExitCode;
     name = "sitl",
     version,
     about = "Software-in-the-loop runs of the crane cab controller's dynamics",
-    long_about = "Software-in-the-loop runs of the crane cab controller's dynamics (shared/MODEL.md).\n\
+    long_about = "Software-in-the-loop runs of the crane cab controller's dynamics (docs/MODEL.md).\n\
                   Every run steps the model at the controller's fixed 1 ms and writes a CSV with columns\n\
                   t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons)."
 )]
