@@ -126,16 +126,19 @@ pub struct CycleSummary {
     pub status_frames: u64,
 }
 
-/// Throughput assumed for the target when scaling host time to a Cortex-M4F at 168 MHz:
-/// a ~4 GHz superscalar host retires ~3 instructions per cycle, the M4F ~1 per cycle, so
-/// host ns × (4·3 / 0.168) ≈ ×70. Rough: item 5's QEMU count is the measured figure.
-pub const M4F_SLOWDOWN: f64 = 70.0;
+/// Instructions of one full Controller tick on the Cortex-M4F (mean, worst), as counted
+/// under QEMU for the scripted move of hil-tests/qemu and blessed in its expected file.
+pub fn m4f_tick_instructions() -> Option<(u64, u64)> {
+    let text = include_str!("../../qemu/expected/controller.txt");
+    let line = text.lines().find(|l| l.starts_with("full-tick insns"))?;
+    let field = |k: &str| line.split_whitespace().skip_while(|w| *w != k).nth(1)?.parse().ok();
+    Some((field("mean")?, field("max")?))
+}
+
+/// Target clock [Hz] for the CPU-load figure.
+pub const M4F_HZ: f64 = 168e6;
 
 impl CycleSummary {
-    /// Estimated CPU load of one tick on the target [% of 1 ms].
-    pub fn est_cpu_load(&self) -> f64 {
-        self.host_ns_per_tick * M4F_SLOWDOWN / 1e6 * 100.0
-    }
     /// The summary table.
     pub fn table(&self) -> String {
         let mut s = String::new();
@@ -157,10 +160,7 @@ impl CycleSummary {
         }
         row("max swing", format!("{:.4} rad ({:.2}°)", self.max_swing, self.max_swing.to_degrees()));
         row("tension peak", format!("{:.1} kN", self.tension_peak / 1e3));
-        row(
-            "cylinder stroke used",
-            format!("{:+.4} … {:+.4} m (neutral cue)", self.cyl_travel.0, self.cyl_travel.1),
-        );
+        row("cylinder stroke used", format!("{:+.4} … {:+.4} m", self.cyl_travel.0, self.cyl_travel.1));
         row("ticks", format!("{} ({:.1} s simulated)", self.ticks, self.ticks as f64 * 1e-3));
         row("overruns", format!("{}  watchdog bites {}", self.overruns, self.watchdog_bites));
         row(
@@ -175,13 +175,18 @@ impl CycleSummary {
                 1e6 / self.host_ns_per_tick.max(1e-9)
             ),
         );
-        row(
-            "est. CPU load per tick",
-            format!(
-                "{:.1} % of 1 ms on a 168 MHz M4F (host time × {M4F_SLOWDOWN:.0}, see docs)",
-                self.est_cpu_load()
-            ),
-        );
+        if let Some((mean, max)) = m4f_tick_instructions() {
+            // At one cycle per instruction: a lower bound (VDIV/VSQRT take 14 cycles).
+            let load = |n: u64| n as f64 / M4F_HZ * 1e3 * 100.0;
+            row(
+                "target CPU load per tick",
+                format!(
+                    "≥ {:.1} % mean, ≥ {:.1} % worst of 1 ms at 168 MHz ({mean} / {max} M4F instructions, QEMU count)",
+                    load(mean),
+                    load(max)
+                ),
+            );
+        }
         row(
             "end state",
             format!(
