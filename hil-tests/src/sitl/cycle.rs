@@ -144,7 +144,11 @@ impl CycleSummary {
         let mut s = String::new();
         let mut row = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
         row("cycle time", format!("{:.1} s (Ready → last set-down)", self.cycle_time));
-        row("completed", format!("{} ({} set-downs)", self.completed, self.set_downs.len()));
+        let settled = self.set_downs.iter().filter(|d| !d.timed_out).count();
+        row(
+            "completed",
+            format!("{} ({} set-downs, {settled} settled on target)", self.completed, self.set_downs.len()),
+        );
         for d in &self.set_downs {
             row(
                 &format!("  {}", d.name),
