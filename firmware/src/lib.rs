@@ -18,6 +18,7 @@
 //! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
 //! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
 //! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
+//! | [`scoring`] | per-move score of picks and places: cycle time, swing, landing speed, alignment, attempts, collisions |
 //! | [`controller`] | [`Controller::tick`] and the [`Snapshot`] of its state |
 #![no_std]
 // Tests may index and unwrap; the library itself may not (checked by the non-test lint run).
@@ -37,6 +38,7 @@ pub mod levers;
 pub mod limits;
 pub mod link;
 pub mod safety;
+pub mod scoring;
 pub mod zones;
 
 pub use controller::{Config, Controller, Snapshot};
