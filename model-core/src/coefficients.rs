@@ -35,11 +35,43 @@ pub struct Coefficients<T> {
     pub lock_speed: T,
     /// Equivalent rotor masses I κ / c (trolley, gantry, hoist), for energy checks.
     pub rotor_mass: [T; 3],
+    /// A container hangs on the spreader (the mass and windage above include it).
+    pub loaded: bool,
+    /// Landing contact (docs/CONTACT.md).
+    pub contact: ContactCoefficients<T>,
+}
+
+/// Constants of the landing contact for the current load.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactCoefficients<T> {
+    /// Suspension point height H [m].
+    pub h: T,
+    /// Rope axial stiffness E·A [N] (k = E·A / l).
+    pub rope_ea: T,
+    /// Rope damping 2ζ√(E·A·m): the damping coefficient is this times √(1/l) [N·s/m].
+    pub rope_c: T,
+    /// Support stiffness m ω² [N/m] and damping 2ζ m ω [N·s/m], normal and tangential.
+    pub k_support: T,
+    pub c_support: T,
+    pub friction: T,
+    pub release_height: T,
+    pub collision_margin: T,
+    /// Payload point down to the bottom of what hangs on the rope [m].
+    pub bottom: T,
+    /// Half extents of the footprint along X (width) and Y (length) [m].
+    pub half: [T; 2],
 }
 
 impl<T: Real> Coefficients<T> {
     /// Assumes `p` passed [`Params::validate`] (the model checks that before calling).
+    /// The payload is the spreader with a container on it.
     pub fn new(p: &Params) -> Self {
+        Self::for_load(p, true)
+    }
+
+    /// As [`Coefficients::new`] with or without the container on the spreader: the empty
+    /// spreader's mass is `spreader_mass` and its windage is its frame (length × height).
+    pub fn for_load(p: &Params, loaded: bool) -> Self {
         let f = T::from_f64;
         let drives = [&p.trolley, &p.gantry, &p.hoist];
         let c = drives.map(|d| d.load_factor());
@@ -51,9 +83,14 @@ impl<T: Real> Coefficients<T> {
             [inertia[0] * kappa[0] + c[0] * m_t, inertia[1] * kappa[1] + c[1] * m_gt, inertia[2] * kappa[2]];
         let w = p.environment.wind_factor;
         let pl = &p.payload;
+        let ct = &p.contact;
+        let (mass, height) =
+            if loaded { (pl.mass(), pl.height) } else { (pl.spreader_mass, ct.spreader_height) };
+        let bottom = ct.spreader_height + if loaded { pl.height } else { 0.0 };
+        let wn = ct.support_frequency;
         Coefficients {
-            m: f(pl.mass()),
-            inv_m: f(1.0 / pl.mass()),
+            m: f(mass),
+            inv_m: f(1.0 / mass),
             m_t: f(m_t),
             m_gt: f(m_gt),
             g: f(p.environment.g),
@@ -68,13 +105,26 @@ impl<T: Real> Coefficients<T> {
                 f(c[0] * p.trolley_resistance.coefficient() * m_t * p.environment.g),
                 f(c[1] * p.gantry_resistance.coefficient() * m_gt * p.environment.g),
             ],
-            wind_px: f(w * pl.length * pl.height),
-            wind_py: f(w * pl.width * pl.height),
+            wind_px: f(w * pl.length * height),
+            wind_py: f(w * pl.width * height),
             wind_t: f(w * p.structure.trolley_area),
             wind_g: f(w * p.structure.gantry_area),
             inv_eps: f(1.0 / p.environment.sign_eps),
             lock_speed: f(p.environment.brake_lock_speed),
             rotor_mass: [0, 1, 2].map(|i| f(inertia[i] * kappa[i] / c[i])),
+            loaded,
+            contact: ContactCoefficients {
+                h: f(p.structure.suspension_height),
+                rope_ea: f(ct.rope_ea),
+                rope_c: f(2.0 * ct.rope_damping * libm::sqrt(ct.rope_ea * mass)),
+                k_support: f(mass * wn * wn),
+                c_support: f(2.0 * ct.support_damping * mass * wn),
+                friction: f(ct.friction),
+                release_height: f(ct.release_height),
+                collision_margin: f(ct.collision_margin),
+                bottom: f(bottom),
+                half: [f(0.5 * pl.width), f(0.5 * pl.length)],
+            },
         }
     }
 }

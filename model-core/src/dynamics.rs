@@ -38,6 +38,41 @@ pub struct Eval<T: Real> {
     pub wind_force: [T; 2],
 }
 
+/// A drive row's motor (or brake) torque, its load torque at zero acceleration with the rope
+/// at tension `t` (friction, wind, rope), and the tension's factor u_i (MODEL.md §5).
+/// `i`: 0 trolley, 1 gantry, 2 hoist; `vel` its velocity (ẋ, ẏ, l̇), `lean` sinφ resp.
+/// cosφ sinθ, `f_w` the wind force on the trolley resp. gantry. Shared with the elastic rope.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn drive_terms<T: Real>(
+    c: &Coefficients<T>,
+    i: usize,
+    row: Row<T>,
+    vel: T,
+    speed: T,
+    cpct: T,
+    lean: T,
+    t: T,
+    f_w: T,
+) -> (T, T, T) {
+    // sg of the mechanism's speed in its motor's positive sense.
+    let (sg, load, u) = if i < 2 {
+        let sg = (vel * c.inv_eps).tanh();
+        let s = c.c_run[i] * sg * cpct - lean;
+        (sg, c.friction[i] * sg + c.c[i] * (s * t - f_w), -(c.c[i] * s))
+    } else {
+        (-(vel * c.inv_eps).tanh(), c.c[2] * t, c.c[2])
+    };
+    let torque = match row {
+        Row::Motor { n0 } => {
+            let tm = c.torque_max[i];
+            (c.k[i] * (n0 - speed)).clamp_to(-tm, tm)
+        }
+        _ => -(c.torque_brake[i] * sg),
+    };
+    (torque, load, u)
+}
+
 /// Evaluates ṡ at `s`. Errors on the guards (l, φ, θ) and a singular system.
 /// Inlined into the RK4 step: on the M4F the call and its spills cost ~80 instructions each.
 #[inline(always)]
@@ -94,34 +129,16 @@ pub fn derivative<T: Real>(
     let mut z = [T::ZERO; 3];
     let mut q = [T::ZERO; 3];
     let mut torque = [T::ZERO; 3];
+    let vel = [xd, yd, ld];
+    let lean = [sp, cpst, T::ZERO];
+    let f_w = [f_wt, f_wg, T::ZERO];
     for i in 0..3 {
         let row = rows[i];
         if let Row::Fixed { acc } = row {
             z[i] = acc;
             continue;
         }
-        // sg of the mechanism's speed in its motor's positive sense, and for the travel
-        // drives the load torque at zero acceleration (friction, wind, rope) and u_i.
-        let (sg, load, u) = match i {
-            0 => {
-                let sg = (xd * c.inv_eps).tanh();
-                let s2 = c.c_run[0] * sg * cpct - sp;
-                (sg, c.friction[0] * sg + c.c[0] * (s2 * t0 - f_wt), -(c.c[0] * s2))
-            }
-            1 => {
-                let sg = (yd * c.inv_eps).tanh();
-                let s3 = c.c_run[1] * sg * cpct - cpst;
-                (sg, c.friction[1] * sg + c.c[1] * (s3 * t0 - f_wg), -(c.c[1] * s3))
-            }
-            _ => (-(ld * c.inv_eps).tanh(), c.c[2] * t0, c.c[2]),
-        };
-        let t = match row {
-            Row::Motor { n0 } => {
-                let tm = c.torque_max[i];
-                (c.k[i] * (n0 - speed[i])).clamp_to(-tm, tm)
-            }
-            _ => -(c.torque_brake[i] * sg),
-        };
+        let (t, load, u) = drive_terms(c, i, row, vel[i], speed[i], cpct, lean[i], t0, f_w[i]);
         torque[i] = t;
         // The hoist motor's positive sense (hoisting) is −l̇.
         let zt = (t - load) * c.inv_d[i];

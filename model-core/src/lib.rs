@@ -8,6 +8,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod coefficients;
+pub mod contact;
 pub mod dynamics;
 pub mod faults;
 pub mod inputs;
@@ -20,6 +21,7 @@ pub mod vibration;
 pub mod wind;
 
 pub use coefficients::Coefficients;
+pub use contact::{Contact, Layout, LayoutError, LoadError, Support, MAX_SUPPORTS};
 pub use faults::Faults;
 pub use inputs::{Inputs, Mechanism, Mode, Prescribed};
 pub use model::{Effective, Model, Outputs, DT};

@@ -1,6 +1,10 @@
 //! The integrator: fixed-step classical RK4 over integer ticks, mode logic, guards.
 
 use crate::coefficients::Coefficients;
+use crate::contact::{
+    elastic_derivative, geometry, rope_tension, support_forces, zdx, Contact, ElasticEval, Ground, Layout,
+    LoadError, Support,
+};
 use crate::dynamics::{derivative, Eval, Row};
 use crate::faults::Faults;
 use crate::inputs::{Inputs, Mode};
@@ -55,6 +59,25 @@ pub struct Model<T: Real> {
     /// The state is finite. Checked where a state comes in from outside; a step's result
     /// is checked before it is kept, so the tick path need not test the old state again.
     state_finite: bool,
+    layout: Layout<T>,
+    phase: Phase<T>,
+    contact: Contact<T>,
+    /// The payload has been clear of supports since its last touch-down (micro-bounces of
+    /// the support spring are not new touch-downs).
+    airborne: bool,
+}
+
+/// Clearance that makes the payload airborne again [m].
+const AIRBORNE: f64 = 0.01;
+
+/// Which model the payload is in (docs/CONTACT.md).
+#[derive(Clone, Copy, Debug)]
+enum Phase<T: Real> {
+    /// Rigid rope, MODEL.md.
+    Hanging,
+    /// Elastic rope and support contact: the 12 states, their summation remainders, the
+    /// friction anchor and the angle rates of the previous step (for φ̈, θ̈).
+    Elastic { z: SVector<T, 12>, comp: SVector<T, 12>, anchor: [T; 2], rates: [T; 2] },
 }
 
 /// Default step: 1 ms, the controller's tick.
@@ -83,6 +106,10 @@ impl<T: Real> Model<T> {
             locked_by_brake: [false; 3],
             faults: Faults::NONE,
             state_finite: initial.is_finite(),
+            layout: Layout::empty(),
+            phase: Phase::Hanging,
+            contact: Contact::default(),
+            airborne: true,
         })
     }
 
@@ -95,11 +122,105 @@ impl<T: Real> Model<T> {
     pub fn state(&self) -> &State<T> {
         &self.state
     }
-    /// Replaces the state (e.g. a scenario start); clears the summation remainders.
+    /// Replaces the state (e.g. a scenario start), payload hanging on a taut rope; clears the
+    /// summation remainders and the contact.
     pub fn set_state(&mut self, s: State<T>) {
         self.state = s;
         self.state_finite = s.is_finite();
         self.comp = SVector::from_element(T::ZERO);
+        self.phase = Phase::Hanging;
+        self.contact = Contact::default();
+        self.airborne = true;
+    }
+    /// The supports the payload can land on (none by default).
+    pub fn layout(&self) -> &Layout<T> {
+        &self.layout
+    }
+    /// Replaces the supports; takes effect from the next step.
+    pub fn set_layout(&mut self, layout: Layout<T>) {
+        self.layout = layout;
+    }
+    /// Contact as of the last step.
+    pub fn contact(&self) -> &Contact<T> {
+        &self.contact
+    }
+    /// A container hangs on the spreader.
+    pub fn loaded(&self) -> bool {
+        self.coeffs.loaded
+    }
+    /// Payload velocity in the ground frame.
+    pub fn payload_velocity(&self) -> [T; 3] {
+        match &self.phase {
+            Phase::Elastic { z, .. } => [z[zdx::V], z[zdx::V + 1], z[zdx::V + 2]],
+            Phase::Hanging => self.state.payload_velocity(),
+        }
+    }
+
+    /// Sets whether a container hangs on the spreader, for a scenario's start (the
+    /// twistlocks are [`Model::attach`] and [`Model::detach`]).
+    pub fn set_load(&mut self, loaded: bool) {
+        if loaded != self.coeffs.loaded {
+            self.change_load(loaded);
+        }
+    }
+
+    /// Twistlocks locked on the container the landed spreader stands on: the container
+    /// leaves the layout and becomes part of the payload.
+    pub fn attach(&mut self) -> Result<Support<T>, LoadError> {
+        if self.coeffs.loaded {
+            return Err(LoadError::AlreadyLoaded);
+        }
+        let i = match (self.contact.landed, self.contact.support) {
+            (true, Some(i)) => i,
+            _ => return Err(LoadError::NotLanded),
+        };
+        match self.layout.supports().get(i) {
+            Some(b) if b.container => {}
+            _ => return Err(LoadError::NotAContainer),
+        }
+        let b = self.layout.remove(i).ok_or(LoadError::NotAContainer)?;
+        self.change_load(true);
+        self.contact.support = None;
+        Ok(b)
+    }
+
+    /// Twistlocks opened with the landed container: it stays where it stands, as a support
+    /// of the layout; the payload is the empty spreader again.
+    pub fn detach(&mut self) -> Result<Support<T>, LoadError> {
+        if !self.coeffs.loaded {
+            return Err(LoadError::NotLoaded);
+        }
+        if !self.contact.landed {
+            return Err(LoadError::NotLanded);
+        }
+        let p = self.payload_position();
+        let [hx, hy] = self.coeffs.contact.half;
+        let b = Support {
+            x: [p[0] - hx, p[0] + hx],
+            y: [p[1] - hy, p[1] + hy],
+            top: p[2] - T::from_f64(self.params.contact.spreader_height),
+            container: true,
+        };
+        let i = self.layout.push(b).map_err(|_| LoadError::LayoutFull)?;
+        self.change_load(false);
+        self.contact.support = Some(i);
+        Ok(b)
+    }
+
+    /// New mass and geometry, keeping the rope's unstretched length: l (the length under the
+    /// hanging load) becomes l (1 − m g/EA) / (1 − m' g/EA).
+    fn change_load(&mut self, loaded: bool) {
+        let old = self.coeffs.m.to_f64();
+        self.coeffs = Coefficients::for_load(&self.params, loaded);
+        let new = self.coeffs.m.to_f64();
+        let g_ea = self.params.environment.g / self.params.contact.rope_ea;
+        let f = T::from_f64((1.0 - old * g_ea) / (1.0 - new * g_ea));
+        self.state.0[idx::L] *= f;
+        self.comp[idx::L] = T::ZERO;
+        if let Phase::Elastic { z, comp, .. } = &mut self.phase {
+            z[zdx::L] *= f;
+            comp[zdx::L] = T::ZERO;
+        }
     }
     /// Steps taken so far.
     pub fn tick(&self) -> u64 {
@@ -116,9 +237,12 @@ impl<T: Real> Model<T> {
     pub fn clear_faults(&mut self) {
         self.faults = Faults::NONE;
     }
-    /// Payload centre in the ground frame.
+    /// The payload point (the rope's end at the spreader) in the ground frame.
     pub fn payload_position(&self) -> [T; 3] {
-        self.state.payload_position(T::from_f64(self.params.structure.suspension_height))
+        match &self.phase {
+            Phase::Elastic { z, .. } => [z[zdx::P], z[zdx::P + 1], z[zdx::P + 2]],
+            Phase::Hanging => self.state.payload_position(self.coeffs.contact.h),
+        }
     }
 
     /// Outputs at the current state under `inputs`, without stepping.
@@ -132,6 +256,12 @@ impl<T: Real> Model<T> {
         let mut s = self.state;
         let mut locked = self.locked_by_brake;
         let (rows, _, _, modes) = self.rows(inputs, &mut s, &mut locked);
+        if let Phase::Elastic { z, anchor, .. } = self.phase {
+            let z = with_drive_velocities(z, &s);
+            let ground = Ground { top: self.contact.support.and_then(|i| self.top(i)), anchor };
+            let e = elastic_derivative(&self.coeffs, &z, &rows, inputs.wind, &ground)?;
+            return Ok(elastic_outputs(&e, modes, [T::ZERO; 2]));
+        }
         let e = derivative(&self.coeffs, &s.0, &rows, inputs.wind)?;
         Ok(outputs(&e, modes))
     }
@@ -158,6 +288,19 @@ impl<T: Real> Model<T> {
         let mut s0 = self.state;
         let mut locked = self.locked_by_brake;
         let (rows0, rows_mid, rows1, modes) = self.rows(inputs, &mut s0, &mut locked);
+        if let Phase::Elastic { z, comp, anchor, rates } = self.phase {
+            let rows = [rows0, rows_mid, rows1];
+            return self.elastic_step(
+                inputs,
+                with_drive_velocities(z, &s0),
+                comp,
+                anchor,
+                rates,
+                rows,
+                modes,
+                locked,
+            );
+        }
         let c = &self.coeffs;
         let w = inputs.wind;
         let h = self.dt;
@@ -185,7 +328,175 @@ impl<T: Real> Model<T> {
         self.comp = comp;
         self.locked_by_brake = locked;
         self.tick += 1;
+        self.probe_hanging(k1.tension < T::ZERO);
         Ok(outputs(&k1, modes))
+    }
+
+    fn top(&self, i: usize) -> Option<T> {
+        self.layout.supports().get(i).map(|b| b.top)
+    }
+
+    /// After a rigid step: what is under the payload. A touch-down, or a rope that would
+    /// have to push (`slack`: the drum decelerates the load faster than gravity), starts the
+    /// elastic model.
+    fn probe_hanging(&mut self, slack: bool) {
+        let cc = self.coeffs.contact;
+        if self.layout.is_empty() && !slack {
+            return;
+        }
+        let p = self.state.payload_position(cc.h);
+        let bottom = p[2] - cc.bottom;
+        let mut touch = None;
+        if bottom > self.layout.max_top() + cc.release_height {
+            // Far above everything: nothing to report.
+            let c = self.contact;
+            self.contact = Contact {
+                touchdowns: c.touchdowns,
+                touchdown_speed: c.touchdown_speed,
+                ..Contact::default()
+            };
+            self.airborne = true;
+        } else {
+            let probe = self.layout.probe(p[0], p[1], cc.half, bottom, cc.collision_margin);
+            let c = &mut self.contact;
+            c.collision = probe.collision;
+            c.support = probe.support.map(|(i, _)| i);
+            c.clearance = probe.support.map(|(_, top)| bottom - top);
+            c.slack = false;
+            c.landed = false;
+            c.normal_force = T::ZERO;
+            if c.clearance.is_none_or(|cl| cl > T::from_f64(AIRBORNE)) {
+                self.airborne = true;
+            }
+            touch = probe.support.map(|(_, top)| top).filter(|top| bottom <= *top);
+        }
+        if touch.is_none() && !slack {
+            return;
+        }
+        let top = touch.unwrap_or(bottom);
+        let v = self.state.payload_velocity();
+        let mut z = SVector::<T, 12>::from_element(T::ZERO);
+        for k in 0..6 {
+            z[k] = self.state.0[k];
+        }
+        // A state that starts more than 5 mm inside a support (not a landing from above
+        // within a step) is put onto its top rather than launched by the contact spring.
+        let pz = if top - bottom > T::from_f64(0.005) { top + cc.bottom } else { p[2] };
+        for (k, val) in [p[0], p[1], pz, v[0], v[1], v[2]].into_iter().enumerate() {
+            z[zdx::P + k] = val;
+        }
+        let c = &mut self.contact;
+        if touch.is_some() && self.airborne {
+            c.touchdowns += 1;
+            c.touchdown_speed = -v[2];
+            self.airborne = false;
+        }
+        c.elastic = true;
+        let rates = [self.state.phid(), self.state.thetad()];
+        self.phase = Phase::Elastic { z, comp: SVector::from_element(T::ZERO), anchor: [p[0], p[1]], rates };
+    }
+
+    /// One RK4 step of the elastic model (docs/CONTACT.md).
+    #[allow(clippy::too_many_arguments)]
+    fn elastic_step(
+        &mut self,
+        inputs: &Inputs<T>,
+        z0: SVector<T, 12>,
+        comp: SVector<T, 12>,
+        mut anchor: [T; 2],
+        rates: [T; 2],
+        rows: [[Row<T>; 3]; 3],
+        modes: [Effective; 3],
+        locked: [bool; 3],
+    ) -> Result<Outputs<T>, Faults> {
+        let c = self.coeffs;
+        let cc = c.contact;
+        let w = inputs.wind;
+        let h = self.dt;
+        let h2 = h * T::HALF;
+        let ground = Ground { top: self.contact.support.and_then(|i| self.top(i)), anchor };
+        let [r0, rm, r1] = rows;
+        let k1 = elastic_derivative(&c, &z0, &r0, w, &ground)?;
+        let k2 = elastic_derivative(&c, &(z0 + k1.dz * h2), &rm, w, &ground)?;
+        let k3 = elastic_derivative(&c, &(z0 + k2.dz * h2), &rm, w, &ground)?;
+        let k4 = elastic_derivative(&c, &(z0 + k3.dz * h), &r1, w, &ground)?;
+        let inc = (k1.dz + (k2.dz + k3.dz) * T::TWO + k4.dz) * (h / T::from_f64(6.0));
+        let y = inc - comp;
+        let mut z = z0 + y;
+        let mut comp = (z - z0) - y;
+        set_prescribed(inputs, z.as_mut_slice(), comp.as_mut_slice());
+        if !z.iter().all(|v| v.is_finite()) {
+            return Err(Faults::NON_FINITE_STATE);
+        }
+        let geo = geometry(cc.h, &z)?;
+        let [phi, phid, theta, thetad] = geo.angles();
+
+        // What is under the payload now, the forces there, and the friction anchor.
+        let bottom = z[zdx::P + 2] - cc.bottom;
+        let probe = self.layout.probe(z[zdx::P], z[zdx::P + 1], cc.half, bottom, cc.collision_margin);
+        let top = probe.support.map(|(_, t)| t);
+        let (normal, _) = support_forces(&c, &z, &Ground { top, anchor });
+        let landed = normal > T::ZERO;
+        if landed {
+            // Slipping: the anchor follows so that the friction spring sits at μN.
+            let d = [z[zdx::P] - anchor[0], z[zdx::P + 1] - anchor[1]];
+            let stretch = (d[0] * d[0] + d[1] * d[1]).sqrt() * cc.k_support;
+            let cap = cc.friction * normal;
+            if stretch > cap && stretch > T::ZERO {
+                let s = T::ONE - cap / stretch;
+                anchor = [anchor[0] + d[0] * s, anchor[1] + d[1] * s];
+            }
+        } else {
+            anchor = [z[zdx::P], z[zdx::P + 1]];
+        }
+        let tension = rope_tension(&c, z[zdx::L], z[zdx::LD], &geo);
+
+        let contact = &mut self.contact;
+        if landed && !contact.landed && self.airborne {
+            contact.touchdowns += 1;
+            contact.touchdown_speed = -z0[zdx::V + 2];
+            self.airborne = false;
+        }
+        if top.is_none_or(|t| bottom - t > T::from_f64(AIRBORNE)) {
+            self.airborne = true;
+        }
+        contact.elastic = true;
+        contact.landed = landed;
+        contact.support = probe.support.map(|(i, _)| i);
+        contact.clearance = top.map(|t| bottom - t);
+        contact.normal_force = normal;
+        contact.slack = !(tension > T::ZERO);
+        contact.collision = probe.collision;
+
+        let mut s = State(SVector::from_element(T::ZERO));
+        for k in 0..6 {
+            s.0[k] = z[k];
+        }
+        s.0[idx::PHI] = phi;
+        s.0[idx::PHID] = phid;
+        s.0[idx::THETA] = theta;
+        s.0[idx::THETAD] = thetad;
+        let inv_h = T::ONE / h;
+        let acc = [(phid - rates[0]) * inv_h, (thetad - rates[1]) * inv_h];
+
+        // Back to the rigid rope once clear of supports with the rope carrying the load.
+        let released = !landed
+            && tension > c.m * c.g * T::HALF
+            && contact.clearance.is_none_or(|c| c > cc.release_height);
+        if released {
+            // Back to the rigid rope: its length is the distance now.
+            s.0[idx::L] = geo.d;
+            s.0[idx::LD] = geo.dd;
+            contact.elastic = false;
+            self.phase = Phase::Hanging;
+            self.comp = SVector::from_element(T::ZERO);
+        } else {
+            self.phase = Phase::Elastic { z, comp, anchor, rates: [phid, thetad] };
+        }
+        self.state = s;
+        self.locked_by_brake = locked;
+        self.tick += 1;
+        Ok(elastic_outputs(&k1, modes, acc))
     }
 
     /// The rows for the step's start, middle and end, with locked velocities zeroed in `s`.
@@ -246,17 +557,50 @@ impl<T: Real> Model<T> {
     }
 
     fn apply_prescribed(&self, inputs: &Inputs<T>, s: &mut State<T>, comp: &mut SVector<T, 10>) {
-        let set = |s: &mut State<T>, comp: &mut SVector<T, 10>, m: &Mode<T>, pos: usize, vel: usize| {
-            if let Mode::Prescribed(p) = m {
-                s.0[pos] = p.pos_end;
-                s.0[vel] = p.vel_end;
-                comp[pos] = T::ZERO;
-                comp[vel] = T::ZERO;
+        set_prescribed(inputs, s.0.as_mut_slice(), comp.as_mut_slice());
+    }
+}
+
+/// Puts the prescribed mechanisms at their end-of-step position and velocity (indices of the
+/// drive states, the same in the rigid and the elastic state vectors).
+fn set_prescribed<T: Real>(inputs: &Inputs<T>, s: &mut [T], comp: &mut [T]) {
+    for (m, pos, vel) in [
+        (&inputs.trolley, idx::X, idx::XD),
+        (&inputs.gantry, idx::Y, idx::YD),
+        (&inputs.hoist, idx::L, idx::LD),
+    ] {
+        if let Mode::Prescribed(p) = m {
+            for (i, v) in [(pos, p.pos_end), (vel, p.vel_end)] {
+                if let (Some(s), Some(c)) = (s.get_mut(i), comp.get_mut(i)) {
+                    *s = v;
+                    *c = T::ZERO;
+                }
             }
-        };
-        set(s, comp, &inputs.trolley, idx::X, idx::XD);
-        set(s, comp, &inputs.gantry, idx::Y, idx::YD);
-        set(s, comp, &inputs.hoist, idx::L, idx::LD);
+        }
+    }
+}
+
+/// `z` with the drive velocities of `s` (where the mode logic zeroed locked ones).
+fn with_drive_velocities<T: Real>(mut z: SVector<T, 12>, s: &State<T>) -> SVector<T, 12> {
+    for k in [zdx::XD, zdx::YD, zdx::LD] {
+        z[k] = s.0[k];
+    }
+    z
+}
+
+/// Outputs of the elastic model; φ̈, θ̈ are the difference of the geometric rates over the step.
+fn elastic_outputs<T: Real>(e: &ElasticEval<T>, modes: [Effective; 3], ang: [T; 2]) -> Outputs<T> {
+    Outputs {
+        tension: e.tension,
+        torque_hoist: e.torque[2],
+        torque_trolley: e.torque[0],
+        torque_gantry: e.torque[1],
+        rpm_hoist: e.speed_rpm[2],
+        rpm_trolley: e.speed_rpm[0],
+        rpm_gantry: e.speed_rpm[1],
+        acc: [e.dz[zdx::XD], e.dz[zdx::YD], e.dz[zdx::LD], ang[0], ang[1]],
+        wind_force: e.wind_force,
+        modes,
     }
 }
 

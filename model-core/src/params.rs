@@ -154,6 +154,29 @@ pub struct Structure / StructureOverride {
 }
 
 group! {
+/// Landing contact (docs/CONTACT.md): the elastic rope used while the payload is at or near a
+/// support, the support contact, and the spreader's geometry.
+pub struct Contact / ContactOverride {
+    /// Axial stiffness E·A of the hoist ropes, all falls together [N]; k = E·A / l.
+    pub rope_ea: f64,
+    /// Damping ratio of the payload's bounce on the rope.
+    pub rope_damping: f64,
+    /// Natural frequency of the payload on a support, normal and tangential [rad/s].
+    pub support_frequency: f64,
+    /// Damping ratio of the support contact.
+    pub support_damping: f64,
+    /// Friction coefficient between the payload and a support.
+    pub friction: f64,
+    /// Clearance above the support at which the rigid-rope model takes over again [m].
+    pub release_height: f64,
+    /// Rope end (the payload point) down to the spreader's twistlock plane [m].
+    pub spreader_height: f64,
+    /// A support whose top is this far above the payload's bottom is hit from the side [m].
+    pub collision_margin: f64,
+}
+}
+
+group! {
 /// Environment and numerical constants.
 pub struct Environment / EnvironmentOverride {
     /// Gravity g [m/s²].
@@ -178,6 +201,7 @@ pub struct Params {
     pub gantry_resistance: Resistance,
     pub structure: Structure,
     pub environment: Environment,
+    pub contact: Contact,
     /// Hoist rated speed with an empty spreader [m/s] (`hoist.rated_speed` is loaded).
     pub hoist_speed_empty: f64,
     /// Rated load under the spreader [kg].
@@ -199,6 +223,13 @@ pub const ASSUMED: &[(&str, &str)] = &[
     ("structure.suspension_height", "34 m, l in [6, 46] m (assumed)"),
     ("structure.{x,y}_{min,max}", "-12..62 m, 0..300 m (assumed)"),
     ("environment.g", "9.81 m/s2 (assumed)"),
+    ("contact.rope_ea", "2.0e8 N: 8 falls of 28 mm wire rope, 2.5e7 N each (assumed)"),
+    ("contact.rope_damping", "0.05 (assumed)"),
+    ("contact.support_*", "150 rad/s, damping 0.7: 0.44 mm static set, < 5 mm at 1 m/s (assumed)"),
+    ("contact.friction", "0.5 steel on steel/concrete (assumed)"),
+    ("contact.release_height", "0.3 m (assumed)"),
+    ("contact.spreader_height", "0.6 m headblock to twistlock plane (assumed)"),
+    ("contact.collision_margin", "0.05 m (assumed)"),
 ];
 
 impl Params {
@@ -270,6 +301,16 @@ impl Params {
                 y_max: 300.0,
             },
             environment: Environment { g: 9.81, wind_factor: 0.736, sign_eps: 0.005, brake_lock_speed: 0.01 },
+            contact: Contact {
+                rope_ea: 2.0e8,
+                rope_damping: 0.05,
+                support_frequency: 150.0,
+                support_damping: 0.7,
+                friction: 0.5,
+                release_height: 0.3,
+                spreader_height: 0.6,
+                collision_margin: 0.05,
+            },
             hoist_speed_empty: 120.0 / 60.0,
             rated_load: 45_000.0,
         }
@@ -389,6 +430,15 @@ impl Params {
         non_negative("environment.wind_factor", e.wind_factor)?;
         positive("environment.sign_eps", e.sign_eps)?;
         positive("environment.brake_lock_speed", e.brake_lock_speed)?;
+        let c = &self.contact;
+        positive("contact.rope_ea", c.rope_ea)?;
+        non_negative("contact.rope_damping", c.rope_damping)?;
+        positive("contact.support_frequency", c.support_frequency)?;
+        non_negative("contact.support_damping", c.support_damping)?;
+        non_negative("contact.friction", c.friction)?;
+        positive("contact.release_height", c.release_height)?;
+        non_negative("contact.spreader_height", c.spreader_height)?;
+        positive("contact.collision_margin", c.collision_margin)?;
         positive("hoist_speed_empty", self.hoist_speed_empty)?;
         positive("rated_load", self.rated_load)?;
         Ok(())
@@ -449,6 +499,7 @@ mod file {
         gantry_resistance: Option<ResistanceOverride>,
         structure: Option<StructureOverride>,
         environment: Option<EnvironmentOverride>,
+        contact: Option<ContactOverride>,
         hoist_speed_empty: Option<f64>,
         rated_load: Option<f64>,
     }
@@ -513,6 +564,9 @@ mod file {
             }
             if let Some(x) = &o.environment {
                 x.apply(&mut p.environment);
+            }
+            if let Some(x) = &o.contact {
+                x.apply(&mut p.contact);
             }
             if let Some(v) = o.hoist_speed_empty {
                 p.hoist_speed_empty = v;
