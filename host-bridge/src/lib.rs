@@ -1,5 +1,5 @@
 //! Host bridge logic: candump logs, the state mirror and its UDP datagram, instructor
-//! commands, decode tables and plots. `main.rs` only wires these to the command line.
+//! commands, decode tables, move-score tables and plots. `main.rs` only wires these to the command line.
 #![deny(missing_docs)]
 
 pub mod bridge;
@@ -7,4 +7,5 @@ pub mod can;
 pub mod candump;
 pub mod instructor;
 pub mod plot;
+pub mod scores;
 pub mod table;

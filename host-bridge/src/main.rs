@@ -12,8 +12,8 @@ use host_bridge::bridge::{cycle_frames, Mirror, VisualState};
 use host_bridge::can::Can;
 use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
 use host_bridge::instructor::{parse_faults, Settings};
-use host_bridge::{plot, table};
-use protocol::{CanMessage, HostHeartbeat, HostState, TxCounter};
+use host_bridge::{plot, scores, table};
+use protocol::{CanMessage, HostHeartbeat, HostState, Msg, TxCounter};
 
 #[derive(Parser)]
 #[command(version, about = "Crane-cab CAN bus bridge to the visual PC")]
@@ -71,6 +71,20 @@ enum Cmd {
     },
     /// Print a readable table of a recording.
     Decode {
+        /// candump -L log file.
+        file: PathBuf,
+    },
+    /// Table of the move scores (MoveScore frames) in a recording: one row per pick or place,
+    /// then a total and a mean row.
+    ///
+    /// Columns: kind, log time of the frame, cycle time, maximum swing while airborne,
+    /// residual swing at the last touchdown, landing speed (fastest touchdown), HARD if a
+    /// touchdown was above 0.5 m/s, alignment error at lock/unlock, attempts (touchdowns),
+    /// collisions. ">=" marks a value the cab saturated at the top of its DBC range (the
+    /// alignment error of a move without a target is sent that way). Malformed lines and
+    /// MoveScore frames that do not decode are reported as FILE:LINE on stderr (exit status 2);
+    /// other frames are skipped (`decode` checks them).
+    Scores {
         /// candump -L log file.
         file: PathBuf,
     },
@@ -139,6 +153,7 @@ fn main() -> ExitCode {
         Cmd::Replay { file, visual, speed, json } => replay(&file, &visual, speed, json),
         Cmd::Send { iface, what, state, repeat } => send(&iface, what, &state, repeat),
         Cmd::Decode { file } => decode(&file),
+        Cmd::Scores { file } => scores_cmd(&file),
         Cmd::Plot { file, out } => plot_cmd(&file, &out),
         Cmd::DemoLog { out, seconds } => demo_log(&out, seconds),
     };
@@ -194,6 +209,7 @@ fn run(
     let mut next_hb = Instant::now();
     let mut next_report = Instant::now() + Duration::from_secs(5);
     let mut other_bad = 0u64;
+    let mut moves: Vec<scores::MoveRow> = Vec::new();
     eprintln!("host-bridge: bridging {iface} -> {visual} ({})", if json { "JSON" } else { "binary v1" });
     loop {
         if duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
@@ -223,8 +239,13 @@ fn run(
                     let _ = writeln!(w, "{}", format_line(t, iface, &f));
                 }
                 let (r, snap) = mirror.on_frame(t, &f);
-                if let Err(issue) = r {
-                    eprintln!("host-bridge: {iface}: {issue}");
+                match r {
+                    Err(issue) => eprintln!("host-bridge: {iface}: {issue}"),
+                    Ok(Msg::MoveScore(score)) => {
+                        moves.push(scores::MoveRow { line: 0, time: t, score });
+                        print_move(&moves);
+                    }
+                    Ok(_) => {}
                 }
                 if let Some(s) = snap {
                     send_visual(&out, &s, json);
@@ -240,7 +261,23 @@ fn run(
         w.flush().map_err(|e| e.to_string())?;
     }
     eprintln!("host-bridge: stats {:?}, other bad frames {other_bad}", mirror.stats);
+    if !moves.is_empty() {
+        let rule = "-".repeat(scores::header().lines().next().map_or(0, str::len));
+        let _ = writeln!(std::io::stdout(), "{rule}\n{}", scores::totals_rows(&scores::Totals::of(&moves)));
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Live `run`: the score table grows by one row per MoveScore frame on stdout (header first).
+fn print_move(moves: &[scores::MoveRow]) {
+    let mut out = std::io::stdout().lock();
+    if moves.len() == 1 {
+        let _ = writeln!(out, "{}", scores::header());
+    }
+    if let Some(r) = moves.last() {
+        let _ = writeln!(out, "{}", scores::row(moves.len(), r));
+    }
+    let _ = out.flush();
 }
 
 fn replay(file: &Path, visual: &str, speed: f64, json: bool) -> Result<ExitCode, String> {
@@ -317,6 +354,19 @@ fn decode(file: &Path) -> Result<ExitCode, String> {
         eprintln!("{}:{}", file.display(), p.trim_start_matches("line "));
     }
     Ok(if d.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+}
+
+fn scores_cmd(file: &Path) -> Result<ExitCode, String> {
+    let (entries, errs) = load_log(file)?;
+    let s = scores::collect(&entries, &errs);
+    let _ = std::io::stdout().lock().write_all(scores::table(&s.rows).as_bytes());
+    for (line, what) in &s.problems {
+        eprintln!("{}:{line}: {what}", file.display());
+    }
+    if s.rows.is_empty() {
+        eprintln!("{}: no MoveScore frames", file.display());
+    }
+    Ok(if s.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
 fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, String> {

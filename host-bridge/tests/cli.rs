@@ -31,6 +31,7 @@ fn every_subcommand_has_help() {
         vec!["send"],
         vec!["decode"],
         vec!["plot"],
+        vec!["scores"],
         vec!["demo-log"],
         vec!["send", "x", "wind"],
         vec!["send", "x", "fault"],
