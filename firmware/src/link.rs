@@ -1,7 +1,8 @@
 //! The CAN link to the host bridge, through `protocol`'s frames.
 //!
-//! Out: the state broadcast at the DBC's rates (every `PERIOD_MS` of each message), queued in a
-//! bounded queue; when it is full the oldest frame is dropped and counted, the tick never
+//! Out: the state broadcast at the DBC's rates (every `PERIOD_MS` of each message), latched at
+//! the period's first tick and encoded a few frames per tick (see [`Link::broadcast`]), queued
+//! in a bounded queue; when it is full the oldest frame is dropped and counted, the tick never
 //! waits. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
 //! (CRC, counter); a heartbeat missing for the timeout means the host is lost.
 
@@ -56,6 +57,10 @@ pub struct Link {
     reset_prev: bool,
     reset_edge: bool,
     seq: u16,
+    latched: Latched,
+    /// Index of the next latched state frame to encode ([`STATE_FRAMES`]: none pending).
+    next: u8,
+    timing: Option<CtrlTiming>,
     last_drop: Option<u64>,
     last_reject: Option<u64>,
     /// Counters.
@@ -77,6 +82,9 @@ impl Link {
             reset_prev: false,
             reset_edge: false,
             seq: 0,
+            latched: Latched::default(),
+            next: STATE_FRAMES,
+            timing: None,
             last_drop: None,
             last_reject: None,
             counters: LinkCounters::default(),
@@ -184,80 +192,147 @@ impl Link {
         self.last_reject.is_some_and(|t| now.saturating_sub(t) < EVENT_ALARM_TICKS)
     }
 
-    /// Queues the frames due at tick `now` (each message at its DBC period), from `s`.
+    /// The broadcast at tick `now`: at the first tick of each message's DBC period the values
+    /// of `s` are latched (one snapshot: the frames of a state cycle carry the same `Cycle`,
+    /// the low bits of the same `CtrlStateSeq`, and values from the same tick); every tick
+    /// then encodes and queues up to [`FRAMES_PER_TICK`] latched frames, in the order
+    /// `CtrlStatus`, the seven state frames, `CtrlTiming`. Spreading the encoding bounds the
+    /// worst tick's time; the last frame of a cycle is queued [`CYCLE_SPREAD_TICKS`] − 1
+    /// ticks after the latch, well inside the 10 ms period.
     pub fn broadcast(&mut self, now: u64, s: &Snapshot) {
         let due = |period: u32| period > 0 && now.is_multiple_of(u64::from(period));
         if due(CtrlStatus::PERIOD_MS) {
-            let cycle = (self.seq & 0x0F) as u8;
-            let st = &s.model;
-            let frames = [
-                CtrlStatus {
-                    mode: s.mode,
-                    faults: s.faults,
-                    alarms: s.alarms,
-                    cpu_load: s.cpu_load_percent,
-                    frozen: s.frozen,
-                    host_ok: s.host_ok,
-                    state_seq: self.seq,
-                }
-                .encode(),
-                TrolleyState { x: st[0], xd: st[1], xd_ref: s.v_ref[1], brake_open: s.brake_open[1], cycle }
-                    .encode(),
-                GantryState { y: st[2], yd: st[3], yd_ref: s.v_ref[2], brake_open: s.brake_open[2], cycle }
-                    .encode(),
-                HoistState {
-                    l: st[4],
-                    ld: st[5],
-                    tension: s.tension.max(0.0),
-                    brake_open: s.brake_open[0],
-                    slack: s.slack,
-                    cycle,
-                }
-                .encode(),
-                SwingState { phi: st[6], phid: st[7], theta: st[8], thetad: st[9], cycle }.encode(),
-                PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle }.encode(),
-                CylinderState {
-                    cmd: s.cylinder.cmd,
-                    pos: s.cylinder.feedback,
-                    vel: s.cylinder.vel,
-                    cue_acc: s.cylinder.cue_acc,
-                    servo_enable: s.cylinder.enable,
-                    servo_ready: s.cylinder.ready,
-                    homed: s.cylinder.homed,
-                    end_switch: s.cylinder.end_switch,
-                    cycle,
-                }
-                .encode(),
-                LeverEcho {
-                    hoist: s.levers[0],
-                    trolley: s.levers[1],
-                    gantry: s.levers[2],
-                    e_stop: !s.inputs.estop_closed,
-                    key: s.inputs.key,
-                    reset: s.inputs.reset,
-                    lock: false,
-                    unlock: false,
-                    fault_hoist: s.lever_faults[0],
-                    fault_trolley: s.lever_faults[1],
-                    fault_gantry: s.lever_faults[2],
-                    zero_ok: s.levers_zero,
-                    cycle,
-                }
-                .encode(),
-            ];
-            for f in frames {
-                self.enqueue(f, now);
+            // Never the case at these rates (asserted at compile time below): a cycle still
+            // pending goes out whole before the next one is latched.
+            while self.next < STATE_FRAMES {
+                self.encode_next(now);
             }
+            self.latched = Latched::of(s, self.seq);
+            self.next = 0;
             self.seq = self.seq.wrapping_add(1);
         }
         if due(CtrlTiming::PERIOD_MS) {
-            let f = CtrlTiming {
+            self.timing = Some(CtrlTiming {
                 tick_counter: now as u32,
                 overruns: s.counters.overruns.min(u32::from(u16::MAX)) as u16,
                 tick_time_max: s.tick_time_max_us.min(u32::from(u16::MAX)) as u16,
+            });
+        }
+        for _ in 0..FRAMES_PER_TICK {
+            if self.next < STATE_FRAMES {
+                self.encode_next(now);
+            } else if let Some(t) = self.timing.take() {
+                self.enqueue(t.encode(), now);
+            } else {
+                break;
             }
-            .encode();
-            self.enqueue(f, now);
+        }
+    }
+
+    /// Encodes and queues the next latched state frame of the cycle.
+    fn encode_next(&mut self, now: u64) {
+        let l = &self.latched;
+        let f = match self.next {
+            0 => l.status.encode(),
+            1 => l.trolley.encode(),
+            2 => l.gantry.encode(),
+            3 => l.hoist.encode(),
+            4 => l.swing.encode(),
+            5 => l.payload.encode(),
+            6 => l.cylinder.encode(),
+            _ => l.levers.encode(),
+        };
+        self.next = self.next.saturating_add(1);
+        self.enqueue(f, now);
+    }
+}
+
+/// Frames of one 10 ms state cycle (`CtrlStatus` and 0x100–0x106).
+pub const STATE_FRAMES: u8 = 8;
+/// Latched broadcast frames encoded per tick (the tick's CAN share of its time budget).
+pub const FRAMES_PER_TICK: u8 = 2;
+/// Ticks from a cycle's latch to its last frame queued, the timing frame included.
+pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 1).div_ceil(FRAMES_PER_TICK as u32);
+const _: () = assert!(CYCLE_SPREAD_TICKS <= CtrlStatus::PERIOD_MS && FRAMES_PER_TICK > 0);
+
+/// The values of one state cycle, latched at its first tick.
+#[derive(Clone, Copy, Debug, Default)]
+struct Latched {
+    status: CtrlStatus,
+    trolley: TrolleyState,
+    gantry: GantryState,
+    hoist: HoistState,
+    swing: SwingState,
+    payload: PayloadPos,
+    cylinder: CylinderState,
+    levers: LeverEcho,
+}
+
+impl Latched {
+    /// The cycle `seq` from the snapshot `s`.
+    fn of(s: &Snapshot, seq: u16) -> Self {
+        let cycle = (seq & 0x0F) as u8;
+        let st = &s.model;
+        Latched {
+            status: CtrlStatus {
+                mode: s.mode,
+                faults: s.faults,
+                alarms: s.alarms,
+                cpu_load: s.cpu_load_percent,
+                frozen: s.frozen,
+                host_ok: s.host_ok,
+                state_seq: seq,
+            },
+            trolley: TrolleyState {
+                x: st[0],
+                xd: st[1],
+                xd_ref: s.v_ref[1],
+                brake_open: s.brake_open[1],
+                cycle,
+            },
+            gantry: GantryState {
+                y: st[2],
+                yd: st[3],
+                yd_ref: s.v_ref[2],
+                brake_open: s.brake_open[2],
+                cycle,
+            },
+            hoist: HoistState {
+                l: st[4],
+                ld: st[5],
+                tension: s.tension.max(0.0),
+                brake_open: s.brake_open[0],
+                slack: s.slack,
+                cycle,
+            },
+            swing: SwingState { phi: st[6], phid: st[7], theta: st[8], thetad: st[9], cycle },
+            payload: PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle },
+            cylinder: CylinderState {
+                cmd: s.cylinder.cmd,
+                pos: s.cylinder.feedback,
+                vel: s.cylinder.vel,
+                cue_acc: s.cylinder.cue_acc,
+                servo_enable: s.cylinder.enable,
+                servo_ready: s.cylinder.ready,
+                homed: s.cylinder.homed,
+                end_switch: s.cylinder.end_switch,
+                cycle,
+            },
+            levers: LeverEcho {
+                hoist: s.levers[0],
+                trolley: s.levers[1],
+                gantry: s.levers[2],
+                e_stop: !s.inputs.estop_closed,
+                key: s.inputs.key,
+                reset: s.inputs.reset,
+                lock: false,
+                unlock: false,
+                fault_hoist: s.lever_faults[0],
+                fault_trolley: s.lever_faults[1],
+                fault_gantry: s.lever_faults[2],
+                zero_ok: s.levers_zero,
+                cycle,
+            },
         }
     }
 }

@@ -440,9 +440,11 @@ fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     let st: Vec<CtrlStatus> = decode(&r.c.io().can.tx);
     let seqs: Vec<u16> = st.iter().map(|s| s.state_seq).collect();
     assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
-    // 81 + 9 frames went into 24 places: the survivors are cycle 9 and the new cycle 10
-    // (cycle 8's status frame, the first of its cycle, was among the dropped).
-    assert_eq!(seqs, [9, 10]);
+    // The new cycle 10 is latched and its first `FRAMES_PER_TICK` (2) frames queued: 81 + 2
+    // frames went into 24 places, so the survivors are the frames from cycle 8's status frame
+    // on (cycle 7's, the first of its cycle, was among the dropped).
+    assert_eq!(firmware::link::FRAMES_PER_TICK, 2);
+    assert_eq!(seqs, [8, 9, 10]);
 }
 
 #[test]
