@@ -14,6 +14,8 @@ use crate::levers::{AxisConfig, Levers};
 use crate::limits::{Axis, Limits};
 use crate::link::{Link, LinkCounters, RX_PER_TICK};
 use crate::safety::{self, Safety, State as Mode};
+use crate::scoring::{MoveScore, ScoreSample, Scorer};
+use crate::spreader::{Bay, Spreader, Status as SpreaderStatus, DEFAULT_TOLERANCE};
 use crate::zones::{self, Zone};
 use embedded_can::nb::Can;
 use embedded_hal::pwm::SetDutyCycle;
@@ -50,6 +52,12 @@ pub struct Config {
     pub wind_seed: u64,
     /// Motion needs the host heartbeat (false for a cab without a host).
     pub require_host: bool,
+    /// Supports the payload can land on and the targets of the moves.
+    pub bay: Bay,
+    /// A container is on the spreader at power-on.
+    pub loaded: bool,
+    /// Twistlocks lock only within this distance of the target in x and in y [m].
+    pub align_tolerance: f32,
 }
 
 impl Config {
@@ -61,6 +69,9 @@ impl Config {
             initial: State::at_rest(0.0, 50.0, 20.0),
             wind_seed: 1,
             require_host: true,
+            bay: Bay::empty(),
+            loaded: true,
+            align_tolerance: DEFAULT_TOLERANCE,
         }
     }
 }
@@ -80,6 +91,10 @@ pub struct InputSnapshot {
     pub servo_ready: bool,
     /// Cylinder end switch.
     pub end_switch: bool,
+    /// Twistlock lock button.
+    pub lock: bool,
+    /// Twistlock unlock button.
+    pub unlock: bool,
 }
 
 /// The cylinder's part of the snapshot.
@@ -163,6 +178,14 @@ pub struct Snapshot {
     pub tension: f32,
     /// Rope slack (tension below a tenth of the spreader's weight).
     pub slack: bool,
+    /// Payload standing on a support (model contact, without micro-bounces).
+    pub landed: bool,
+    /// Twistlocks, target and alignment.
+    pub spreader: SpreaderStatus,
+    /// Moves completed (picks and places scored).
+    pub moves: u32,
+    /// The score of the last completed move.
+    pub last_score: Option<MoveScore>,
     /// Load under the spreader, filtered [kg].
     pub load_estimate: f32,
     /// Hoist speed limit for that load [m/s].
@@ -211,6 +234,8 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     vibration: Vibration<f32>,
     cue: C,
     link: Link,
+    spreader: Spreader,
+    scorer: Scorer,
     tick: u64,
     snap: Snapshot,
     beyond_final: [bool; 3],
@@ -232,7 +257,9 @@ impl<B: Board, C: Cue> Controller<B, C> {
     /// A controller with motion cue `cue`.
     pub fn with_cue(cfg: Config, io: Io<B>, cue: C) -> Result<Self, ParamError> {
         let lim = Limits::from_params(&cfg.params);
-        let model = Model::new(cfg.params, cfg.initial)?;
+        let mut model = Model::new(cfg.params, cfg.initial)?;
+        model.set_layout(cfg.bay.layout);
+        model.set_load(cfg.loaded);
         let tension = model.evaluate(&Inputs::locked()).map(|o| o.tension).unwrap_or(0.0);
         let drive = |a| Drive::new(a, lim.brake_release_ticks, lim.brake_set_ticks, lim.standstill_speed);
         let mut c = Controller {
@@ -258,6 +285,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
             vibration: Vibration::new(vibration_params(&cfg.params), cfg.wind_seed ^ VIBRATION_SEED),
             cue,
             link: Link::new(lim.heartbeat_timeout_ticks),
+            spreader: Spreader::new(&cfg.bay, cfg.align_tolerance, lim.input_debounce_ticks, cfg.loaded),
+            scorer: Scorer::default(),
             tick: 0,
             snap: empty_snapshot(),
             beyond_final: [false; 3],
@@ -317,6 +346,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let estop_closed = read_pin(&mut self.io.estop, false) && inj & inject::ESTOP == 0;
         let reset = read_pin(&mut self.io.reset, false);
         let key = read_pin(&mut self.io.key, false);
+        let lock = read_pin(&mut self.io.lock, false);
+        let unlock = read_pin(&mut self.io.unlock, false);
         let ready = read_pin(&mut self.io.servo_ready, false) && inj & inject::SERVO_NOT_READY == 0;
         let end_switch = read_pin(&mut self.io.end_switch, true) || inj & inject::CYL_END_SWITCH != 0;
         let mut feedback = self.io.feedback.position();
@@ -361,6 +392,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let permitted = self.safety.motion_permitted(self.safety.key() && host_permit);
 
         // Targets and drives.
+        let contact = *self.model.contact();
         let hoist_limit = self.lim.hoist_speed_for_load(self.overload.estimate());
         let v_lim = [hoist_limit, self.lim.trolley.v_max, self.lim.gantry.v_max];
         let pos = [st.l(), st.x(), st.y()];
@@ -381,6 +413,10 @@ impl<B: Board, C: Cue> Controller<B, C> {
             let mut v = if permitted { l * v_lim.get(i).copied().unwrap_or(0.0) } else { 0.0 };
             if i == 0 && overload {
                 v = v.min(0.0);
+            }
+            // Slack-rope stop: no lowering once the rope lies slack on a landed spreader.
+            if i == 0 && contact.landed && contact.slack {
+                v = v.max(0.0);
             }
             if i == 2 && wind_stop {
                 v = 0.0;
@@ -429,6 +465,25 @@ impl<B: Board, C: Cue> Controller<B, C> {
             }
         }
         let tension_now = out.map_or(self.snap.tension, |o| o.tension);
+
+        // Twistlocks, then the move score.
+        let spreader = self.spreader.update(&mut self.model, lock, unlock);
+        let contact = *self.model.contact();
+        let st_now = self.model.state();
+        let (phi, theta) = (st_now.phi(), st_now.theta());
+        let sample = ScoreSample {
+            t: now as f32 * crate::TICK_S,
+            landed: contact.down,
+            locked: spreader.locked,
+            swing: model_core::Real::sqrt(phi * phi + theta * theta),
+            payload_vz: self.model.payload_velocity()[2],
+            align_err: spreader.align_err,
+            collision: contact.collision,
+        };
+        let score = self.scorer.update(&sample);
+        if let Some(s) = score {
+            self.link.send_score(now, &s);
+        }
 
         // Cue and cylinder.
         let st = *self.model.state();
@@ -495,7 +550,16 @@ impl<B: Board, C: Cue> Controller<B, C> {
             mode: state,
             faults,
             alarms,
-            inputs: InputSnapshot { raw, estop_closed, reset, key, servo_ready: ready, end_switch },
+            inputs: InputSnapshot {
+                raw,
+                estop_closed,
+                reset,
+                key,
+                servo_ready: ready,
+                end_switch,
+                lock,
+                unlock,
+            },
             levers: lever,
             lever_faults: lf,
             levers_zero,
@@ -510,6 +574,10 @@ impl<B: Board, C: Cue> Controller<B, C> {
             payload,
             tension: tension_now,
             slack: tension_now < 0.1 * self.lim.spreader_mass * self.lim.g,
+            landed: contact.down,
+            spreader,
+            moves: self.snap.moves + u32::from(score.is_some()),
+            last_score: score.or(self.snap.last_score),
             load_estimate: self.overload.estimate(),
             hoist_speed_limit: hoist_limit,
             wind: self.wind_vel,
@@ -691,6 +759,10 @@ fn empty_snapshot() -> Snapshot {
         payload: [0.0; 3],
         tension: 0.0,
         slack: false,
+        landed: false,
+        spreader: SpreaderStatus::default(),
+        moves: 0,
+        last_score: None,
         load_estimate: 0.0,
         hoist_speed_limit: 0.0,
         wind: [0.0; 2],

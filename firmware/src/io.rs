@@ -42,6 +42,10 @@ pub trait Board {
     type Reset: InputPin;
     /// Control-on key switch, high = on.
     type Key: InputPin;
+    /// Twistlock "lock" button on the lever handle, high = pressed.
+    type Lock: InputPin;
+    /// Twistlock "unlock" button on the lever handle, high = pressed.
+    type Unlock: InputPin;
     /// Servo drive ready, high = ready.
     type ServoReady: InputPin;
     /// Cylinder end switches (both ends wired in series to one input), high = hit.
@@ -72,6 +76,10 @@ pub struct Io<B: Board> {
     pub reset: B::Reset,
     /// Key input.
     pub key: B::Key,
+    /// Twistlock lock button.
+    pub lock: B::Lock,
+    /// Twistlock unlock button.
+    pub unlock: B::Unlock,
     /// Servo ready input.
     pub servo_ready: B::ServoReady,
     /// Cylinder end-switch input.

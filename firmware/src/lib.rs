@@ -18,6 +18,7 @@
 //! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
 //! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
 //! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
+//! | [`spreader`] | twistlock buttons, the bay's targets, lock only landed and aligned, unlock only landed |
 //! | [`scoring`] | per-move score of picks and places: cycle time, swing, landing speed, alignment, attempts, collisions |
 //! | [`controller`] | [`Controller::tick`] and the [`Snapshot`] of its state |
 #![no_std]
@@ -39,6 +40,7 @@ pub mod limits;
 pub mod link;
 pub mod safety;
 pub mod scoring;
+pub mod spreader;
 pub mod zones;
 
 pub use controller::{Config, Controller, Snapshot};

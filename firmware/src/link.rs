@@ -10,7 +10,7 @@ use crate::controller::Snapshot;
 use heapless::Deque;
 use protocol::{
     CanMessage, CtrlStatus, CtrlTiming, CylinderState, Frame, GantryState, HoistState, InstructorCmd,
-    LeverEcho, PayloadPos, RxError, RxGuard, SwingState, TrolleyState,
+    LeverEcho, PayloadPos, RxError, RxGuard, SpreaderState, SwingState, TrolleyState,
 };
 
 /// Transmit queue depth: two 10 ms broadcast cycles of 8 frames plus the timing frame, so
@@ -61,6 +61,7 @@ pub struct Link {
     /// Index of the next latched state frame to encode ([`STATE_FRAMES`]: none pending).
     next: u8,
     timing: Option<CtrlTiming>,
+    spreader: Option<SpreaderState>,
     last_drop: Option<u64>,
     last_reject: Option<u64>,
     /// Counters.
@@ -85,6 +86,7 @@ impl Link {
             latched: Latched::default(),
             next: STATE_FRAMES,
             timing: None,
+            spreader: None,
             last_drop: None,
             last_reject: None,
             counters: LinkCounters::default(),
@@ -211,6 +213,20 @@ impl Link {
             self.next = 0;
             self.seq = self.seq.wrapping_add(1);
         }
+        if due(SpreaderState::PERIOD_MS) {
+            let sp = &s.spreader;
+            let err = sp.align_err.unwrap_or([0.0; 2]);
+            self.spreader = Some(SpreaderState {
+                landed: s.landed,
+                aligned: sp.aligned,
+                locked: sp.locked,
+                collision: sp.collision,
+                lock_refused: sp.lock_refused,
+                align_err_x: err[0],
+                align_err_y: err[1],
+                target: sp.target.unwrap_or(NO_TARGET),
+            });
+        }
         if due(CtrlTiming::PERIOD_MS) {
             self.timing = Some(CtrlTiming {
                 tick_counter: now as u32,
@@ -223,10 +239,17 @@ impl Link {
                 self.encode_next(now);
             } else if let Some(t) = self.timing.take() {
                 self.enqueue(t.encode(), now);
+            } else if let Some(t) = self.spreader.take() {
+                self.enqueue(t.encode(), now);
             } else {
                 break;
             }
         }
+    }
+
+    /// Queues the score of a move that just ended (an event frame, sent once).
+    pub fn send_score(&mut self, now: u64, s: &crate::scoring::MoveScore) {
+        self.enqueue(s.encode(), now);
     }
 
     /// Encodes and queues the next latched state frame of the cycle.
@@ -246,6 +269,9 @@ impl Link {
         self.enqueue(f, now);
     }
 }
+
+/// `SpreaderTarget` when no target is active (all moves done, or a bay without targets).
+pub const NO_TARGET: u8 = 255;
 
 /// Frames of one 10 ms state cycle (`CtrlStatus` and 0x100–0x106).
 pub const STATE_FRAMES: u8 = 8;
@@ -325,8 +351,8 @@ impl Latched {
                 e_stop: !s.inputs.estop_closed,
                 key: s.inputs.key,
                 reset: s.inputs.reset,
-                lock: false,
-                unlock: false,
+                lock: s.inputs.lock,
+                unlock: s.inputs.unlock,
                 fault_hoist: s.lever_faults[0],
                 fault_trolley: s.lever_faults[1],
                 fault_gantry: s.lever_faults[2],

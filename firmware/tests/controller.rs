@@ -428,9 +428,9 @@ fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     r.c.io_mut().can.busy = true;
     r.run(100);
     let s = *r.c.snapshot();
-    // 10 cycles × 8 frames + 1 timing frame = 81 queued into 24 places.
+    // 10 cycles × 8 frames + 1 timing + 2 spreader frames = 83 queued into 24 places.
     let queued = s.counters.link.tx_queued;
-    assert_eq!(queued, 81);
+    assert_eq!(queued, 83);
     assert_eq!(s.counters.link.tx_dropped, queued - firmware::link::TX_QUEUE as u32);
     assert_ne!(s.alarms & alarm::CAN_TX_DROP, 0);
     assert_eq!(r.c.ticks(), 100, "every tick completed");

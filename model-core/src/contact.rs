@@ -350,6 +350,9 @@ pub struct Contact<T> {
     pub normal_force: T,
     /// The rope carries no tension.
     pub slack: bool,
+    /// Touched down and not 10 mm clear since: `landed` without the support spring's
+    /// micro-bounces (for indicator lights and scoring).
+    pub down: bool,
     /// The footprint is in the side of a support higher than its bottom.
     pub collision: bool,
     /// Downward payload speed at the last touch-down [m/s] and touch-downs so far.
@@ -366,6 +369,7 @@ impl<T: Real> Default for Contact<T> {
             clearance: None,
             normal_force: T::ZERO,
             slack: false,
+            down: false,
             collision: false,
             touchdown_speed: T::ZERO,
             touchdowns: 0,

@@ -368,6 +368,7 @@ impl<T: Real> Model<T> {
             if c.clearance.is_none_or(|cl| cl > T::from_f64(AIRBORNE)) {
                 self.airborne = true;
             }
+            c.down = !self.airborne;
             touch = probe.support.map(|(_, top)| top).filter(|top| bottom <= *top);
         }
         if touch.is_none() && !slack {
@@ -391,6 +392,7 @@ impl<T: Real> Model<T> {
             c.touchdown_speed = -v[2];
             self.airborne = false;
         }
+        c.down = !self.airborne;
         c.elastic = true;
         let rates = [self.state.phid(), self.state.thetad()];
         self.phase = Phase::Elastic { z, comp: SVector::from_element(T::ZERO), anchor: [p[0], p[1]], rates };
@@ -460,6 +462,7 @@ impl<T: Real> Model<T> {
         if top.is_none_or(|t| bottom - t > T::from_f64(AIRBORNE)) {
             self.airborne = true;
         }
+        contact.down = !self.airborne;
         contact.elastic = true;
         contact.landed = landed;
         contact.support = probe.support.map(|(i, _)| i);

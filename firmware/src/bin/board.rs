@@ -24,7 +24,7 @@ mod board {
         },
         can::Can as HalCan,
         dma::{config::DmaConfig, PeripheralToMemory, Stream0, StreamsTuple, Transfer},
-        gpio::{Input, Output, PushPull, PA6, PE0, PE1, PE2, PE3, PE4, PE5, PE6},
+        gpio::{Input, Output, PushPull, PA6, PE0, PE1, PE2, PE3, PE4, PE5, PE6, PE7, PE8},
         pac::{self, interrupt, Interrupt, ADC1, CAN1, DMA2, TIM2, TIM3},
         prelude::*,
         timer::{CounterHz, Event, PwmChannel},
@@ -142,6 +142,8 @@ mod board {
         type EStop = PE0<Input>;
         type Reset = PE1<Input>;
         type Key = PE2<Input>;
+        type Lock = PE7<Input>;
+        type Unlock = PE8<Input>;
         type ServoReady = PE3<Input>;
         type EndSwitch = PE4<Input>;
         type ServoEnable = PE5<Output<PushPull>>;
@@ -217,6 +219,9 @@ mod board {
             estop: gpioe.pe0.into_pull_down_input(),
             reset: gpioe.pe1.into_pull_down_input(),
             key: gpioe.pe2.into_pull_down_input(),
+            // Pulled down: a broken button wire never locks or unlocks.
+            lock: gpioe.pe7.into_pull_down_input(),
+            unlock: gpioe.pe8.into_pull_down_input(),
             servo_ready: gpioe.pe3.into_pull_down_input(),
             // Pulled up: a broken end-switch wire reads as "hit".
             end_switch: gpioe.pe4.into_pull_up_input(),

@@ -109,6 +109,8 @@ impl Board for Emu {
     type EStop = Pin;
     type Reset = Pin;
     type Key = Pin;
+    type Lock = Pin;
+    type Unlock = Pin;
     type ServoReady = Pin;
     type EndSwitch = Pin;
     type ServoEnable = Pin;
@@ -126,6 +128,8 @@ pub fn io(zero: u16) -> Io<Emu> {
         estop: Pin(true),
         reset: Pin(false),
         key: Pin(true),
+        lock: Pin(false),
+        unlock: Pin(false),
         servo_ready: Pin(true),
         end_switch: Pin(false),
         servo_enable: Pin(false),

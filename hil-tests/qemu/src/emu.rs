@@ -183,6 +183,8 @@ impl Board for Emu {
     type EStop = Fixed;
     type Reset = ResetButton;
     type Key = Fixed;
+    type Lock = Fixed;
+    type Unlock = Fixed;
     type ServoReady = Fixed;
     type EndSwitch = Fixed;
     type ServoEnable = Out;
@@ -202,6 +204,8 @@ pub fn scripted_controller() -> Controller<Emu> {
         estop: Fixed(true),
         reset: ResetButton,
         key: Fixed(true),
+        lock: Fixed(false),
+        unlock: Fixed(false),
         servo_ready: Fixed(true),
         end_switch: Fixed(false),
         servo_enable: Out::default(),

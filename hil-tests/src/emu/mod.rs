@@ -22,6 +22,8 @@ impl Board for Emu {
     type EStop = pins::Pin;
     type Reset = pins::Pin;
     type Key = pins::Pin;
+    type Lock = pins::Pin;
+    type Unlock = pins::Pin;
     type ServoReady = servo::Ready;
     type EndSwitch = servo::EndSwitch;
     type ServoEnable = servo::Enable;
@@ -73,6 +75,8 @@ pub fn board(cfg: &Config, seed: u64) -> (Io<Emu>, Handles) {
         estop: pins::Pin(inputs.estop_closed.clone()),
         reset: pins::Pin(inputs.reset.clone()),
         key: pins::Pin(inputs.key.clone()),
+        lock: pins::Pin(inputs.lock.clone()),
+        unlock: pins::Pin(inputs.unlock.clone()),
         servo_ready: servo::Ready(servo.clone()),
         end_switch: servo::EndSwitch(servo.clone()),
         servo_enable: servo::Enable(servo.clone()),

@@ -53,7 +53,7 @@ impl embedded_hal::digital::OutputPin for Pin {
 }
 
 /// The cab's operator inputs: e-stop loop (normally closed: high = healthy), reset button,
-/// control-on key.
+/// control-on key, twistlock lock and unlock buttons.
 #[derive(Clone, Debug)]
 pub struct CabInputs {
     /// E-stop loop closed.
@@ -62,11 +62,20 @@ pub struct CabInputs {
     pub reset: Line,
     /// Key switch on.
     pub key: Line,
+    /// Twistlock buttons pressed.
+    pub lock: Line,
+    pub unlock: Line,
 }
 
 impl Default for CabInputs {
     /// Loop closed, reset released, key on.
     fn default() -> Self {
-        CabInputs { estop_closed: Line::new(true), reset: Line::new(false), key: Line::new(true) }
+        CabInputs {
+            estop_closed: Line::new(true),
+            reset: Line::new(false),
+            key: Line::new(true),
+            lock: Line::new(false),
+            unlock: Line::new(false),
+        }
     }
 }
