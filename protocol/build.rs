@@ -314,9 +314,9 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
                         s.raw_max
                     )
                 }
-                Kind::Bool => format!("let (r, c) = (i64::from(self.{f}), false);"),
-                Kind::Uint(_) => format!("let (r, c) = int_to_raw(u64::from(self.{f}), {});", s.raw_max),
-                Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u64, {});", s.raw_max),
+                Kind::Bool => format!("let (r, c) = (u32::from(self.{f}), false);"),
+                Kind::Uint(_) => format!("let (r, c) = int_to_raw(u32::from(self.{f}), {});", s.raw_max),
+                Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u32, {});", s.raw_max),
             };
             writeln!(o, "        {{\n            {raw}").unwrap();
             writeln!(o, "            set_bits(&mut data, {}, {}, r);", s.start, s.size).unwrap();
@@ -334,8 +334,13 @@ fn generate(dbc: &Dbc) -> Result<String, String> {
                 format!("get_bits(data, {}, {})", s.start, s.size)
             };
             let expr = match s.kind {
+                Kind::Float if s.signed => format!(
+                    "raw_to_phys({get}, {}, {})",
+                    lit(s.factor),
+                    lit(s.offset)
+                ),
                 Kind::Float => format!(
-                    "raw_to_phys({get} as i64, {}, {})",
+                    "raw_to_phys({get} as i32, {}, {})",
                     lit(s.factor),
                     lit(s.offset)
                 ),

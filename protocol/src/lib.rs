@@ -301,71 +301,76 @@ pub trait CanMessage: Sized {
 }
 
 // ---- bit helpers used by the generated code ----
+//
+// Signals are at most 32 bits wide and scaled ones at most 24 (build.rs refuses wider), so
+// raw values are `u32`/`i32` and a scaled raw value converts to and from `f32` exactly: no
+// 64-bit integer arithmetic, which is software on the Cortex-M4F (`__aeabi_f2lz`, `__aeabi_l2f`).
 
-const fn mask(size: u32) -> u64 {
-    if size >= 64 {
-        u64::MAX
+const fn mask(size: u32) -> u32 {
+    if size >= 32 {
+        u32::MAX
     } else {
-        (1u64 << size) - 1
+        (1u32 << size) - 1
     }
 }
 
 #[inline]
-fn get_bits(data: &[u8; 8], start: u32, size: u32) -> u64 {
-    (u64::from_le_bytes(*data) >> (start & 63)) & mask(size)
+fn get_bits(data: &[u8; 8], start: u32, size: u32) -> u32 {
+    ((u64::from_le_bytes(*data) >> (start & 63)) as u32) & mask(size)
 }
 
 #[inline]
-fn get_signed(data: &[u8; 8], start: u32, size: u32) -> i64 {
-    let shift = 64u32.saturating_sub(size) & 63;
-    ((get_bits(data, start, size) << shift) as i64) >> shift
+fn get_signed(data: &[u8; 8], start: u32, size: u32) -> i32 {
+    let shift = 32u32.saturating_sub(size) & 31;
+    ((get_bits(data, start, size) << shift) as i32) >> shift
 }
 
 #[inline]
-fn set_bits(data: &mut [u8; 8], start: u32, size: u32, raw: i64) {
-    let m = mask(size) << (start & 63);
-    let w = (u64::from_le_bytes(*data) & !m) | (((raw as u64) << (start & 63)) & m);
+fn set_bits(data: &mut [u8; 8], start: u32, size: u32, raw: u32) {
+    let m = u64::from(mask(size)) << (start & 63);
+    let w = (u64::from_le_bytes(*data) & !m) | ((u64::from(raw) << (start & 63)) & m);
     *data = w.to_le_bytes();
 }
 
-/// Rounds half away from zero (core has no `f32::round`); input is already clamped.
+/// Rounds half away from zero (core has no `f32::round`); `x` is within the signal's raw
+/// range ± 0.5, so it fits `i32`.
 #[inline]
-fn round_to_i64(x: f32) -> i64 {
+fn round_to_i32(x: f32) -> i32 {
     if x >= 0.0 {
-        (x + 0.5) as i64
+        (x + 0.5) as i32
     } else {
-        (x - 0.5) as i64
+        (x - 0.5) as i32
     }
 }
 
+/// Physical value to raw, clamped to `lo..=hi` (|lo|, |hi| < 2^24, so `as f32` is exact).
 #[inline]
-fn phys_to_raw(v: f32, factor: f32, offset: f32, lo: i64, hi: i64, zero: i64) -> (i64, bool) {
+fn phys_to_raw(v: f32, factor: f32, offset: f32, lo: i32, hi: i32, zero: i32) -> (u32, bool) {
     if v.is_nan() {
-        return (zero, true);
+        return (zero as u32, true);
     }
     let x = (v - offset) / factor;
     // Half a step of tolerance: values that round into range are not "clamped".
     if x < lo as f32 - 0.5 {
-        return (lo, true);
+        return (lo as u32, true);
     }
     if x > hi as f32 + 0.5 {
-        return (hi, true);
+        return (hi as u32, true);
     }
-    (round_to_i64(x).clamp(lo, hi), false)
+    (round_to_i32(x).clamp(lo, hi) as u32, false)
 }
 
 #[inline]
-fn int_to_raw(v: u64, hi: i64) -> (i64, bool) {
-    let hi_u = hi as u64;
-    if v > hi_u {
+fn int_to_raw(v: u32, hi: u32) -> (u32, bool) {
+    if v > hi {
         (hi, true)
     } else {
-        (v as i64, false)
+        (v, false)
     }
 }
 
 #[inline]
-fn raw_to_phys(raw: i64, factor: f32, offset: f32) -> f32 {
+fn raw_to_phys(raw: i32, factor: f32, offset: f32) -> f32 {
     raw as f32 * factor + offset
 }
 
