@@ -733,9 +733,17 @@ impl<B: Board, C: Cue> Controller<B, C> {
     }
 }
 
-/// The vibration model's defaults with the legs and the outreach tip of this crane.
+/// The vibration model's defaults with the legs and the outreach tip of this crane. Its
+/// coefficient update (an exp and a sin/cos) runs every 20 ticks (the trolley moves ≤ 28 mm in
+/// between) at the broadcast's [`crate::link::QUIET_PHASE`], never on a tick that latches or encodes
+/// CAN frames, which keeps the worst tick down.
 pub fn vibration_params(p: &Params) -> VibrationParams {
-    VibrationParams { x_tip: p.structure.x_max, ..VibrationParams::default() }
+    VibrationParams {
+        x_tip: p.structure.x_max,
+        update_every: 2 * <protocol::CtrlStatus as protocol::CanMessage>::PERIOD_MS,
+        update_phase: crate::link::QUIET_PHASE,
+        ..VibrationParams::default()
+    }
 }
 
 fn empty_snapshot() -> Snapshot {

@@ -196,19 +196,20 @@ impl Link {
 
     /// The broadcast at tick `now`: at the first tick of each message's DBC period the values
     /// of `s` are latched (one snapshot: the frames of a state cycle carry the same `Cycle`,
-    /// the low bits of the same `CtrlStateSeq`, and values from the same tick); every tick
-    /// then encodes and queues up to [`FRAMES_PER_TICK`] latched frames, in the order
-    /// `CtrlStatus`, the seven state frames, `CtrlTiming`. Spreading the encoding bounds the
-    /// worst tick's time; the last frame of a cycle is queued [`CYCLE_SPREAD_TICKS`] − 1
-    /// ticks after the latch, well inside the 10 ms period.
+    /// the low bits of the same `CtrlStateSeq`, and values from the same tick); from the next
+    /// tick on, every tick encodes and queues up to [`FRAMES_PER_TICK`] latched frames, in the
+    /// order `CtrlStatus`, the seven state frames, `CtrlTiming`, `SpreaderState`. Spreading
+    /// the encoding bounds the worst tick's time (the latch tick also steps the gusts, see
+    /// `WIND_DIVIDER`); the last frame of a cycle is queued [`CYCLE_SPREAD_TICKS`] ticks
+    /// after the latch, well inside the 10 ms period, and [`QUIET_PHASE`] is free for other
+    /// periodic work.
     pub fn broadcast(&mut self, now: u64, s: &Snapshot) {
         let due = |period: u32| period > 0 && now.is_multiple_of(u64::from(period));
-        if due(CtrlStatus::PERIOD_MS) {
-            // Never the case at these rates (asserted at compile time below): a cycle still
-            // pending goes out whole before the next one is latched.
-            while self.next < STATE_FRAMES {
-                self.encode_next(now);
-            }
+        let latch = due(CtrlStatus::PERIOD_MS);
+        if latch {
+            // Never the case at these rates (asserted at compile time below): frames still
+            // pending go out before the next cycle is latched.
+            while self.encode_one(now) {}
             self.latched = Latched::of(s, self.seq);
             self.next = 0;
             self.seq = self.seq.wrapping_add(1);
@@ -234,17 +235,27 @@ impl Link {
                 tick_time_max: s.tick_time_max_us.min(u32::from(u16::MAX)) as u16,
             });
         }
-        for _ in 0..FRAMES_PER_TICK {
-            if self.next < STATE_FRAMES {
-                self.encode_next(now);
-            } else if let Some(t) = self.timing.take() {
-                self.enqueue(t.encode(), now);
-            } else if let Some(t) = self.spreader.take() {
-                self.enqueue(t.encode(), now);
-            } else {
-                break;
+        if !latch {
+            for _ in 0..FRAMES_PER_TICK {
+                if !self.encode_one(now) {
+                    break;
+                }
             }
         }
+    }
+
+    /// Encodes and queues the next latched frame; false if none is pending.
+    fn encode_one(&mut self, now: u64) -> bool {
+        if self.next < STATE_FRAMES {
+            self.encode_next(now);
+        } else if let Some(t) = self.timing.take() {
+            self.enqueue(t.encode(), now);
+        } else if let Some(t) = self.spreader.take() {
+            self.enqueue(t.encode(), now);
+        } else {
+            return false;
+        }
+        true
     }
 
     /// Queues the score of a move that just ended (an event frame, sent once).
@@ -277,9 +288,18 @@ pub const NO_TARGET: u8 = 255;
 pub const STATE_FRAMES: u8 = 8;
 /// Latched broadcast frames encoded per tick (the tick's CAN share of its time budget).
 pub const FRAMES_PER_TICK: u8 = 2;
-/// Ticks from a cycle's latch to its last frame queued, the timing frame included.
-pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 1).div_ceil(FRAMES_PER_TICK as u32);
-const _: () = assert!(CYCLE_SPREAD_TICKS <= CtrlStatus::PERIOD_MS && FRAMES_PER_TICK > 0);
+/// Ticks from a cycle's latch to its last frame queued (encoding starts the tick after the
+/// latch), the timing and spreader frames included.
+pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 2).div_ceil(FRAMES_PER_TICK as u32);
+/// A tick of each 10 ms broadcast period (`now % 10`) that neither latches nor encodes a
+/// frame: the Controller schedules the cab vibration model's coefficient update there.
+pub const QUIET_PHASE: u32 = CYCLE_SPREAD_TICKS + 2;
+const _: () = assert!(
+    QUIET_PHASE < CtrlStatus::PERIOD_MS
+        && FRAMES_PER_TICK > 0
+        && CtrlTiming::PERIOD_MS % CtrlStatus::PERIOD_MS == 0
+        && SpreaderState::PERIOD_MS % CtrlStatus::PERIOD_MS == 0
+);
 
 /// The values of one state cycle, latched at its first tick.
 #[derive(Clone, Copy, Debug, Default)]

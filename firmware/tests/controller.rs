@@ -434,17 +434,16 @@ fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     assert_eq!(s.counters.link.tx_dropped, queued - firmware::link::TX_QUEUE as u32);
     assert_ne!(s.alarms & alarm::CAN_TX_DROP, 0);
     assert_eq!(r.c.ticks(), 100, "every tick completed");
-    // Bus free again: the newest frames come out, oldest first.
+    // Bus free again: the newest frames come out, oldest first, then the new cycle.
     r.c.io_mut().can.busy = false;
+    r.step();
     r.step();
     let st: Vec<CtrlStatus> = decode(&r.c.io().can.tx);
     let seqs: Vec<u16> = st.iter().map(|s| s.state_seq).collect();
     assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
-    // The new cycle 10 is latched and its first `FRAMES_PER_TICK` (2) frames queued: 81 + 2
-    // frames went into 24 places, so the survivors are the frames from cycle 8's status frame
-    // on (cycle 7's, the first of its cycle, was among the dropped).
-    assert_eq!(firmware::link::FRAMES_PER_TICK, 2);
-    assert_eq!(seqs, [8, 9, 10]);
+    // 83 frames went into 24 places: the survivors are the last 24, from cycle 7's status
+    // frame on. Tick 100 latches cycle 10 and tick 101 encodes its first frames.
+    assert_eq!(seqs, [7, 8, 9, 10]);
 }
 
 #[test]

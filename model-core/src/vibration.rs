@@ -58,6 +58,9 @@ pub struct VibrationParams {
     pub jolt: f64,
     /// Ticks between coefficient updates (16: the trolley moves ≤ 22 mm in between).
     pub update_every: u32,
+    /// Step (mod `update_every`, counted from the first step, which always updates) of the
+    /// coefficient updates (0), so a scheduler can keep them off its busy ticks.
+    pub update_phase: u32,
 }
 
 impl Default for VibrationParams {
@@ -80,6 +83,7 @@ impl Default for VibrationParams {
             roughness_hz: 15.0,
             jolt: 0.3,
             update_every: 16,
+            update_phase: 0,
         }
     }
 }
@@ -264,7 +268,11 @@ impl<T: Real> Vibration<T> {
             cab: Osc::default(),
             rough: T::ZERO,
             segments: [Segment::default(); 3],
-            ticks: 0,
+            // The step count offset by the phase: 0 at the steps ≡ `update_phase`.
+            ticks: {
+                let n = p.update_every.max(1);
+                (n - p.update_phase % n) % n
+            },
             started: false,
             acc: T::ZERO,
         };
@@ -304,7 +312,7 @@ impl<T: Real> Vibration<T> {
         // Tension pulls the girder down.
         let u_s = -f(i.tension) * c.inv_mass;
 
-        if self.ticks == 0 {
+        if self.ticks == 0 || !self.started {
             self.structure.set(self.frequency(x.clamp_to(T::from_i32(-1000), T::from_i32(1000))), c.zeta);
         }
         self.ticks = if self.ticks + 1 >= self.p.update_every.max(1) { 0 } else { self.ticks + 1 };
