@@ -9,13 +9,9 @@ use firmware::{Config, Controller};
 
 /// Ticks of the scripted Controller run (the first 10 s of a crane move).
 pub const CONTROLLER_TICKS: u64 = 10_000;
-/// Cortex-M4F instructions a full Controller tick should take, worst case (issue 6's
-/// target). The mean meets it; the worst tick does not yet (7 920 measured), so the test
-/// asserts the mean against it and the worst tick against [`TICK_WORST_REGRESSION`].
+/// Cortex-M4F instructions a full Controller tick may take, worst case (issue 6's target);
+/// the test asserts the mean and the worst tick against it.
 pub const TICK_BUDGET: u32 = 6_000;
-/// Regression guard for the worst tick while the 6 000 target is open: the measured
-/// 7 920 plus 7 %. Lower it as the worst tick gets cheaper.
-pub const TICK_WORST_REGRESSION: u32 = 8_500;
 
 /// Lever positions (−1…1: hoist, trolley, gantry) at `tick` of the script: reset pressed
 /// 0.1–0.2 s; from 1 s the trolley lever goes to 80 % over 1 s and holds; hoisting at 50 %

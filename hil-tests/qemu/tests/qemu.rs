@@ -187,7 +187,6 @@ fn check_calibration(out: &str, line: &str) {
 fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
     use hil_tests_qemu::emu::{
         scripted_controller, scripted_tick, ControllerLine, CONTROLLER_TICKS, TICK_BUDGET,
-        TICK_WORST_REGRESSION,
     };
     if !qemu_or_skip() {
         return;
@@ -221,12 +220,9 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
     let mean = field(&out, "full-tick insns", "mean");
     let max = field(&out, "full-tick insns", "max");
     assert!(mean <= TICK_BUDGET as u64, "mean full tick {mean} instructions over the budget {TICK_BUDGET}");
-    if max > TICK_BUDGET as u64 {
-        println!("NOTE: worst full tick {max} instructions is over the {TICK_BUDGET} target (issue 6, open)");
-    }
     assert!(
-        max <= TICK_WORST_REGRESSION as u64,
-        "worst full tick {max} instructions (mean {mean}) regressed past {TICK_WORST_REGRESSION}"
+        max <= TICK_BUDGET as u64,
+        "worst full tick {max} instructions (mean {mean}) over the budget {TICK_BUDGET}"
     );
     check_expected(&expected_path, &out);
 }
