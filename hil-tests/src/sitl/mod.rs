@@ -2,6 +2,8 @@
 
 pub mod compare;
 pub mod cycle;
+pub mod drill;
+pub mod expert;
 pub mod job;
 pub mod operator;
 pub mod rig;

@@ -1,0 +1,251 @@
+//! The scripted expert: a closed-loop lever policy for alignment drills. Per target it hoists
+//! to a travel height clear of every support, travels with the swing damped, aligns the
+//! *spreader* (not the trolley) on the target, lowers softly, and presses lock or unlock once
+//! standing on a slack rope. A refused press, or a landing outside the tolerance, makes it
+//! lift 0.3 m, re-align and land again. Its score is the baseline a trainee is compared to.
+
+use firmware::{Limits, Snapshot};
+
+/// What the expert does at a target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    /// Land the empty spreader on the container there and lock it.
+    Lock,
+    /// Set the container down there and unlock.
+    Unlock,
+}
+
+/// One drill target: the spreader centre (x, y) [m], the top of what it lands on [m] (the
+/// container to pick, or the surface to place on) and the action.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrillTarget {
+    pub x: f32,
+    pub y: f32,
+    pub top: f32,
+    pub action: Action,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Raise,
+    Travel,
+    Lower,
+    Press,
+    Lift,
+    Done,
+}
+
+/// Crane geometry the expert plans with.
+#[derive(Clone, Copy, Debug)]
+pub struct Geometry {
+    /// Suspension height [m].
+    pub h: f32,
+    /// Payload point to the spreader's underside, without and with a container [m].
+    pub bottom_empty: f32,
+    pub bottom_loaded: f32,
+    /// Highest support top of the bay [m].
+    pub max_top: f32,
+}
+
+/// The expert.
+#[derive(Clone, Debug)]
+pub struct Expert {
+    targets: Vec<DrillTarget>,
+    geo: Geometry,
+    next: usize,
+    phase: Phase,
+    /// Low-passed payload offset from the suspension point (x, y): the steady deflection
+    /// by the wind, which the trolley and gantry must lead by.
+    offset: [f32; 2],
+    defl: [f32; 2],
+    press_ticks: u32,
+    lift_from: f32,
+    aligned_ticks: u32,
+    refusals_at_press: u32,
+    close_s: f32,
+    /// Lock/unlock presses made and landings refused by its own check.
+    pub presses: u32,
+    pub relandings: u32,
+}
+
+/// Alignment the expert aims for before lowering the last metre [m] (the lock tolerance is
+/// ±30 mm).
+pub const AIM: f32 = 0.012;
+/// Landing speed it aims for [m/s] (hard landing is 0.5).
+pub const TOUCH_SPEED: f32 = 0.12;
+/// Clearance over the highest support while travelling [m].
+pub const TRAVEL_CLEARANCE: f32 = 2.0;
+
+fn profile(e: f32, v_max: f32, decel: f32, kp: f32) -> f32 {
+    let a = e.abs();
+    (v_max.min((2.0 * decel * a).sqrt()).min(kp * a)).copysign(e)
+}
+
+impl Expert {
+    pub fn new(targets: Vec<DrillTarget>, geo: Geometry) -> Expert {
+        Expert {
+            targets,
+            geo,
+            next: 0,
+            phase: Phase::Raise,
+            offset: [0.0; 2],
+            defl: [0.0; 2],
+            press_ticks: 0,
+            lift_from: 0.0,
+            aligned_ticks: 0,
+            refusals_at_press: 0,
+            close_s: 0.0,
+            presses: 0,
+            relandings: 0,
+        }
+    }
+    /// Every target done.
+    pub fn finished(&self) -> bool {
+        self.phase == Phase::Done
+    }
+    /// What it is doing (for progress lines).
+    pub fn phase(&self) -> &'static str {
+        match self.phase {
+            Phase::Raise => "raise",
+            Phase::Travel => "travel",
+            Phase::Lower => "lower",
+            Phase::Press => "press",
+            Phase::Lift => "lift",
+            Phase::Done => "done",
+        }
+    }
+    /// Targets done.
+    pub fn done(&self) -> usize {
+        self.next
+    }
+
+    /// Lever demands (hoist + = up, trolley, gantry) in −1…1 of each axis' speed, and the
+    /// (lock, unlock) buttons, after looking at the crane every `dt` seconds.
+    pub fn decide(&mut self, s: &Snapshot, lim: &Limits, dt: f32) -> ([f32; 3], (bool, bool)) {
+        let st = &s.model;
+        let (x, y, l) = (st[0], st[2], st[4]);
+        let p = s.payload;
+        let v_h = s.hoist_speed_limit.max(0.1);
+        let (v_tr, v_ga) = (lim.trolley.v_max, lim.gantry.v_max);
+        let w = (lim.g / l.max(1.0)).sqrt();
+        // Steady (wind) deflection: the rope angles low-passed with τ = 20 s, well above
+        // the swing periods (6–9 s) so the swing is not taken for it; as an angle it scales
+        // with the rope length while lowering.
+        let a = (dt / 20.0).min(1.0);
+        for (o, d) in self.defl.iter_mut().zip([st[6], st[8]]) {
+            *o += a * (d - *o);
+        }
+        self.offset = [l * self.defl[0].sin(), l * self.defl[0].cos() * self.defl[1].sin()];
+        let Some(tg) = self.targets.get(self.next).copied() else {
+            self.phase = Phase::Done;
+            return ([0.0; 3], (false, false));
+        };
+        let loaded = s.spreader.locked;
+        let bottom = if loaded { self.geo.bottom_loaded } else { self.geo.bottom_empty };
+        let l_travel = self.geo.h - (self.geo.max_top + TRAVEL_CLEARANCE + bottom);
+        // Spreader error to the target, with the swing about the steady deflection taken out.
+        let aim = [tg.x - self.offset[0], tg.y - self.offset[1]];
+        let e = [aim[0] - x, aim[1] - y];
+        let spreader_err = [tg.x - p[0], tg.y - p[1]];
+        // Chase the load: trolley/gantry speed towards the swinging load damps it.
+        let chase =
+            [2.0 * 0.7 * w * (p[0] - x - self.offset[0]), 2.0 * 0.7 * w * (p[1] - y - self.offset[1])];
+        let travel = |e: f32, v: f32, chase: f32| (profile(e, v * 0.98, 0.3, 0.6) + chase).clamp(-v, v);
+        let fine = |e: f32, v: f32, chase: f32| (0.4 * e + chase).clamp(-0.1 * v, 0.1 * v);
+        let mut v = [0.0f32; 3];
+        let mut buttons = (false, false);
+        let dist = (e[0] * e[0] + e[1] * e[1]).sqrt();
+        let swing = ((p[0] - x - self.offset[0]).powi(2) + (p[1] - y - self.offset[1]).powi(2)).sqrt();
+        match self.phase {
+            Phase::Raise => {
+                v[0] = profile(l - l_travel, v_h * 0.98, 0.35, 1.0);
+                if l < l_travel + 0.3 || dist < 0.5 {
+                    self.phase = Phase::Travel;
+                }
+            }
+            Phase::Travel => {
+                v[0] = profile(l - l_travel, v_h * 0.98, 0.35, 1.0);
+                v[1] = travel(e[0], v_tr, chase[0]);
+                v[2] = travel(e[1], v_ga, chase[1]);
+                let still = st[1].abs() < 0.03 && st[3].abs() < 0.03;
+                // In gusts the load never settles fully: the longer it has been close, the
+                // more the expert accepts (up to 25 mm and 5 cm of swing, inside the ±30 mm).
+                if dist < 0.3 {
+                    self.close_s += dt;
+                }
+                let relax = (1.0 + self.close_s / 30.0).min(2.5);
+                let aim_tol = AIM * relax;
+                let ok = spreader_err[0].abs() < aim_tol
+                    && spreader_err[1].abs() < aim_tol
+                    && swing < 0.02 * relax
+                    && still;
+                self.aligned_ticks = if ok { self.aligned_ticks + 1 } else { 0 };
+                if self.aligned_ticks > 20 {
+                    self.phase = Phase::Lower;
+                    self.close_s = 0.0;
+                }
+            }
+            Phase::Lower => {
+                let clearance = p[2] - bottom - tg.top;
+                // Fast to 1 m above the support, then the touch-down speed.
+                let speed =
+                    if clearance > 1.0 { profile(clearance - 0.8, v_h, 0.35, 0.8) } else { TOUCH_SPEED };
+                v[0] = -speed.max(TOUCH_SPEED);
+                v[1] = fine(e[0], v_tr, chase[0]);
+                v[2] = fine(e[1], v_ga, chase[1]);
+                if s.landed && s.slack {
+                    v = [0.0; 3];
+                    let aligned = s.spreader.aligned;
+                    if aligned {
+                        self.phase = Phase::Press;
+                        self.press_ticks = 0;
+                    } else {
+                        self.relandings += 1;
+                        self.lift_from = l;
+                        self.phase = Phase::Lift;
+                    }
+                }
+            }
+            Phase::Press => {
+                // Held 50 ms (the Controller debounces 20 ms); the outcome is read from the
+                // lock state and the refusal counters, which persist (events last one tick).
+                self.press_ticks += 1;
+                let down = self.press_ticks <= 5;
+                buttons = match tg.action {
+                    Action::Lock => (down, false),
+                    Action::Unlock => (false, down),
+                };
+                let sp = &s.spreader;
+                let refusals = u32::from(sp.lock_refused) + u32::from(sp.unlock_refused);
+                if self.press_ticks == 1 {
+                    self.presses += 1;
+                    self.refusals_at_press = refusals;
+                }
+                let done = match tg.action {
+                    Action::Lock => sp.locked,
+                    Action::Unlock => !sp.locked,
+                };
+                if done {
+                    self.next += 1;
+                    self.phase = if self.next >= self.targets.len() { Phase::Done } else { Phase::Raise };
+                } else if refusals != self.refusals_at_press || self.press_ticks > 30 {
+                    self.relandings += 1;
+                    self.lift_from = l;
+                    self.phase = Phase::Lift;
+                }
+            }
+            Phase::Lift => {
+                v[0] = 0.2 * v_h;
+                if l < self.lift_from - 0.4 {
+                    self.phase = Phase::Travel;
+                    self.aligned_ticks = 0;
+                }
+            }
+            Phase::Done => {}
+        }
+        if self.phase == Phase::Done {
+            return ([0.0; 3], (false, false));
+        }
+        ([v[0] / v_h, v[1] / v_tr, v[2] / v_ga], buttons)
+    }
+}

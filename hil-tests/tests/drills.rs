@@ -1,0 +1,61 @@
+//! Every alignment drill in hil-tests/drills, flown by the scripted expert through the whole
+//! Controller: it must finish aligned (within the ±30 mm lock tolerance), soft-landed (no hard
+//! landing), without a collision or a fault. The score tables are printed (the baseline).
+
+use hil_tests::sitl::drill;
+use std::path::{Path, PathBuf};
+
+fn drills() -> Vec<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("drills");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn fly(path: &Path) -> drill::DrillResult {
+    let d = drill::load(path).unwrap();
+    let r = drill::run(&d, |_| {}).unwrap();
+    println!("{}", r.table());
+    let tol = d.cfg.align_tolerance;
+    assert!(r.finished, "{}: not finished in {} s", d.name, d.max_time);
+    assert_eq!(r.scores.len(), d.targets.len(), "{}: one score per target", d.name);
+    for m in &r.scores {
+        let e = m.align_error.expect("every target has a position");
+        assert!(e <= tol * 2f32.sqrt(), "{}: alignment {e} m", d.name);
+        assert!(!m.hard_landing && m.landing_speed < 0.5, "{}: landing {} m/s", d.name, m.landing_speed);
+        assert!(m.landing_speed > 0.0, "{}: a touch-down was measured", d.name);
+        assert_eq!(m.collisions, 0, "{}", d.name);
+        assert!(m.attempts >= 1);
+    }
+    assert!(r.max_penetration < 0.005, "{}: penetration {}", d.name, r.max_penetration);
+    assert_eq!(r.faults, 0, "{}", d.name);
+    r
+}
+
+#[test]
+fn the_expert_flies_every_drill_aligned_and_soft() {
+    let files = drills();
+    assert!(files.len() >= 5, "{files:?}");
+    for f in &files {
+        fly(f);
+    }
+}
+
+#[test]
+fn malformed_drills_name_file_line_and_column() {
+    let p = PathBuf::from("bad.toml");
+    let e = drill::parse(&p, "name = \"x\"\nstart = { x = 1.0, y = 2.0 }\nloaded = false\n").unwrap_err();
+    assert!(e.starts_with("bad.toml:2:"), "{e}");
+    let e = drill::parse(&p, "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n")
+        .unwrap_err();
+    assert!(e.contains("at least one [[target]]"), "{e}");
+    let text = "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n[[target]]\nx = 1.0\ny = 2.0\ntop = 0.0\naction = \"grab\"\n";
+    let e = drill::parse(&p, text).unwrap_err();
+    assert!(e.contains("`grab`"), "{e}");
+    let text = "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n[[support]]\nx = [2.0, 1.0]\ny = [0.0, 1.0]\ntop = 0.0\n";
+    assert!(drill::parse(&p, text).unwrap_err().contains("support 1"));
+}
