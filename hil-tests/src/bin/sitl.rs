@@ -49,6 +49,13 @@ struct JobArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Alignment drills (hil-tests/drills/*.toml) flown by the scripted expert through the
+    /// whole Controller; prints each drill's move scores (the baseline for a trainee).
+    Drill {
+        /// Drill files.
+        #[arg(required = true, value_name = "DRILL.toml")]
+        files: Vec<PathBuf>,
+    },
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
     PaperCase {
         #[command(flatten)]
@@ -157,6 +164,22 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Some(Command::Drill { files }) = &cli.command {
+        let mut ok = true;
+        for f in files {
+            match hil_tests::sitl::drill::load(f).and_then(|d| hil_tests::sitl::drill::run(&d, |_| {})) {
+                Ok(r) => {
+                    println!("{}", r.table());
+                    ok &= r.finished;
+                }
+                Err(e) => {
+                    eprintln!("sitl: error: {e}");
+                    return ExitCode::FAILURE;
+                }
+            }
+        }
+        return if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE };
+    }
     match run(cli) {
         Ok(summary) => {
             eprintln!("sitl: {summary}");
@@ -186,6 +209,7 @@ fn run(cli: Cli) -> Result<Summary, String> {
         return Err("no subcommand".into());
     };
     match command {
+        Command::Drill { .. } => Err("drill is handled in main".into()),
         Command::PaperCase { common } => {
             let (p, every) = (common.params()?, common.every_ticks()?);
             let mut out = open(&common.csv)?;
