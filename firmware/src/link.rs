@@ -62,6 +62,9 @@ pub struct Link {
     next: u8,
     timing: Option<CtrlTiming>,
     spreader: Option<SpreaderState>,
+    /// Move scores waiting for the frame's minimum interval, and when the last one went.
+    scores: Deque<Frame, SCORE_QUEUE>,
+    last_score: Option<u64>,
     last_drop: Option<u64>,
     last_reject: Option<u64>,
     /// Counters.
@@ -87,6 +90,8 @@ impl Link {
             next: STATE_FRAMES,
             timing: None,
             spreader: None,
+            scores: Deque::new(),
+            last_score: None,
             last_drop: None,
             last_reject: None,
             counters: LinkCounters::default(),
@@ -204,6 +209,9 @@ impl Link {
     /// after the latch, well inside the 10 ms period, and [`QUIET_PHASE`] is free for other
     /// periodic work.
     pub fn broadcast(&mut self, now: u64, s: &Snapshot) {
+        if !self.scores.is_empty() {
+            self.release_score(now);
+        }
         let due = |period: u32| period > 0 && now.is_multiple_of(u64::from(period));
         let latch = due(CtrlStatus::PERIOD_MS);
         if latch {
@@ -258,9 +266,31 @@ impl Link {
         true
     }
 
-    /// Queues the score of a move that just ended (an event frame, sent once).
+    /// Queues the score of a move that just ended: an event frame, sent once, at most one
+    /// per `MoveScore::PERIOD_MS` (its DBC minimum interval). Scores of moves closer together
+    /// wait (up to [`SCORE_QUEUE`]; beyond that the oldest is dropped and counted).
     pub fn send_score(&mut self, now: u64, s: &crate::scoring::MoveScore) {
-        self.enqueue(s.encode(), now);
+        if self.scores.is_full() {
+            let _ = self.scores.pop_front();
+            self.counters.tx_dropped = self.counters.tx_dropped.saturating_add(1);
+            self.last_drop = Some(now);
+        }
+        // Cannot fail: there is room now.
+        let _ = self.scores.push_back(s.encode());
+        self.release_score(now);
+    }
+
+    /// Queues a waiting move score once its minimum interval has passed (called by
+    /// [`Link::broadcast`] every tick).
+    pub fn release_score(&mut self, now: u64) {
+        let period = u64::from(protocol::MoveScore::PERIOD_MS);
+        if self.last_score.is_some_and(|t| now.saturating_sub(t) < period) {
+            return;
+        }
+        if let Some(f) = self.scores.pop_front() {
+            self.last_score = Some(now);
+            self.enqueue(f, now);
+        }
     }
 
     /// Encodes and queues the next latched state frame of the cycle.
@@ -280,6 +310,9 @@ impl Link {
         self.enqueue(f, now);
     }
 }
+
+/// Move scores that can wait for the `MoveScore` minimum interval.
+pub const SCORE_QUEUE: usize = 4;
 
 /// `SpreaderTarget` when no target is active (all moves done, or a bay without targets).
 pub const NO_TARGET: u8 = 255;

@@ -7,7 +7,7 @@ use common::{decode, Rig};
 use firmware::spreader::{Bay, Event, Refusal};
 use firmware::Config;
 use model_core::{Params, State, Support};
-use protocol::{Frame, MoveScore, SpreaderState};
+use protocol::{CanMessage, Frame, MoveScore, SpreaderState};
 
 const HOIST: usize = 0;
 const TROLLEY: usize = 1;
@@ -147,4 +147,42 @@ fn lowering_stops_on_a_slack_rope() {
     assert!(paid < bound, "rope kept paying out: {paid} m (bound {bound})");
     assert_eq!(s.model[5], 0.0, "hoist stopped");
     assert_eq!(s.targets[HOIST], 0.0, "no lowering demand passes");
+}
+
+#[test]
+fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
+    use firmware::link::Link;
+    use firmware::scoring::MoveScore as Score;
+    let score = |t: f32| Score {
+        kind: protocol::MoveKind::Pick,
+        t_start: 0.0,
+        t_end: t,
+        cycle_time: t,
+        max_swing: 0.01,
+        residual_swing: 0.0,
+        landing_speed: 0.1,
+        hard_landing: false,
+        align_error: Some(0.01),
+        attempts: 1,
+        collisions: 0,
+    };
+    let mut link = Link::new(100);
+    // Three moves 10 ms apart: the first goes at once, the others 1 s after each other.
+    link.send_score(0, &score(1.0));
+    link.send_score(10, &score(2.0));
+    link.send_score(20, &score(3.0));
+    let mut sent = Vec::new();
+    for now in 0..3000u64 {
+        link.release_score(now);
+        while let Some(f) = link.pop() {
+            if f.id == <MoveScore as protocol::CanMessage>::ID {
+                sent.push((now, MoveScore::decode(&f).unwrap().cycle_time));
+            }
+        }
+    }
+    assert_eq!(sent.len(), 3, "{sent:?}");
+    assert_eq!(sent[0].0, 0);
+    assert_eq!(sent[1].0, 1000);
+    assert_eq!(sent[2].0, 2000);
+    assert!((sent[2].1 - 3.0).abs() < 0.01, "in order");
 }

@@ -8,7 +8,7 @@ use std::cell::RefCell;
 #[test]
 fn f32_controller_tracks_the_f64_model_over_the_default_cycle() {
     let setup = CycleSetup::default_cycle();
-    let shadow = RefCell::new(Shadow::new(setup.cfg.params, &setup.cfg.initial).unwrap());
+    let shadow = RefCell::new(Shadow::for_config(&setup.cfg).unwrap());
     let (_, sum) = cycle::run(&setup, |rig| shadow.borrow_mut().follow(rig.snap())).unwrap();
     assert!(sum.completed);
     let sh = shadow.into_inner();

@@ -408,8 +408,38 @@ fn tick_overrun_injection_takes_the_watchdog_path() {
 }
 
 #[test]
-fn default_cycle_completes_on_target_with_the_swing_damped() {
+fn default_cycle_picks_and_places_aligned_and_soft() {
     let setup = CycleSetup::default_cycle();
+    let (rig, sum) = cycle::run(&setup, |_| {}).unwrap();
+    println!("{}", sum.table());
+    assert!(sum.completed);
+    assert_eq!(sum.moves.len(), 2, "a pick and a place");
+    assert_eq!(sum.moves[0].kind, protocol::MoveKind::Pick);
+    assert_eq!(sum.moves[1].kind, protocol::MoveKind::Place);
+    let tol = setup.cfg.align_tolerance * 2f32.sqrt();
+    for m in &sum.moves {
+        assert!(m.align_error.is_some_and(|e| e <= tol), "{m:?}");
+        assert!(!m.hard_landing && m.landing_speed > 0.0, "{m:?}");
+        assert_eq!(m.collisions, 0);
+    }
+    // The box went from the hatch cover to the truck: it stands there in the layout.
+    let placed = rig.c.model().layout().supports().last().copied().unwrap();
+    assert!(placed.container && (placed.centre()[0] - cycle::TRUCK_X).abs() < 0.03, "{placed:?}");
+    assert!((placed.top - (cycle::CHASSIS_TOP + 2.591)).abs() < 0.005, "{placed:?}");
+    assert!(!rig.c.model().loaded());
+    assert!(sum.max_penetration < 0.005);
+    // A cycle of minutes, not hours; the swing never large.
+    assert!(sum.cycle_time > 60.0 && sum.cycle_time < 400.0, "{}", sum.cycle_time);
+    assert!(sum.max_swing < 0.1, "{}", sum.max_swing);
+    assert_eq!(sum.final_faults, 0);
+    assert_eq!(sum.overruns, 0);
+    assert_eq!(sum.watchdog_bites, 0);
+    assert_bus_continuous(&rig);
+}
+
+#[test]
+fn trainee_cycle_completes_on_target_with_the_swing_damped() {
+    let setup = CycleSetup::trainee_cycle();
     let (rig, sum) = cycle::run(&setup, |_| {}).unwrap();
     assert!(sum.completed);
     assert_eq!(sum.set_downs.len(), 3);
@@ -420,11 +450,8 @@ fn default_cycle_completes_on_target_with_the_swing_damped() {
         assert!(d.l_err.abs() < setup.gains.l_tol, "{}: {}", d.name, d.l_err);
         assert!(d.swing < setup.gains.swing_tol, "{}: {}", d.name, d.swing);
     }
-    // A trainee's cycle: minutes, not hours; the swing never large.
     assert!(sum.cycle_time > 60.0 && sum.cycle_time < 300.0, "{}", sum.cycle_time);
     assert!(sum.max_swing < 0.1, "{}", sum.max_swing);
     assert_eq!(sum.final_faults, 0);
-    assert_eq!(sum.overruns, 0);
-    assert_eq!(sum.watchdog_bites, 0);
     assert_bus_continuous(&rig);
 }

@@ -1,11 +1,15 @@
 //! The SITL main job: a ship-to-shore cycle through the whole Controller, driven by the
 //! scripted trainee, with scheduled events (faults, wind) and a summary.
 
+use super::expert::{self, DrillTarget, Expert, Geometry};
 use super::operator::{lever_for, Gains, Operator, SetDown, Target};
 use super::rig::Rig;
+use firmware::scoring::MoveScore;
+use firmware::spreader::Bay;
 use firmware::Config;
-use model_core::State;
+use model_core::{State, Support};
 use protocol::CtrlMode;
+use protocol::MoveKind;
 use std::time::Instant;
 
 /// Something that happens at a time in the run.
@@ -54,11 +58,28 @@ pub struct CycleSetup {
     pub gains: Gains,
     /// Scripted lever positions instead of the trainee.
     pub levers: Option<LeverSeries>,
+    /// The expert instead of the trainee: lock/unlock targets in the bay of `cfg`, and where
+    /// to park afterwards.
+    pub expert: Option<ExpertPlan>,
     /// Timed events.
     pub events: Vec<Event>,
     /// Stop after this long at the latest [s].
     pub max_time: f64,
 }
+
+/// What the expert is to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExpertPlan {
+    /// Targets in order.
+    pub targets: Vec<DrillTarget>,
+    /// Park position (x, y) after the last target.
+    pub park: Option<[f32; 2]>,
+}
+
+/// Top of the vessel's hatch covers [m].
+pub const HATCH_TOP: f32 = 10.0;
+/// Truck chassis bed height [m].
+pub const CHASSIS_TOP: f32 = 1.5;
 
 /// Trolley at the vessel: the 40 ft box is picked from the hold at x = 45 m.
 pub const VESSEL_X: f32 = 45.0;
@@ -66,12 +87,57 @@ pub const VESSEL_X: f32 = 45.0;
 pub const TRUCK_X: f32 = 5.0;
 
 impl CycleSetup {
-    /// The default ship-to-shore cycle: spreader over the vessel at x = 45 m (rope 20 m),
-    /// lower onto the box (rope 30 m), hoist to travel height, travel landside, lower onto
-    /// the truck at x = 5 m (rope 28 m), hoist and return over the vessel (rope 20 m). Calm
-    /// air. The model's payload (box + spreader) hangs throughout: there is no landing
-    /// contact yet, so the mass is constant and "set down" means stopped just above.
+    /// The default ship-to-shore cycle, flown by the expert: the empty spreader starts over
+    /// the vessel (x = 45 m, rope 16 m), lands on the 40 ft box standing on the hatch cover
+    /// (top 10 m) and locks, hoists to travel height, travels landside, sets the box down on
+    /// the truck chassis in lane 1 (x = 5 m, bed 1.5 m) and unlocks, then returns over the
+    /// vessel. Calm air. Two scored moves: the pick and the place.
     pub fn default_cycle() -> Self {
+        let p = model_core::Params::default_crane();
+        let (w, len, h) = (p.payload.width as f32, p.payload.length as f32, p.payload.height as f32);
+        let footprint = |x: f32, y: f32, top: f32, container: bool| Support {
+            x: [x - w / 2.0, x + w / 2.0],
+            y: [y - len / 2.0, y + len / 2.0],
+            top,
+            container,
+        };
+        let mut bay = Bay::empty();
+        let boxes = [
+            Support { x: [-20.0, 80.0], y: [-50.0, 350.0], top: 0.0, container: false },
+            Support { x: [30.0, 60.0], y: [20.0, 80.0], top: HATCH_TOP, container: false },
+            footprint(VESSEL_X, 50.0, HATCH_TOP + h, true),
+            Support {
+                x: [TRUCK_X - 1.3, TRUCK_X + 1.3],
+                y: [43.0, 57.0],
+                top: CHASSIS_TOP,
+                container: false,
+            },
+        ];
+        for b in boxes {
+            // Four boxes into a 24-box layout, all valid: cannot fail.
+            let _ = bay.push_support(b);
+        }
+        let targets = vec![
+            DrillTarget { x: VESSEL_X, y: 50.0, top: HATCH_TOP + h, action: expert::Action::Lock },
+            DrillTarget { x: TRUCK_X, y: 50.0, top: CHASSIS_TOP, action: expert::Action::Unlock },
+        ];
+        for t in &targets {
+            let _ = bay.push_target([t.x, t.y]);
+        }
+        let mut s = Self::trainee_cycle();
+        s.cfg.initial = State::at_rest(VESSEL_X, 50.0, 16.0);
+        s.cfg.bay = bay;
+        s.cfg.loaded = false;
+        s.expert = Some(ExpertPlan { targets, park: Some([VESSEL_X, 50.0]) });
+        s
+    }
+
+    /// The trainee's cycle without a bay (no landing): spreader over the vessel at x = 45 m
+    /// (rope 20 m), lower to the box (rope 30 m), hoist to travel height, travel landside,
+    /// lower to the truck at x = 5 m (rope 28 m), hoist and return over the vessel (rope
+    /// 20 m). The payload (box + spreader) hangs throughout; "set down" means stopped just
+    /// above the target with the swing settled. Scenario files start from it.
+    pub fn trainee_cycle() -> Self {
         let mut cfg = Config::default_crane();
         cfg.initial = State::at_rest(VESSEL_X, 50.0, 20.0);
         let t = |name: &str, x, l| Target { name: name.into(), x, l };
@@ -85,6 +151,7 @@ impl CycleSetup {
             ],
             gains: Gains::default(),
             levers: None,
+            expert: None,
             events: Vec::new(),
             max_time: 900.0,
         }
@@ -96,8 +163,14 @@ impl CycleSetup {
 pub struct CycleSummary {
     /// Time from Ready to the last set-down [s].
     pub cycle_time: f64,
-    /// Set-downs.
+    /// Set-downs (trainee).
     pub set_downs: Vec<SetDown>,
+    /// Scored moves (the Controller's MoveScore, picks and places).
+    pub moves: Vec<MoveScore>,
+    /// Lock and unlock requests the Controller refused.
+    pub refused: u32,
+    /// Largest penetration into a support [m].
+    pub max_penetration: f32,
     /// All targets done.
     pub completed: bool,
     /// Largest swing angle √(φ² + θ²) [rad].
@@ -143,12 +216,47 @@ impl CycleSummary {
     pub fn table(&self) -> String {
         let mut s = String::new();
         let mut row = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
-        row("cycle time", format!("{:.1} s (Ready → last set-down)", self.cycle_time));
-        let settled = self.set_downs.iter().filter(|d| !d.timed_out).count();
-        row(
-            "completed",
-            format!("{} ({} set-downs, {settled} settled on target)", self.completed, self.set_downs.len()),
-        );
+        if self.moves.is_empty() {
+            row("cycle time", format!("{:.1} s (Ready → last set-down)", self.cycle_time));
+            let settled = self.set_downs.iter().filter(|d| !d.timed_out).count();
+            row(
+                "completed",
+                format!(
+                    "{} ({} set-downs, {settled} settled on target)",
+                    self.completed,
+                    self.set_downs.len()
+                ),
+            );
+        } else {
+            row("cycle time", format!("{:.1} s (Ready → parked after the last move)", self.cycle_time));
+            row(
+                "completed",
+                format!(
+                    "{} ({} moves scored, {} lock/unlock refusals, max penetration {:.2} mm)",
+                    self.completed,
+                    self.moves.len(),
+                    self.refused,
+                    self.max_penetration * 1e3
+                ),
+            );
+        }
+        for m in &self.moves {
+            row(
+                &format!("  {}", if m.kind == MoveKind::Pick { "pick" } else { "place" }),
+                format!(
+                    "t {:7.1} s  cycle {:5.1} s  max swing {:.4} rad  residual {:.4} rad  landing {:.3} m/s{}  align {}  attempts {}  collisions {}",
+                    m.t_end,
+                    m.cycle_time,
+                    m.max_swing,
+                    m.residual_swing,
+                    m.landing_speed,
+                    if m.hard_landing { " HARD" } else { "" },
+                    m.align_error.map_or("-".into(), |e| format!("{:.1} mm", e * 1e3)),
+                    m.attempts,
+                    m.collisions
+                ),
+            );
+        }
         for d in &self.set_downs {
             row(
                 &format!("  {}", d.name),
@@ -241,6 +349,22 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
     rig.host.instructor();
     let mut op = Operator::new(setup.targets.clone(), setup.gains);
+    let p = &setup.cfg.params;
+    let geo = Geometry {
+        h: p.structure.suspension_height as f32,
+        bottom_empty: p.contact.spreader_height as f32,
+        bottom_loaded: (p.contact.spreader_height + p.payload.height) as f32,
+        max_top: setup.cfg.bay.layout.max_top(),
+    };
+    let mut expert = setup.expert.as_ref().map(|plan| {
+        let e = Expert::new(plan.targets.clone(), geo);
+        match plan.park {
+            Some(k) => e.with_park(k),
+            None => e,
+        }
+    });
+    let mut moves = 0;
+    let mut finished_at: Option<f64> = None;
     let mut events = setup.events.clone();
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     let mut ev = events.into_iter().peekable();
@@ -265,26 +389,65 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
         if ready_at.is_none() && s.mode == CtrlMode::Ready {
             ready_at = Some(rig.time());
         }
-        match &setup.levers {
-            Some(series) => {
+        if s.moves != moves {
+            moves = s.moves;
+            sum.moves.extend(s.last_score);
+        }
+        if let Some(c) = rig.c.model().contact().clearance {
+            sum.max_penetration = sum.max_penetration.max(-c);
+        }
+        let look = ready_at.is_some() && rig.c.ticks() % 10 == 0;
+        match (&setup.levers, expert.as_mut()) {
+            (Some(series), _) => {
                 for (i, p) in series_at(series, rig.time()).iter().enumerate() {
                     rig.hw.levers.set_position(i, *p);
                 }
             }
-            // The trainee looks and moves every 10 ms once the cab is Ready.
-            None if ready_at.is_some() && rig.c.ticks() % 10 == 0 => {
+            // The expert and the trainee look and move every 10 ms once the cab is Ready;
+            // the expert's buttons are held between looks.
+            (None, Some(ex)) if look => {
+                let (d, (lock, unlock)) = ex.decide(&s, &lim, 0.01);
+                for (i, v) in d.iter().enumerate() {
+                    rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
+                }
+                rig.hw.inputs.lock.set(lock);
+                rig.hw.inputs.unlock.set(unlock);
+                if std::env::var_os("SITL_DEBUG").is_some() && rig.c.ticks() % 2000 == 0 {
+                    let m = &s.model;
+                    eprintln!(
+                        "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} err {:?}",
+                        rig.time(),
+                        ex.phase(),
+                        m[0],
+                        m[2],
+                        m[4],
+                        s.payload[0],
+                        s.payload[1],
+                        s.payload[2],
+                        s.landed,
+                        s.slack,
+                        s.spreader.align_err
+                    );
+                }
+            }
+            (None, None) if look => {
                 let d = op.decide(&s, &lim, rig.c.ticks());
                 for (i, v) in d.iter().enumerate() {
                     rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
                 }
             }
-            None => {}
+            _ => {}
         }
         sum.max_swing = sum.max_swing.max((s.model[6] * s.model[6] + s.model[8] * s.model[8]).sqrt());
         sum.tension_peak = sum.tension_peak.max(s.tension);
         each_tick(&rig);
-        let done = if setup.levers.is_some() { false } else { op.finished() };
+        let done = match (&setup.levers, &expert) {
+            (Some(_), _) => false,
+            (None, Some(ex)) => ex.finished(),
+            (None, None) => op.finished(),
+        };
         if done {
+            finished_at.get_or_insert(rig.time());
             // Let the drives stop and the brakes set before ending.
             tail += 1;
             if tail > 3000 {
@@ -294,11 +457,23 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     }
     let s = *rig.snap();
     sum.set_downs = op.done.clone();
-    sum.completed = op.finished() && setup.levers.is_none();
-    sum.cycle_time = match (ready_at, sum.set_downs.last()) {
-        (Some(r), Some(d)) => d.t - r,
-        _ => 0.0,
-    };
+    sum.refused = u32::from(s.spreader.lock_refused) + u32::from(s.spreader.unlock_refused);
+    match &expert {
+        Some(ex) => {
+            sum.completed = ex.finished() && setup.levers.is_none();
+            sum.cycle_time = match (ready_at, finished_at) {
+                (Some(r), Some(f)) => f - r,
+                _ => 0.0,
+            };
+        }
+        None => {
+            sum.completed = op.finished() && setup.levers.is_none();
+            sum.cycle_time = match (ready_at, sum.set_downs.last()) {
+                (Some(r), Some(d)) => d.t - r,
+                _ => 0.0,
+            };
+        }
+    }
     sum.cyl_travel = rig.hw.servo.travel();
     sum.ticks = rig.c.ticks();
     sum.overruns = s.counters.overruns;

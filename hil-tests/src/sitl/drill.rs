@@ -2,7 +2,7 @@
 //! wind, and targets to lock on or set down at. The scripted expert flies each drill through
 //! the whole Controller; its move scores are the baseline a trainee is compared to.
 //!
-//! `DRILL_DEBUG=1` prints the expert's phase and the crane state every 2 simulated seconds.
+//! `SITL_DEBUG=1` prints the expert's phase and the crane state every 2 simulated seconds.
 //!
 //! ```toml
 //! name = "calm outreach"
@@ -21,8 +21,8 @@
 //! action = "lock"                                 # or "unlock"
 //! ```
 
-use super::expert::{Action, DrillTarget, Expert, Geometry};
-use super::operator::lever_for;
+use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
+use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
 use super::scenario::line_col;
 use firmware::scoring::MoveScore;
@@ -208,67 +208,34 @@ impl DrillResult {
     }
 }
 
-/// Flies `drill` with the expert.
-pub fn run(drill: &Drill, mut each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
-    let mut rig = Rig::new(drill.cfg, drill.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
-    if let Some((mean, dir, gust)) = drill.wind {
-        let c = rig.host.instructor();
-        c.wind_mean = mean;
-        c.wind_dir = dir;
-        c.gust = gust;
+impl Drill {
+    /// The drill as a SITL run of the expert (wind from the first tick).
+    pub fn setup(&self) -> CycleSetup {
+        let mut s = CycleSetup::trainee_cycle();
+        s.cfg = self.cfg;
+        s.seed = self.seed;
+        s.targets.clear();
+        s.expert = Some(ExpertPlan { targets: self.targets.clone(), park: None });
+        s.events = self
+            .wind
+            .map(|(mean, dir, gust)| Event { t: 0.0, action: CycleAction::Wind { mean, dir, gust } })
+            .into_iter()
+            .collect();
+        s.max_time = self.max_time;
+        s
     }
-    rig.power_up().ok_or("the cab did not reach Ready")?;
-    let p = &drill.cfg.params;
-    let geo = Geometry {
-        h: p.structure.suspension_height as f32,
-        bottom_empty: p.contact.spreader_height as f32,
-        bottom_loaded: (p.contact.spreader_height + p.payload.height) as f32,
-        max_top: drill.cfg.bay.layout.max_top(),
-    };
-    let mut expert = Expert::new(drill.targets.clone(), geo);
-    let lim = *rig.c.limits();
-    let cal = drill.cfg.levers;
-    let max_ticks = (drill.max_time * 1000.0) as u64;
-    let mut scores = Vec::new();
-    let mut moves = 0;
-    let mut max_pen: f32 = 0.0;
-    while rig.c.ticks() < max_ticks && !expert.finished() {
-        rig.step();
-        let s = *rig.snap();
-        if s.moves != moves {
-            moves = s.moves;
-            scores.extend(s.last_score);
-        }
-        if let Some(c) = rig.c.model().contact().clearance {
-            max_pen = max_pen.max(-c);
-        }
-        // The expert looks and moves every 10 ms; the buttons are held between looks.
-        if rig.c.ticks() % 10 == 0 {
-            let (d, (lock, unlock)) = expert.decide(&s, &lim, 0.01);
-            for (i, v) in d.iter().enumerate() {
-                rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
-            }
-            rig.hw.inputs.lock.set(lock);
-            rig.hw.inputs.unlock.set(unlock);
-        }
-        if std::env::var_os("DRILL_DEBUG").is_some() && rig.c.ticks() % 2000 == 0 {
-            let m = &s.model;
-            eprintln!(
-                "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} sp {:?} lev {:?} mode {:?}",
-                rig.time(), expert.phase(), m[0], m[2], m[4], s.payload[0], s.payload[1], s.payload[2],
-                s.landed, s.slack, s.spreader.align_err, s.levers, s.mode
-            );
-        }
-        each_tick(&rig);
-    }
-    let s = *rig.snap();
+}
+
+/// Flies `drill` with the expert through the SITL runner.
+pub fn run(drill: &Drill, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
+    let (rig, sum) = cycle::run(&drill.setup(), each_tick)?;
     Ok(DrillResult {
         name: drill.name.clone(),
-        finished: expert.finished(),
-        scores,
-        refused: u32::from(s.spreader.lock_refused) + u32::from(s.spreader.unlock_refused),
-        max_penetration: max_pen,
+        finished: sum.completed,
+        scores: sum.moves,
+        refused: sum.refused,
+        max_penetration: sum.max_penetration,
         time: rig.time(),
-        faults: s.faults,
+        faults: sum.final_faults,
     })
 }

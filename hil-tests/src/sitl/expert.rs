@@ -32,6 +32,8 @@ enum Phase {
     Lower,
     Press,
     Lift,
+    /// After the last target: back to the park position at travel height.
+    Return,
     Done,
 }
 
@@ -52,6 +54,7 @@ pub struct Geometry {
 pub struct Expert {
     targets: Vec<DrillTarget>,
     geo: Geometry,
+    park: Option<[f32; 2]>,
     next: usize,
     phase: Phase,
     /// Low-passed payload offset from the suspension point (x, y): the steady deflection
@@ -73,6 +76,8 @@ pub struct Expert {
 pub const AIM: f32 = 0.012;
 /// Landing speed it aims for [m/s] (hard landing is 0.5).
 pub const TOUCH_SPEED: f32 = 0.12;
+/// Hoisting speed while the load comes off the support [m/s].
+pub const CREEP_SPEED: f32 = 0.15;
 /// Clearance over the highest support while travelling [m].
 pub const TRAVEL_CLEARANCE: f32 = 2.0;
 
@@ -86,12 +91,13 @@ impl Expert {
         Expert {
             targets,
             geo,
+            park: None,
             next: 0,
             phase: Phase::Raise,
             offset: [0.0; 2],
             defl: [0.0; 2],
             press_ticks: 0,
-            lift_from: 0.0,
+            lift_from: f32::INFINITY,
             aligned_ticks: 0,
             refusals_at_press: 0,
             close_s: 0.0,
@@ -99,7 +105,12 @@ impl Expert {
             relandings: 0,
         }
     }
-    /// Every target done.
+    /// After the last target, return the spreader over `park` (x, y) at travel height.
+    pub fn with_park(mut self, park: [f32; 2]) -> Expert {
+        self.park = Some(park);
+        self
+    }
+    /// Every target done (and parked, if asked to).
     pub fn finished(&self) -> bool {
         self.phase == Phase::Done
     }
@@ -111,6 +122,7 @@ impl Expert {
             Phase::Lower => "lower",
             Phase::Press => "press",
             Phase::Lift => "lift",
+            Phase::Return => "return",
             Phase::Done => "done",
         }
     }
@@ -137,8 +149,7 @@ impl Expert {
         }
         self.offset = [l * self.defl[0].sin(), l * self.defl[0].cos() * self.defl[1].sin()];
         let Some(tg) = self.targets.get(self.next).copied() else {
-            self.phase = Phase::Done;
-            return ([0.0; 3], (false, false));
+            return (self.go_park(s, lim), (false, false));
         };
         let loaded = s.spreader.locked;
         let bottom = if loaded { self.geo.bottom_loaded } else { self.geo.bottom_empty };
@@ -158,7 +169,11 @@ impl Expert {
         let swing = ((p[0] - x - self.offset[0]).powi(2) + (p[1] - y - self.offset[1]).powi(2)).sqrt();
         match self.phase {
             Phase::Raise => {
-                v[0] = profile(l - l_travel, v_h * 0.98, 0.35, 1.0);
+                // Take the load up at creep speed until it hangs clear: the lift-off load
+                // factor grows with the hoisting speed (1 + v ω/g).
+                let creep = s.landed || s.slack || l > self.lift_from - 0.3;
+                let v_up = if creep { CREEP_SPEED } else { v_h * 0.98 };
+                v[0] = profile(l - l_travel, v_up, 0.35, 1.0);
                 if l < l_travel + 0.3 || dist < 0.5 {
                     self.phase = Phase::Travel;
                 }
@@ -227,7 +242,8 @@ impl Expert {
                 };
                 if done {
                     self.next += 1;
-                    self.phase = if self.next >= self.targets.len() { Phase::Done } else { Phase::Raise };
+                    self.lift_from = l;
+                    self.phase = Phase::Raise;
                 } else if refusals != self.refusals_at_press || self.press_ticks > 30 {
                     self.relandings += 1;
                     self.lift_from = l;
@@ -241,11 +257,53 @@ impl Expert {
                     self.aligned_ticks = 0;
                 }
             }
-            Phase::Done => {}
+            Phase::Return | Phase::Done => {}
         }
         if self.phase == Phase::Done {
             return ([0.0; 3], (false, false));
         }
         ([v[0] / v_h, v[1] / v_tr, v[2] / v_ga], buttons)
+    }
+
+    /// After the last target: hoist to travel height, travel over the park position with the
+    /// swing damped, stop.
+    fn go_park(&mut self, s: &Snapshot, lim: &Limits) -> [f32; 3] {
+        let Some(park) = self.park else {
+            self.phase = Phase::Done;
+            return [0.0; 3];
+        };
+        if self.phase == Phase::Done {
+            return [0.0; 3];
+        }
+        self.phase = Phase::Return;
+        let st = &s.model;
+        let (x, y, l) = (st[0], st[2], st[4]);
+        let v_h = s.hoist_speed_limit.max(0.1);
+        let (v_tr, v_ga) = (lim.trolley.v_max, lim.gantry.v_max);
+        let bottom = if s.spreader.locked { self.geo.bottom_loaded } else { self.geo.bottom_empty };
+        let l_travel = self.geo.h - (self.geo.max_top + TRAVEL_CLEARANCE + bottom);
+        let w = (lim.g / l.max(1.0)).sqrt();
+        let p = s.payload;
+        let chase =
+            [2.0 * 0.7 * w * (p[0] - x - self.offset[0]), 2.0 * 0.7 * w * (p[1] - y - self.offset[1])];
+        let e = [park[0] - x, park[1] - y];
+        let high = l < l_travel + 0.3;
+        let v = [
+            profile(l - l_travel, v_h * 0.98, 0.35, 1.0),
+            if high { (profile(e[0], v_tr * 0.98, 0.3, 0.6) + chase[0]).clamp(-v_tr, v_tr) } else { 0.0 },
+            if high { (profile(e[1], v_ga * 0.98, 0.3, 0.6) + chase[1]).clamp(-v_ga, v_ga) } else { 0.0 },
+        ];
+        let swing = ((p[0] - x - self.offset[0]).powi(2) + (p[1] - y - self.offset[1]).powi(2)).sqrt();
+        if high
+            && e[0].abs() < 0.1
+            && e[1].abs() < 0.1
+            && st[1].abs() < 0.02
+            && st[3].abs() < 0.02
+            && swing < 0.1
+        {
+            self.phase = Phase::Done;
+            return [0.0; 3];
+        }
+        [v[0] / v_h, v[1] / v_tr, v[2] / v_ga]
     }
 }

@@ -148,7 +148,7 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
         format!("{}:{line}:{col}: {}", path.display(), e.message())
     })?;
     let at = |what: &str| format!("{}: {what}", path.display());
-    let mut s = CycleSetup::default_cycle();
+    let mut s = CycleSetup::trainee_cycle();
     if let Some(seed) = f.seed {
         s.seed = seed;
         s.cfg.wind_seed = seed;
