@@ -3,6 +3,7 @@
 //! return to neutral at low speed, enable handshake, and the e-stop enable cut.
 
 use crate::limits::CylinderLimits;
+use crate::Limit;
 use crate::TICK_S;
 use model_core::Real;
 use protocol::fault;
@@ -67,7 +68,7 @@ impl Limiter {
         let e = target - self.pos;
         let v_stop = dv * (Real::sqrt(0.25 + 2.0 * e.abs() / (dv * dt)) - 0.5);
         let v_des = v_stop.min(v_max).copysign(e);
-        self.vel += (v_des - self.vel).clamp(-dv, dv);
+        self.vel += (v_des - self.vel).limit(-dv, dv);
         self.pos += self.vel * dt;
         self.pos
     }
@@ -137,7 +138,7 @@ impl Cylinder {
     pub fn step(&mut self, i: &CylInputs) -> CylOutputs {
         let l = self.lim;
         let fb_ok = i.feedback.is_finite();
-        let fb = if fb_ok { i.feedback.clamp(-l.full_stroke, l.full_stroke) } else { self.cmd.pos };
+        let fb = if fb_ok { i.feedback.limit(-l.full_stroke, l.full_stroke) } else { self.cmd.pos };
         let mut faults = 0;
         if i.end_switch {
             faults |= fault::CYL_END_SWITCH;
@@ -164,7 +165,7 @@ impl Cylinder {
             return CylOutputs { cmd: self.cmd.pos, enable: false, faults };
         }
         let shutdown = i.shutdown || faults != 0;
-        let target = if i.target.is_finite() { i.target.clamp(-l.stroke, l.stroke) } else { 0.0 };
+        let target = if i.target.is_finite() { i.target.limit(-l.stroke, l.stroke) } else { 0.0 };
         self.mode = match self.mode {
             CylMode::Disabled if i.ready && !shutdown => {
                 self.cmd = Limiter { pos: fb, vel: 0.0 };
@@ -200,7 +201,7 @@ impl Cylinder {
                 }
             }
         };
-        self.cmd.pos = self.cmd.pos.clamp(-l.stroke, l.stroke);
+        self.cmd.pos = self.cmd.pos.limit(-l.stroke, l.stroke);
         CylOutputs { cmd: self.cmd.pos, enable: self.mode != CylMode::Disabled, faults }
     }
 
@@ -242,7 +243,7 @@ impl Cylinder {
     }
     /// PWM duty for a command: 50 % is neutral, 0 and 100 % the mechanical ends.
     pub fn duty(&self, max_duty: u16) -> u16 {
-        let f = (0.5 + 0.5 * self.cmd.pos / self.lim.full_stroke).clamp(0.0, 1.0);
+        let f = (0.5 + 0.5 * self.cmd.pos / self.lim.full_stroke).limit(0.0, 1.0);
         (f * f32::from(max_duty) + 0.5) as u16
     }
 }

@@ -6,6 +6,7 @@
 //! is `Motor { n0 }`. Speeds are in the motor's positive sense: hoisting up, +X, +Y.
 
 use crate::limits::Axis;
+use crate::Limit;
 use crate::TICK_S;
 use model_core::Mode;
 
@@ -60,7 +61,7 @@ impl Drive {
     /// One tick: advances the brake sequence and the ramp; returns the model mode.
     pub fn update(&mut self, c: &Command) -> Mode<f32> {
         let target =
-            if c.target.is_finite() { c.target.clamp(-self.axis.v_max, self.axis.v_max) } else { 0.0 };
+            if c.target.is_finite() { c.target.limit(-self.axis.v_max, self.axis.v_max) } else { 0.0 };
         let hold = if c.hold_rpm.is_finite() { c.hold_rpm } else { 0.0 };
         let speed = if c.speed.is_finite() { c.speed } else { 0.0 };
         let demand = target.abs() > NO_DEMAND;
@@ -91,7 +92,7 @@ impl Drive {
             }
             Brake::Open => {
                 let step = self.axis.ramp * TICK_S;
-                self.v_ref += (target - self.v_ref).clamp(-step, step);
+                self.v_ref += (target - self.v_ref).limit(-step, step);
                 let still = self.v_ref == 0.0 && speed.abs() < self.standstill;
                 if !demand && still {
                     self.timer = self.timer.saturating_add(1);
@@ -106,7 +107,7 @@ impl Drive {
         }
         // The drive holds the load (its torque equals the load torque at zero speed) from the
         // moment it is energised, so opening the brake neither drops nor lifts the load.
-        self.n0 = (self.axis.kappa * self.v_ref + hold).clamp(-self.axis.n0_max, self.axis.n0_max);
+        self.n0 = (self.axis.kappa * self.v_ref + hold).limit(-self.axis.n0_max, self.axis.n0_max);
         match self.brake {
             Brake::Open => Mode::Motor { n0: self.n0 },
             Brake::Set | Brake::Releasing => Mode::Braking,

@@ -4,6 +4,7 @@
 //! (wire break pulls the wiper to 0 V, a short to the supply rail) faults the axis to neutral
 //! with a latched flag, deadband, response curve, optional notches, and a slew-rate limit.
 
+use crate::Limit;
 /// Calibration and shaping of one lever axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisConfig {
@@ -118,9 +119,9 @@ impl Axis {
 
     fn slew(&mut self) -> f32 {
         let step =
-            if self.cfg.slew_per_tick.is_finite() { self.cfg.slew_per_tick.clamp(1e-4, 2.0) } else { 2.0 };
-        let d = (self.shaped - self.out).clamp(-step, step);
-        self.out = (self.out + d).clamp(-1.0, 1.0);
+            if self.cfg.slew_per_tick.is_finite() { self.cfg.slew_per_tick.limit(1e-4, 2.0) } else { 2.0 };
+        let d = (self.shaped - self.out).limit(-step, step);
+        self.out = (self.out + d).limit(-1.0, 1.0);
         self.out
     }
 
@@ -134,14 +135,14 @@ impl Axis {
         } else {
             (r - z) / f32::from(c.raw_zero.saturating_sub(c.raw_min).max(1))
         };
-        let u = u.clamp(-1.0, 1.0);
-        let db = if c.deadband.is_finite() { c.deadband.clamp(0.0, 0.5) } else { 0.0 };
+        let u = u.limit(-1.0, 1.0);
+        let db = if c.deadband.is_finite() { c.deadband.limit(0.0, 0.5) } else { 0.0 };
         let a = u.abs();
         if a <= db {
             return 0.0;
         }
         let mut m = (a - db) / (1.0 - db);
-        let e = if c.expo.is_finite() { c.expo.clamp(0.0, 1.0) } else { 0.0 };
+        let e = if c.expo.is_finite() { c.expo.limit(0.0, 1.0) } else { 0.0 };
         m = (1.0 - e) * m + e * m * m * m;
         if c.notches > 0 {
             // Step k of n is reached at (k − ½)/n: a notch engages half-way to it.
@@ -149,7 +150,7 @@ impl Axis {
             let k = (m * n + 0.5) as u32; // m ≥ 0: truncation is floor
             m = (k as f32 / n).min(1.0);
         }
-        let m = m.clamp(0.0, 1.0);
+        let m = m.limit(0.0, 1.0);
         if (u < 0.0) != c.invert {
             -m
         } else {

@@ -47,6 +47,26 @@ pub use controller::{Config, Controller, Snapshot};
 pub use io::{Board, Io};
 pub use limits::Limits;
 
+/// `f32::clamp` without its panic: `clamp` asserts `lo <= hi`, a panic path the compiler
+/// keeps wherever the bounds are not constants. Same result for ordered bounds (NaN stays
+/// NaN); with `lo > hi` it returns one of them instead of panicking.
+pub(crate) trait Limit {
+    fn limit(self, lo: f32, hi: f32) -> f32;
+}
+
+impl Limit for f32 {
+    #[inline]
+    fn limit(self, lo: f32, hi: f32) -> f32 {
+        if self < lo {
+            lo
+        } else if self > hi {
+            hi
+        } else {
+            self
+        }
+    }
+}
+
 /// Controller tick period [s]; the model steps exactly this (model-core's `DT`).
 pub const TICK_S: f32 = model_core::DT as f32;
 /// Controller ticks per second.

@@ -4,6 +4,7 @@
 //! load, masses) are derived from it in [`Limits::from_params`]; the rest (ramps, zones,
 //! timings, thresholds) are ours and written here once. Everything is f32, ready for the tick.
 
+use crate::Limit;
 use model_core::Params;
 
 /// Ratings and limits of one travel mechanism (also the hoist, in its own sense).
@@ -167,7 +168,7 @@ impl Limits {
     /// Hoist speed limit for a measured load under the spreader [kg]: the rated speed at
     /// rated load, the empty speed at zero load, linear in between.
     pub fn hoist_speed_for_load(&self, load_kg: f32) -> f32 {
-        let f = if load_kg.is_finite() { (load_kg / self.rated_load).clamp(0.0, 1.0) } else { 1.0 };
+        let f = if load_kg.is_finite() { (load_kg / self.rated_load).limit(0.0, 1.0) } else { 1.0 };
         self.hoist_v_empty + (self.hoist.v_max - self.hoist_v_empty) * f
     }
 }

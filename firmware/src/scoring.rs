@@ -40,6 +40,7 @@
 //! sample gives `align_error: None`. No metric can become NaN or infinite.
 //! All counters saturate; nothing panics.
 
+use crate::Limit;
 use protocol::{CanMessage, Frame, MoveKind};
 
 /// Default hard-landing threshold [m/s] (the DBC's comment on `MoveLandingSpeed`).
@@ -115,7 +116,7 @@ impl MoveScore {
             if v.is_nan() {
                 lo
             } else {
-                v.clamp(lo, hi)
+                v.limit(lo, hi)
             }
         };
         let count = |field: &str, n: u32| {

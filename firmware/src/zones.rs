@@ -5,6 +5,7 @@
 //! (hoisting makes l smaller, so hoisting runs towards the top end `lo`).
 
 use crate::limits::Axis;
+use crate::Limit;
 
 /// Where a mechanism is relative to its ends, for the demanded direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -52,7 +53,7 @@ pub fn limit(a: &Axis, pos: f32, v: f32, sense: f32) -> Limited {
     } else if dist <= 0.0 {
         (0.0, Zone::Stop)
     } else if dist < a.slowdown_len {
-        (v.clamp(-a.slowdown_speed, a.slowdown_speed), Zone::Slowdown)
+        (v.limit(-a.slowdown_speed, a.slowdown_speed), Zone::Slowdown)
     } else {
         (v, Zone::Free)
     };

@@ -328,7 +328,11 @@ impl<T: Real> Model<T> {
         self.comp = comp;
         self.locked_by_brake = locked;
         self.tick += 1;
-        self.probe_hanging(k1.tension < T::ZERO);
+        // Cheap test on the hot path; the probe itself stays out of line.
+        let slack = k1.tension < T::ZERO;
+        if slack || !self.layout.is_empty() {
+            self.probe_hanging(slack);
+        }
         Ok(outputs(&k1, modes))
     }
 
@@ -339,11 +343,9 @@ impl<T: Real> Model<T> {
     /// After a rigid step: what is under the payload. A touch-down, or a rope that would
     /// have to push (`slack`: the drum decelerates the load faster than gravity), starts the
     /// elastic model.
+    #[inline(never)]
     fn probe_hanging(&mut self, slack: bool) {
         let cc = self.coeffs.contact;
-        if self.layout.is_empty() && !slack {
-            return;
-        }
         let p = self.state.payload_position(cc.h);
         let bottom = p[2] - cc.bottom;
         let mut touch = None;
@@ -527,10 +529,10 @@ impl<T: Real> Model<T> {
                     (Row::Motor { n0 }, Row::Motor { n0 }, Effective::Motor)
                 }
                 Mode::Braking => {
-                    let v = sense[i] * s.0[vel_idx[i]];
+                    let v = sense[i] * s.0.get(vel_idx[i]).copied().unwrap_or(T::ZERO);
                     if locked[i] || v.abs() < lock_speed {
                         locked[i] = true;
-                        s.0[vel_idx[i]] = T::ZERO;
+                        zero(s, vel_idx[i]);
                         (fixed0, fixed0, Effective::Locked)
                     } else {
                         (Row::Brake, Row::Brake, Effective::Braking)
@@ -538,7 +540,7 @@ impl<T: Real> Model<T> {
                 }
                 Mode::Locked => {
                     locked[i] = false;
-                    s.0[vel_idx[i]] = T::ZERO;
+                    zero(s, vel_idx[i]);
                     (fixed0, fixed0, Effective::Locked)
                 }
                 Mode::Prescribed(p) => {
@@ -580,6 +582,13 @@ fn set_prescribed<T: Real>(inputs: &Inputs<T>, s: &mut [T], comp: &mut [T]) {
                 }
             }
         }
+    }
+}
+
+/// Zeroes state `k` (checked: no panic path for an index the compiler cannot see through).
+fn zero<T: Real>(s: &mut State<T>, k: usize) {
+    if let Some(v) = s.0.get_mut(k) {
+        *v = T::ZERO;
     }
 }
 

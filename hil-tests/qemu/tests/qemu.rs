@@ -273,3 +273,53 @@ fn model_on_cortex_m4f_matches_host_bit_for_bit() {
     // 5. The whole output against the checked-in file (RTIC's way).
     check_expected(&expected_path, &out);
 }
+
+/// The logic crates' functions in the target image, with any call they make into a panic
+/// entry point (bounds checks, `unwrap`, `clamp`'s assert, ...). Needs llvm-objdump from the
+/// `llvm-tools` component.
+fn panic_calls(elf: &Path) -> Option<Vec<String>> {
+    let sysroot = Command::new("rustc").args(["--print", "sysroot"]).output().ok()?;
+    let sysroot = String::from_utf8(sysroot.stdout).ok()?;
+    let tool = Path::new(sysroot.trim()).join("lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-objdump");
+    let out = Command::new(tool).args(["-d", "--demangle", "--no-show-raw-insn"]).arg(elf).output().ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let logic = ["<firmware::", "<model_core::", "<protocol::", "<heapless::", "<nalgebra::"];
+    let panics = [
+        "core::panicking::",
+        "core::slice::index::",
+        "core::option::unwrap_failed",
+        "core::result::unwrap_failed",
+    ];
+    let mut current = "";
+    let mut found = Vec::new();
+    for line in text.lines() {
+        if line.ends_with(">:") {
+            current = line;
+        } else if logic.iter().any(|l| current.contains(l))
+            && line.contains("\tbl")
+            && panics.iter().any(|p| line.contains(p))
+        {
+            found.push(format!("{current} {}", line.trim()));
+        }
+    }
+    Some(found)
+}
+
+#[test]
+fn the_target_logic_has_no_panic_path() {
+    // Builds the image; QEMU is not needed.
+    let elf = build_target_bin("controller");
+    match panic_calls(&elf) {
+        Some(found) => assert!(found.is_empty(), "panic paths in the no_std logic:\n{}", found.join("\n")),
+        None => {
+            assert!(
+                std::env::var("HIL_QEMU_REQUIRED").is_err(),
+                "llvm-objdump (rustup component llvm-tools) missing"
+            );
+            println!("SKIPPED: llvm-objdump not found (rustup component add llvm-tools)");
+        }
+    }
+}
