@@ -300,6 +300,8 @@ pub(crate) fn elastic_derivative<T: Real>(
     let vel = [xd, yd, ld];
     let lean = [ex, ey, T::ZERO];
     let f_w = [f_wt, f_wg, T::ZERO];
+    // The same rows as the rigid derivative's loop, with the tension known. Not shared with
+    // it: a common function cost the rigid RK4 step 20–40 M4F instructions, at its budget.
     let mut a = [T::ZERO; 3];
     let mut torque = [T::ZERO; 3];
     for i in 0..3 {

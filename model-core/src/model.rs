@@ -602,31 +602,34 @@ fn with_drive_velocities<T: Real>(mut z: SVector<T, 12>, s: &State<T>) -> SVecto
 
 /// Outputs of the elastic model; φ̈, θ̈ are the difference of the geometric rates over the step.
 fn elastic_outputs<T: Real>(e: &ElasticEval<T>, modes: [Effective; 3], ang: [T; 2]) -> Outputs<T> {
-    Outputs {
-        tension: e.tension,
-        torque_hoist: e.torque[2],
-        torque_trolley: e.torque[0],
-        torque_gantry: e.torque[1],
-        rpm_hoist: e.speed_rpm[2],
-        rpm_trolley: e.speed_rpm[0],
-        rpm_gantry: e.speed_rpm[1],
-        acc: [e.dz[zdx::XD], e.dz[zdx::YD], e.dz[zdx::LD], ang[0], ang[1]],
-        wind_force: e.wind_force,
-        modes,
-    }
+    let acc = [e.dz[zdx::XD], e.dz[zdx::YD], e.dz[zdx::LD], ang[0], ang[1]];
+    assemble(e.tension, e.torque, e.speed_rpm, acc, e.wind_force, modes)
 }
 
 fn outputs<T: Real>(e: &Eval<T>, modes: [Effective; 3]) -> Outputs<T> {
+    let acc = [e.ds[idx::XD], e.ds[idx::YD], e.ds[idx::LD], e.ds[idx::PHID], e.ds[idx::THETAD]];
+    assemble(e.tension, e.torque, e.speed_rpm, acc, e.wind_force, modes)
+}
+
+/// Outputs from the drive-row order (trolley, gantry, hoist) into the API's fields.
+fn assemble<T: Real>(
+    tension: T,
+    torque: [T; 3],
+    rpm: [T; 3],
+    acc: [T; 5],
+    wind_force: [T; 2],
+    modes: [Effective; 3],
+) -> Outputs<T> {
     Outputs {
-        tension: e.tension,
-        torque_hoist: e.torque[2],
-        torque_trolley: e.torque[0],
-        torque_gantry: e.torque[1],
-        rpm_hoist: e.speed_rpm[2],
-        rpm_trolley: e.speed_rpm[0],
-        rpm_gantry: e.speed_rpm[1],
-        acc: [e.ds[idx::XD], e.ds[idx::YD], e.ds[idx::LD], e.ds[idx::PHID], e.ds[idx::THETAD]],
-        wind_force: e.wind_force,
+        tension,
+        torque_hoist: torque[2],
+        torque_trolley: torque[0],
+        torque_gantry: torque[1],
+        rpm_hoist: rpm[2],
+        rpm_trolley: rpm[0],
+        rpm_gantry: rpm[1],
+        acc,
+        wind_force,
         modes,
     }
 }

@@ -241,21 +241,7 @@ impl CycleSummary {
             );
         }
         for m in &self.moves {
-            row(
-                &format!("  {}", if m.kind == MoveKind::Pick { "pick" } else { "place" }),
-                format!(
-                    "t {:7.1} s  cycle {:5.1} s  max swing {:.4} rad  residual {:.4} rad  landing {:.3} m/s{}  align {}  attempts {}  collisions {}",
-                    m.t_end,
-                    m.cycle_time,
-                    m.max_swing,
-                    m.residual_swing,
-                    m.landing_speed,
-                    if m.hard_landing { " HARD" } else { "" },
-                    m.align_error.map_or("-".into(), |e| format!("{:.1} mm", e * 1e3)),
-                    m.attempts,
-                    m.collisions
-                ),
-            );
+            row(&format!("  {}", move_kind(m)), move_line(m));
         }
         for d in &self.set_downs {
             row(
@@ -309,6 +295,31 @@ impl CycleSummary {
         );
         s
     }
+}
+
+/// "pick" or "place".
+pub fn move_kind(m: &MoveScore) -> &'static str {
+    if m.kind == MoveKind::Pick {
+        "pick"
+    } else {
+        "place"
+    }
+}
+
+/// One move's score on a line.
+pub fn move_line(m: &MoveScore) -> String {
+    format!(
+        "t {:7.1} s  cycle {:5.1} s  max swing {:.4} rad  residual {:.4} rad  landing {:.3} m/s{}  align {}  attempts {}  collisions {}",
+        m.t_end,
+        m.cycle_time,
+        m.max_swing,
+        m.residual_swing,
+        m.landing_speed,
+        if m.hard_landing { " HARD" } else { "" },
+        m.align_error.map_or("-".into(), |e| format!("{:.1} mm", e * 1e3)),
+        m.attempts,
+        m.collisions
+    )
 }
 
 fn apply(rig: &mut Rig, a: &Action) {

@@ -24,12 +24,11 @@
 use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
 use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
-use super::scenario::line_col;
+use super::scenario::{line_col, Start};
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
 use firmware::Config;
 use model_core::{State, Support};
-use protocol::MoveKind;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -46,14 +45,6 @@ struct File {
     support: Vec<SupportRow>,
     #[serde(default)]
     target: Vec<TargetRow>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Start {
-    x: f32,
-    y: f32,
-    l: f32,
 }
 
 #[derive(Deserialize)]
@@ -187,22 +178,8 @@ impl DrillResult {
             self.max_penetration * 1e3,
             Rig::fault_names(self.faults)
         );
-        s.push_str(
-            "  move   cycle [s]  max swing [rad]  residual [rad]  landing [m/s]  hard  align [mm]  attempts  collisions\n",
-        );
         for m in &self.scores {
-            s.push_str(&format!(
-                "  {:<5} {:>10.1} {:>16.4} {:>15.4} {:>14.3} {:>5} {:>11} {:>9} {:>11}\n",
-                if m.kind == MoveKind::Pick { "pick" } else { "place" },
-                m.cycle_time,
-                m.max_swing,
-                m.residual_swing,
-                m.landing_speed,
-                if m.hard_landing { "yes" } else { "no" },
-                m.align_error.map_or("-".into(), |e| format!("{:.1}", e * 1e3)),
-                m.attempts,
-                m.collisions
-            ));
+            s.push_str(&format!("  {:<6} {}\n", cycle::move_kind(m), cycle::move_line(m)));
         }
         s
     }

@@ -42,12 +42,13 @@ struct File {
     event: Vec<EventRow>,
 }
 
+/// A start position table `{ x, y, l }` (also used by drill files).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Start {
-    x: f32,
-    y: f32,
-    l: f32,
+pub(crate) struct Start {
+    pub(crate) x: f32,
+    pub(crate) y: f32,
+    pub(crate) l: f32,
 }
 
 #[derive(Deserialize)]
