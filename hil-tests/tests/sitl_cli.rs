@@ -106,3 +106,28 @@ fn every_subcommand_has_help() {
         assert!(ok && stdout.contains("--csv") && stdout.contains("--params"), "{sub}: {stdout}");
     }
 }
+
+#[test]
+fn the_default_job_s_candump_log_gives_host_bridge_its_move_scores() {
+    // The main job writes every frame; host-bridge's score table reads the moves back.
+    let dir = std::env::temp_dir().join(format!("sitl-scores-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("cycle.log");
+    let (ok, stdout, stderr) = sitl(&["--candump", log.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("2 moves scored"), "{stdout}");
+    let (entries, errors) =
+        host_bridge::candump::read_log(std::io::BufReader::new(std::fs::File::open(&log).unwrap()));
+    assert!(errors.is_empty(), "{:?}", errors.first().map(|e| &e.msg));
+    let scores = host_bridge::scores::collect(&entries, &errors);
+    assert!(scores.problems.is_empty(), "{:?}", scores.problems);
+    let kinds: Vec<_> = scores.rows.iter().map(|r| r.score.kind).collect();
+    assert_eq!(kinds, [protocol::MoveKind::Pick, protocol::MoveKind::Place]);
+    for r in &scores.rows {
+        assert!(r.score.align_error <= 0.043 && !r.score.hard_landing, "{:?}", r.score);
+    }
+    // Sent at the end of each move: the place's frame is over 60 s after the pick's.
+    assert!(scores.rows[1].time - scores.rows[0].time > 60.0);
+    println!("{}", host_bridge::scores::table(&scores.rows));
+    std::fs::remove_dir_all(&dir).ok();
+}
