@@ -1,4 +1,5 @@
-//! `sitl`: the crane model and (soon) the whole controller, run on the host.
+//! `sitl`: the whole cab controller (the main job, the drills) and the crane model alone,
+//! run on the host.
 
 use clap::{Args, Parser, Subcommand};
 use hil_tests::csv::Writer;
@@ -13,9 +14,13 @@ use std::process::ExitCode;
 #[command(
     name = "sitl",
     version,
-    about = "Software-in-the-loop runs of the crane cab controller's dynamics",
-    long_about = "Software-in-the-loop runs of the crane cab controller's dynamics (docs/MODEL.md).\n\
-                  Every run steps the model at the controller's fixed 1 ms and writes a CSV with columns\n\
+    about = "Software-in-the-loop runs of the crane cab controller",
+    long_about = "Software-in-the-loop runs of the crane cab controller.\n\
+                  Without a subcommand: the main job. The firmware Controller runs against an emulated cab\n\
+                  through the default ship-to-shore cycle (pick the box at the vessel, travel, set it down on\n\
+                  the truck), faster than real time, with a progress line and a summary with the move scores.\n\
+                  `drill` flies alignment drills; `paper-case`, `drive` and `replay` step the model alone\n\
+                  (docs/MODEL.md) at the controller's fixed 1 ms and write a CSV with columns\n\
                   t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons)."
 )]
 struct Cli {
