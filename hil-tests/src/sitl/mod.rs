@@ -1,4 +1,5 @@
-//! The SITL runner: the rig, the scripted trainee, the cycle, scenario files, recording.
+//! The SITL runner: the rig, the scripted trainee and expert, the cycle, scenario and drill
+//! files, recording, the f64 shadow.
 
 pub mod compare;
 pub mod cycle;
