@@ -26,6 +26,14 @@ use protocol::{alarm, fault, inject, Frame};
 
 /// Model steps between gust updates (the gust filter runs at 100 Hz).
 pub const WIND_DIVIDER: u64 = 10;
+/// Ticks between move-score samples (100 Hz) and the tick of each period they take: one
+/// after the broadcast's quiet tick, which encodes no frame either.
+pub const SCORE_DIVIDER: u32 = 10;
+/// See [`SCORE_DIVIDER`].
+pub const SCORE_PHASE: u32 = crate::link::QUIET_PHASE + 1;
+const _: () = assert!(
+    SCORE_PHASE < SCORE_DIVIDER && SCORE_DIVIDER == <protocol::CtrlStatus as protocol::CanMessage>::PERIOD_MS
+);
 /// A gap between tick starts longer than this means a tick was missed [µs].
 pub const MISSED_TICK_US: u32 = 1500;
 /// Tick period [µs].
@@ -236,6 +244,8 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     link: Link,
     spreader: Spreader,
     scorer: Scorer,
+    /// Lock state at the last score sample.
+    sampled_locked: bool,
     tick: u64,
     snap: Snapshot,
     beyond_final: [bool; 3],
@@ -285,8 +295,14 @@ impl<B: Board, C: Cue> Controller<B, C> {
             vibration: Vibration::new(vibration_params(&cfg.params), cfg.wind_seed ^ VIBRATION_SEED),
             cue,
             link: Link::new(lim.heartbeat_timeout_ticks),
-            spreader: Spreader::new(&cfg.bay, cfg.align_tolerance, lim.input_debounce_ticks, cfg.loaded),
+            spreader: Spreader::new(
+                &cfg.bay,
+                cfg.align_tolerance,
+                lim.input_debounce_ticks.div_ceil(SCORE_DIVIDER),
+                cfg.loaded,
+            ),
             scorer: Scorer::default(),
+            sampled_locked: cfg.loaded,
             tick: 0,
             snap: empty_snapshot(),
             beyond_final: [false; 3],
@@ -393,7 +409,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
 
         // Targets and drives.
         let contact = *self.model.contact();
-        let hoist_limit = self.lim.hoist_speed_for_load(self.overload.estimate());
+        let mut hoist_limit = self.lim.hoist_speed_for_load(self.overload.estimate());
+        // Slack rope or standing on a support: the load cell does not see the load yet.
+        if contact.landed || contact.slack {
+            hoist_limit = hoist_limit.min(self.lim.hoist_creep);
+        }
         let v_lim = [hoist_limit, self.lim.trolley.v_max, self.lim.gantry.v_max];
         let pos = [st.l(), st.x(), st.y()];
         let sense = [-1.0, 1.0, 1.0];
@@ -466,23 +486,40 @@ impl<B: Board, C: Cue> Controller<B, C> {
         }
         let tension_now = out.map_or(self.snap.tension, |o| o.tension);
 
-        // Twistlocks, then the move score.
-        let spreader = self.spreader.update(&mut self.model, lock, unlock);
+        // Twistlocks and the move score at 100 Hz, on a tick that encodes no frame: a button
+        // acts within 10 ms after its 20 ms debounce; landings are judged from `down`, which
+        // has no micro-bounces. Between samples the status stands (its event is cleared).
         let contact = *self.model.contact();
-        let st_now = self.model.state();
-        let (phi, theta) = (st_now.phi(), st_now.theta());
-        let sample = ScoreSample {
-            t: now as f32 * crate::TICK_S,
-            landed: contact.down,
-            locked: spreader.locked,
-            swing: model_core::Real::sqrt(phi * phi + theta * theta),
-            payload_vz: self.model.payload_velocity()[2],
-            align_err: spreader.align_err,
-            collision: contact.collision,
+        let mut score = None;
+        let sample_tick = now % u64::from(SCORE_DIVIDER) == u64::from(SCORE_PHASE);
+        let spreader = if sample_tick {
+            self.spreader.update(&mut self.model, lock, unlock)
+        } else {
+            SpreaderStatus { event: None, ..*self.spreader.status() }
         };
-        let score = self.scorer.update(&sample);
-        if let Some(s) = score {
-            self.link.send_score(now, &s);
+        if sample_tick {
+            let st_now = self.model.state();
+            let (phi, theta) = (st_now.phi(), st_now.theta());
+            let sample = ScoreSample {
+                t: now as f32 * crate::TICK_S,
+                landed: contact.down,
+                locked: spreader.locked,
+                swing: model_core::Real::sqrt(phi * phi + theta * theta),
+                payload_vz: self.model.payload_velocity()[2],
+                // A lock or unlock since the last sample moved the target on: its move is
+                // judged against the target it completed.
+                align_err: if spreader.locked != self.sampled_locked {
+                    spreader.done_align_err
+                } else {
+                    spreader.align_err
+                },
+                collision: contact.collision,
+            };
+            self.sampled_locked = spreader.locked;
+            score = self.scorer.update(&sample);
+            if let Some(s) = score {
+                self.link.send_score(now, &s);
+            }
         }
 
         // Cue and cylinder.
@@ -603,8 +640,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             tick_time_max_us: self.snap.tick_time_max_us,
             cpu_load_percent: self.snap.cpu_load_percent,
         };
-        let snap = self.snap;
-        self.link.broadcast(now, &snap);
+        self.link.broadcast(now, &self.snap);
         self.flush_tx();
 
         // Timing: an overrunning tick does not feed the watchdog.

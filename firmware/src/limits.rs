@@ -47,6 +47,9 @@ pub struct Limits {
     pub hoist_v_empty: f32,
     /// Hoist load torque factor c_h = r/(jη) [m], for load compensation.
     pub hoist_load_factor: f32,
+    /// Hoisting speed while the spreader stands on a support or the rope is slack [m/s]: the
+    /// rope takes the load up slowly (the lift-off load factor grows with the speed).
+    pub hoist_creep: f32,
     /// Spreader mass [kg]: the load cell's tare.
     pub spreader_mass: f32,
     /// Rated load under the spreader [kg].
@@ -137,6 +140,7 @@ impl Limits {
             gantry: axis(&p.gantry, s.y_min, s.y_max, 0.2, 4.0, 0.15),
             hoist_v_empty: p.hoist_speed_empty.min(hoist_v_drive) as f32,
             hoist_load_factor: p.hoist.load_factor() as f32,
+            hoist_creep: 0.15,
             spreader_mass: p.payload.spreader_mass as f32,
             rated_load: p.rated_load as f32,
             g: p.environment.g as f32,

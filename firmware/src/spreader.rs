@@ -110,6 +110,8 @@ pub struct Status {
     pub unlock_refused: u8,
     /// Spreader centre minus the active target's centre (x, y) [m].
     pub align_err: Option<[f32; 2]>,
+    /// The alignment error of the last completed lock or unlock, against its target.
+    pub done_align_err: Option<[f32; 2]>,
     /// Index of the active target (the next move's), `None` when all are done.
     pub target: Option<u8>,
     /// This tick's event.
@@ -129,7 +131,8 @@ pub struct Spreader {
 }
 
 impl Spreader {
-    /// Targets of `bay`, alignment tolerance `tolerance` [m] in x and y, button debounce in ticks.
+    /// Targets of `bay`, alignment tolerance `tolerance` [m] in x and y, button debounce in
+    /// samples (calls of [`Spreader::update`]).
     pub fn new(bay: &Bay, tolerance: f32, debounce_ticks: u32, locked: bool) -> Self {
         let mut targets = [[0.0; 2]; MAX_TARGETS];
         for (d, s) in targets.iter_mut().zip(bay.targets()) {
@@ -223,6 +226,7 @@ impl Spreader {
         // A completed lock or unlock is a completed move: the next target becomes active.
         if matches!(event, Some(Event::Locked | Event::Unlocked)) {
             self.next = self.next.saturating_add(1);
+            s.done_align_err = err;
         }
         s.locked = model.loaded();
         s.landed = landed;

@@ -2,14 +2,17 @@
 //! target ≥ 1 000× real time, i.e. a 10-minute shift in < 0.6 s.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use firmware::spreader::Bay;
 use hil_tests::sitl::cycle::{self, CycleSetup};
+use hil_tests::sitl::expert::{Action, DrillTarget};
 use hil_tests::sitl::operator::lever_for;
 use hil_tests::sitl::rig::Rig;
 use std::hint::black_box;
 use std::time::Instant;
 
 fn tick(c: &mut Criterion) {
-    let setup = CycleSetup::default_cycle();
+    // The hanging load (no bay): the rigid-rope tick.
+    let setup = CycleSetup::trainee_cycle();
     let mut rig = Rig::new(setup.cfg, 1).unwrap();
     rig.power_up().unwrap();
     // Trolley and hoist moving: the full tick with both drives in motor mode.
@@ -19,26 +22,51 @@ fn tick(c: &mut Criterion) {
     c.bench_function("whole cab tick (moving)", |b| b.iter(|| black_box(&mut rig).step()));
 }
 
+fn landed_tick(c: &mut Criterion) {
+    // The spreader standing on the box (elastic rope, support contact).
+    let setup = CycleSetup::default_cycle();
+    let mut rig = Rig::new(setup.cfg, 1).unwrap();
+    rig.power_up().unwrap();
+    let cal = setup.cfg.levers;
+    rig.hw.levers.set_demand(0, lever_for(&cal[0], -0.2));
+    rig.run_until(60_000, |r| r.snap().landed && r.snap().slack).unwrap();
+    rig.hw.levers.set_demand(0, 0.0);
+    c.bench_function("whole cab tick (landed)", |b| b.iter(|| black_box(&mut rig).step()));
+}
+
 fn shift(_: &mut Criterion) {
-    // Four default cycles back to back, cut at 10 minutes.
+    // The default cycle's bay, the box shuttled vessel → truck → vessel until 10 minutes are up.
     let mut setup = CycleSetup::default_cycle();
-    let one = setup.targets.clone();
-    for _ in 0..3 {
-        setup.targets.extend(one.iter().cloned());
+    let plan = setup.expert.as_mut().unwrap();
+    let (pick_vessel, place_truck) = (plan.targets[0], plan.targets[1]);
+    let h = setup.cfg.params.payload.height as f32;
+    let pick_truck = DrillTarget { top: place_truck.top + h, action: Action::Lock, ..place_truck };
+    let place_vessel = DrillTarget { top: pick_vessel.top - h, action: Action::Unlock, ..pick_vessel };
+    plan.targets = [pick_vessel, place_truck, pick_truck, place_vessel].repeat(2);
+    plan.park = None;
+    // The Controller's bay lists the same targets.
+    let mut bay = Bay::empty();
+    for b in setup.cfg.bay.layout.supports() {
+        bay.push_support(*b).unwrap();
     }
+    for t in &plan.targets {
+        bay.push_target([t.x, t.y]).unwrap();
+    }
+    setup.cfg.bay = bay;
     setup.max_time = 600.0;
     let t = Instant::now();
     let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
     let wall = t.elapsed().as_secs_f64();
     let sim = sum.ticks as f64 * 1e-3;
     println!(
-        "10-minute shift: {} ticks ({sim:.0} s simulated) in {wall:.3} s wall = {:.0}× real time \
+        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves) in {wall:.3} s wall = {:.0}× real time \
          ({:.2} µs per tick; target ≥ 1000×, < 0.6 s)",
         sum.ticks,
+        sum.moves.len(),
         sim / wall,
         wall / sum.ticks as f64 * 1e6
     );
 }
 
-criterion_group!(benches, tick, shift);
+criterion_group!(benches, tick, landed_tick, shift);
 criterion_main!(benches);

@@ -60,6 +60,10 @@ pub struct ContactCoefficients<T> {
     pub bottom: T,
     /// Half extents of the footprint along X (width) and Y (length) [m].
     pub half: [T; 2],
+    /// The rigid model's guards in the elastic one: cos²(1.2 rad) (cosφ cosθ must exceed it)
+    /// and the shortest rope [m]. Kept here: libm's f64 cos is software on the M4F.
+    pub min_cos2: T,
+    pub rope_guard: T,
 }
 
 impl<T: Real> Coefficients<T> {
@@ -124,6 +128,8 @@ impl<T: Real> Coefficients<T> {
                 collision_margin: f(ct.collision_margin),
                 bottom: f(bottom),
                 half: [f(0.5 * pl.width), f(0.5 * pl.length)],
+                min_cos2: f(libm::cos(crate::dynamics::ANGLE_GUARD) * libm::cos(crate::dynamics::ANGLE_GUARD)),
+                rope_guard: f(crate::dynamics::ROPE_GUARD),
             },
         }
     }

@@ -10,8 +10,8 @@
 //! stick–slip friction spring capped at μN. It switches back once the payload hangs
 //! `release_height` above every support.
 
-use crate::coefficients::Coefficients;
-use crate::dynamics::{drive_terms, Row, ANGLE_GUARD, ROPE_GUARD};
+use crate::coefficients::{Coefficients, ContactCoefficients};
+use crate::dynamics::{drive_terms, Row};
 use crate::faults::Faults;
 use crate::real::Real;
 use nalgebra::SVector;
@@ -197,17 +197,18 @@ pub struct Geometry<T> {
 }
 
 /// The geometry of state `z`; errors on the rope and angle guards of the rigid model.
-pub fn geometry<T: Real>(h: T, z: &SVector<T, 12>) -> Result<Geometry<T>, Faults> {
+pub fn geometry<T: Real>(c: &ContactCoefficients<T>, z: &SVector<T, 12>) -> Result<Geometry<T>, Faults> {
+    let h = c.h;
     let r = [z[zdx::P] - z[zdx::X], z[zdx::P + 1] - z[zdx::Y], z[zdx::P + 2] - h];
     let d = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-    if !(d >= T::from_f64(ROPE_GUARD)) {
+    if !(d >= c.rope_guard) {
         return Err(Faults::ROPE_TOO_SHORT);
     }
     let inv = T::ONE / d;
     let e = [r[0] * inv, r[1] * inv, r[2] * inv];
     // The payload must hang below the suspension point within the rigid model's angle range
     // (cosφ cosθ > cos 1.2): −e_z is that product.
-    if !(-e[2] > T::from_f64(libm::cos(ANGLE_GUARD) * libm::cos(ANGLE_GUARD))) {
+    if !(-e[2] > c.min_cos2) {
         return Err(Faults::ANGLE_OUT_OF_RANGE);
     }
     let rel = [z[zdx::V] - z[zdx::XD], z[zdx::V + 1] - z[zdx::YD], z[zdx::V + 2]];
@@ -267,6 +268,8 @@ pub(crate) fn support_forces<T: Real>(
 }
 
 /// ż of the elastic model (drive rows as in MODEL.md §5 with the tension known).
+/// Inlined into the step like the rigid derivative: a call and its copies cost more on the M4F.
+#[inline(always)]
 pub(crate) fn elastic_derivative<T: Real>(
     c: &Coefficients<T>,
     z: &SVector<T, 12>,
@@ -275,10 +278,10 @@ pub(crate) fn elastic_derivative<T: Real>(
     ground: &Ground<T>,
 ) -> Result<ElasticEval<T>, Faults> {
     let (xd, yd, l, ld) = (z[zdx::XD], z[zdx::YD], z[zdx::L], z[zdx::LD]);
-    if !(l >= T::from_f64(ROPE_GUARD)) {
+    if !(l >= c.contact.rope_guard) {
         return Err(Faults::ROPE_TOO_SHORT);
     }
-    let geo = geometry(c.contact.h, z)?;
+    let geo = geometry(&c.contact, z)?;
     let tension = rope_tension(c, l, ld, &geo);
     let (normal, friction) = support_forces(c, z, ground);
 

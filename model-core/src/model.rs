@@ -11,6 +11,7 @@ use crate::inputs::{Inputs, Mode};
 use crate::params::{ParamError, Params};
 use crate::real::Real;
 use crate::state::{idx, State};
+use core::cell::Cell;
 use nalgebra::SVector;
 
 /// What a mechanism is doing in the current step (a braking one may have locked).
@@ -65,6 +66,9 @@ pub struct Model<T: Real> {
     /// The payload has been clear of supports since its last touch-down (micro-bounces of
     /// the support spring are not new touch-downs).
     airborne: bool,
+    /// Payload position and velocity of the current state, computed on first use: the
+    /// controller asks several times a tick, the model-only step never.
+    kin: Cell<Option<([T; 3], [T; 3])>>,
 }
 
 /// Clearance that makes the payload airborne again [m].
@@ -110,6 +114,7 @@ impl<T: Real> Model<T> {
             phase: Phase::Hanging,
             contact: Contact::default(),
             airborne: true,
+            kin: Cell::new(None),
         })
     }
 
@@ -131,6 +136,7 @@ impl<T: Real> Model<T> {
         self.phase = Phase::Hanging;
         self.contact = Contact::default();
         self.airborne = true;
+        self.kin.set(None);
     }
     /// The supports the payload can land on (none by default).
     pub fn layout(&self) -> &Layout<T> {
@@ -150,10 +156,21 @@ impl<T: Real> Model<T> {
     }
     /// Payload velocity in the ground frame.
     pub fn payload_velocity(&self) -> [T; 3] {
-        match &self.phase {
-            Phase::Elastic { z, .. } => [z[zdx::V], z[zdx::V + 1], z[zdx::V + 2]],
-            Phase::Hanging => self.state.payload_velocity(),
+        self.kinematics().1
+    }
+
+    fn kinematics(&self) -> ([T; 3], [T; 3]) {
+        if let Some(k) = self.kin.get() {
+            return k;
         }
+        let k = match &self.phase {
+            Phase::Elastic { z, .. } => {
+                ([z[zdx::P], z[zdx::P + 1], z[zdx::P + 2]], [z[zdx::V], z[zdx::V + 1], z[zdx::V + 2]])
+            }
+            Phase::Hanging => self.state.payload_kinematics(self.coeffs.contact.h),
+        };
+        self.kin.set(Some(k));
+        k
     }
 
     /// Sets whether a container hangs on the spreader, for a scenario's start (the
@@ -215,6 +232,7 @@ impl<T: Real> Model<T> {
         let new = self.coeffs.m.to_f64();
         let g_ea = self.params.environment.g / self.params.contact.rope_ea;
         let f = T::from_f64((1.0 - old * g_ea) / (1.0 - new * g_ea));
+        self.kin.set(None);
         self.state.0[idx::L] *= f;
         self.comp[idx::L] = T::ZERO;
         if let Phase::Elastic { z, comp, .. } = &mut self.phase {
@@ -239,10 +257,7 @@ impl<T: Real> Model<T> {
     }
     /// The payload point (the rope's end at the spreader) in the ground frame.
     pub fn payload_position(&self) -> [T; 3] {
-        match &self.phase {
-            Phase::Elastic { z, .. } => [z[zdx::P], z[zdx::P + 1], z[zdx::P + 2]],
-            Phase::Hanging => self.state.payload_position(self.coeffs.contact.h),
-        }
+        self.kinematics().0
     }
 
     /// Outputs at the current state under `inputs`, without stepping.
@@ -328,6 +343,7 @@ impl<T: Real> Model<T> {
         self.comp = comp;
         self.locked_by_brake = locked;
         self.tick += 1;
+        self.kin.set(None);
         // Cheap test on the hot path; the probe itself stays out of line.
         let slack = k1.tension < T::ZERO;
         if slack || !self.layout.is_empty() {
@@ -346,7 +362,7 @@ impl<T: Real> Model<T> {
     #[inline(never)]
     fn probe_hanging(&mut self, slack: bool) {
         let cc = self.coeffs.contact;
-        let p = self.state.payload_position(cc.h);
+        let (p, v) = self.kinematics();
         let bottom = p[2] - cc.bottom;
         let mut touch = None;
         if bottom > self.layout.max_top() + cc.release_height {
@@ -377,7 +393,6 @@ impl<T: Real> Model<T> {
             return;
         }
         let top = touch.unwrap_or(bottom);
-        let v = self.state.payload_velocity();
         let mut z = SVector::<T, 12>::from_element(T::ZERO);
         for k in 0..6 {
             z[k] = self.state.0[k];
@@ -413,17 +428,17 @@ impl<T: Real> Model<T> {
         modes: [Effective; 3],
         locked: [bool; 3],
     ) -> Result<Outputs<T>, Faults> {
-        let c = self.coeffs;
-        let cc = c.contact;
+        let c = &self.coeffs;
+        let cc = &c.contact;
         let w = inputs.wind;
         let h = self.dt;
         let h2 = h * T::HALF;
         let ground = Ground { top: self.contact.support.and_then(|i| self.top(i)), anchor };
         let [r0, rm, r1] = rows;
-        let k1 = elastic_derivative(&c, &z0, &r0, w, &ground)?;
-        let k2 = elastic_derivative(&c, &(z0 + k1.dz * h2), &rm, w, &ground)?;
-        let k3 = elastic_derivative(&c, &(z0 + k2.dz * h2), &rm, w, &ground)?;
-        let k4 = elastic_derivative(&c, &(z0 + k3.dz * h), &r1, w, &ground)?;
+        let k1 = elastic_derivative(c, &z0, &r0, w, &ground)?;
+        let k2 = elastic_derivative(c, &(z0 + k1.dz * h2), &rm, w, &ground)?;
+        let k3 = elastic_derivative(c, &(z0 + k2.dz * h2), &rm, w, &ground)?;
+        let k4 = elastic_derivative(c, &(z0 + k3.dz * h), &r1, w, &ground)?;
         let inc = (k1.dz + (k2.dz + k3.dz) * T::TWO + k4.dz) * (h / T::from_f64(6.0));
         let y = inc - comp;
         let mut z = z0 + y;
@@ -432,14 +447,14 @@ impl<T: Real> Model<T> {
         if !z.iter().all(|v| v.is_finite()) {
             return Err(Faults::NON_FINITE_STATE);
         }
-        let geo = geometry(cc.h, &z)?;
+        let geo = geometry(cc, &z)?;
         let [phi, phid, theta, thetad] = geo.angles();
 
         // What is under the payload now, the forces there, and the friction anchor.
         let bottom = z[zdx::P + 2] - cc.bottom;
         let probe = self.layout.probe(z[zdx::P], z[zdx::P + 1], cc.half, bottom, cc.collision_margin);
         let top = probe.support.map(|(_, t)| t);
-        let (normal, _) = support_forces(&c, &z, &Ground { top, anchor });
+        let (normal, _) = support_forces(c, &z, &Ground { top, anchor });
         let landed = normal > T::ZERO;
         if landed {
             // Slipping: the anchor follows so that the friction spring sits at μN.
@@ -453,7 +468,7 @@ impl<T: Real> Model<T> {
         } else {
             anchor = [z[zdx::P], z[zdx::P + 1]];
         }
-        let tension = rope_tension(&c, z[zdx::L], z[zdx::LD], &geo);
+        let tension = rope_tension(c, z[zdx::L], z[zdx::LD], &geo);
 
         let contact = &mut self.contact;
         if landed && !contact.landed && self.airborne {
@@ -501,6 +516,7 @@ impl<T: Real> Model<T> {
         self.state = s;
         self.locked_by_brake = locked;
         self.tick += 1;
+        self.kin.set(None);
         Ok(elastic_outputs(&k1, modes, acc))
     }
 

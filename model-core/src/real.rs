@@ -165,8 +165,7 @@ impl Real for f32 {
     }
     #[inline]
     fn atan2(self, x: Self) -> Self {
-        // Not on the tick path (instructor wind direction only).
-        libm::atan2f(self, x)
+        kernels::atan2(self, x)
     }
     #[inline]
     fn is_finite(self) -> bool {
@@ -176,6 +175,39 @@ impl Real for f32 {
 
 /// Single-precision kernels: multiply/add only, no f64.
 pub mod kernels {
+    /// atan2 with one division: reduced to atan(t), 0 ≤ t ≤ 1, by octant, then
+    /// Abramowitz & Stegun 4.4.49 (|truncation| ≤ 2e-8 rad), then the octant undone. The
+    /// elastic rope's angles take two per step (libm's atan2f costs ~3× as much on the M4F).
+    /// atan2(±0, ±0) is 0 here; NaN in gives NaN out.
+    #[inline]
+    pub fn atan2(y: f32, x: f32) -> f32 {
+        let (ax, ay) = (x.abs(), y.abs());
+        let swap = ay > ax;
+        let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
+        if den == 0.0 {
+            return 0.0;
+        }
+        let t = num / den;
+        let t2 = t * t;
+        let p = t
+            * (1.0
+                + t2 * (-0.333_331_4
+                    + t2 * (0.199_935_5
+                        + t2 * (-0.142_089
+                            + t2 * (0.106_562_6
+                                + t2 * (-0.075_289_6
+                                    + t2 * (0.042_909_6 + t2 * (-0.016_165_7 + t2 * 0.002_866_226))))))));
+        let mut r = if swap { core::f32::consts::FRAC_PI_2 - p } else { p };
+        if x < 0.0 {
+            r = core::f32::consts::PI - r;
+        }
+        if y < 0.0 {
+            -r
+        } else {
+            r
+        }
+    }
+
     /// Taylor series of sin to degree 11 on |x| ≤ 1.2 (truncation ≤ 1.2¹³/13! ≈ 2e-9, far
     /// below f32 rounding); cos = √(1 − sin²) by [`sqrt`]. Valid while cos ≥ 0; the
     /// model's angle guard is 1.2 rad.

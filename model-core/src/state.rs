@@ -79,6 +79,20 @@ impl<T: Real> State<T> {
         [self.x() + l * sp, self.y() + l * cp * st, h - l * cp * ct]
     }
 
+    /// Payload position and velocity together (one sin/cos pair for both).
+    pub fn payload_kinematics(&self, h: T) -> ([T; 3], [T; 3]) {
+        let (sp, cp) = self.phi().sin_cos_small();
+        let (st, ct) = self.theta().sin_cos_small();
+        let (l, ld, pd, td) = (self.l(), self.ld(), self.phid(), self.thetad());
+        let pos = [self.x() + l * sp, self.y() + l * cp * st, h - l * cp * ct];
+        let vel = [
+            self.xd() + ld * sp + l * cp * pd,
+            self.yd() + ld * cp * st - l * sp * st * pd + l * cp * ct * td,
+            -(ld * cp * ct) + l * sp * ct * pd + l * cp * st * td,
+        ];
+        (pos, vel)
+    }
+
     /// Payload velocity Ṗ in the ground frame.
     pub fn payload_velocity(&self) -> [T; 3] {
         let (sp, cp) = self.phi().sin_cos_small();

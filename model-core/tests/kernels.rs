@@ -84,3 +84,39 @@ fn sin_cos_guarded_within_bound_on_the_guard_range() {
     println!("guarded sin/cos |x| <= 1.2: max abs error {worst:.2e} ({:.2} ulp of 1)", worst / ulp_at_one());
     assert!(worst <= 3.0 * ulp_at_one(), "{worst:e}");
 }
+
+#[test]
+fn atan2_within_three_ulp_of_pi_on_every_quadrant() {
+    // The elastic rope's angles: atan2(e_x, cosφ) and atan2(e_y, −e_z) over the guard range,
+    // and the kernel in general over the whole circle.
+    let bound = 3.0 * (std::f64::consts::PI as f32).next_up().to_f64_diff();
+    let mut worst: f64 = 0.0;
+    for i in 0..=4000 {
+        let a = -std::f64::consts::PI + i as f64 * (2.0 * std::f64::consts::PI / 4000.0);
+        for r in [1e-3, 0.5, 1.0, 37.0] {
+            let (y, x) = ((r * a.sin()) as f32, (r * a.cos()) as f32);
+            let got = f64::from(model_core::real::kernels::atan2(y, x));
+            let want = f64::from(y).atan2(f64::from(x));
+            let mut e = (got - want).abs();
+            if e > std::f64::consts::PI {
+                e = (e - 2.0 * std::f64::consts::PI).abs(); // ±π are the same angle
+            }
+            worst = worst.max(e);
+        }
+    }
+    println!("atan2 worst error {worst:.3e} rad (bound {bound:.3e})");
+    assert!(worst <= bound, "{worst}");
+    assert_eq!(model_core::real::kernels::atan2(0.0, 0.0), 0.0);
+    assert!(model_core::real::kernels::atan2(f32::NAN, 1.0).is_nan());
+    assert!(model_core::real::kernels::atan2(1.0, f32::NAN).is_nan());
+}
+
+trait UlpDiff {
+    fn to_f64_diff(self) -> f64;
+}
+impl UlpDiff for f32 {
+    /// The gap between this f32 and the one below it.
+    fn to_f64_diff(self) -> f64 {
+        f64::from(self) - f64::from(self.next_down())
+    }
+}

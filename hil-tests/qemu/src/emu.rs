@@ -14,15 +14,28 @@ pub const CONTROLLER_TICKS: u64 = 10_000;
 pub const TICK_BUDGET: u32 = 6_000;
 
 /// Lever positions (−1…1: hoist, trolley, gantry) at `tick` of the script: reset pressed
-/// 0.1–0.2 s; from 1 s the trolley lever goes to 80 % over 1 s and holds; hoisting at 50 %
-/// from 2 s to 4 s; from 7 s the trolley lever comes back to zero over 1 s.
+/// 0.1–0.2 s; lowering at 40 % from 0.3 s to 2.3 s, which sets the box down on the stack
+/// [`SCRIPT_STACK_TOP`] below it (landing, slack rope, slack-rope stop: the elastic model);
+/// hoisting at 100 % from 2.5 s to 8 s (creep speed until the load hangs, lift-off, back to
+/// the rigid rope); from 5 s the trolley lever goes to 80 % over 1 s and holds; from 8 s it
+/// comes back to zero over 1 s.
 pub fn script_levers(tick: u64) -> [f32; 3] {
     let t = tick as i64;
     let ramp = |from: i64, to: i64| -> f32 { ((t - from).clamp(0, to - from) as f32) / ((to - from) as f32) };
-    let trolley = 0.8 * (ramp(1_000, 2_000) - ramp(7_000, 8_000));
-    let hoist = if (2_000..4_000).contains(&t) { 0.5 } else { 0.0 };
+    let trolley = 0.8 * (ramp(5_000, 6_000) - ramp(8_000, 9_000));
+    let hoist = if (300..2_300).contains(&t) {
+        -0.4
+    } else if (2_500..8_000).contains(&t) {
+        1.0
+    } else {
+        0.0
+    };
     [hoist, trolley, 0.0]
 }
+
+/// Top of the container stack under the scripted start [m]: the loaded spreader's bottom
+/// hangs 0.5 m above it (rope 20 m, suspension 34 m, bottom 3.191 m below the rope end).
+pub const SCRIPT_STACK_TOP: f32 = 10.309;
 
 /// Reset button of the script.
 pub fn script_reset(tick: u64) -> bool {
@@ -125,12 +138,17 @@ impl embedded_hal::pwm::SetDutyCycle for Pwm {
 }
 
 /// Cylinder feedback at neutral.
+/// An ideal servo: the cylinder is where it was last commanded.
 pub struct Feedback;
 impl CylinderFeedback for Feedback {
     fn position(&mut self) -> f32 {
-        0.0
+        // SAFETY: as in `tick`; written only by `scripted_tick` between Controller ticks.
+        f32::from_bits(unsafe { core::ptr::addr_of!(CYL_CMD).read() })
     }
 }
+
+/// The last cylinder command, as bits (single-threaded use only).
+static mut CYL_CMD: u32 = 0;
 
 /// A bus with nobody else on it: nothing received, every frame sent.
 #[derive(Default)]
@@ -194,7 +212,12 @@ impl Board for Emu {
 
 /// The scripted controller: the default crane, no host needed.
 pub fn scripted_controller() -> Controller<Emu> {
-    let cfg = Config { require_host: false, ..Config::default_crane() };
+    let mut cfg = Config { require_host: false, ..Config::default_crane() };
+    let stack =
+        model_core::Support { x: [-1.3, 1.3], y: [43.0, 57.0], top: SCRIPT_STACK_TOP, container: false };
+    if cfg.bay.push_support(stack).is_err() {
+        panic!("stack support rejected");
+    }
     let io = Io::<Emu> {
         adc: Adc(cfg.levers),
         estop: Fixed(true),
@@ -223,6 +246,9 @@ pub fn scripted_controller() -> Controller<Emu> {
 pub fn scripted_tick(c: &mut Controller<Emu>) {
     set_tick(c.ticks());
     c.tick();
+    let cmd = c.snapshot().cylinder.cmd.to_bits();
+    // SAFETY: as in `set_tick`.
+    unsafe { core::ptr::addr_of_mut!(CYL_CMD).write(cmd) };
 }
 
 /// The values compared host vs target: model state, cylinder command and cue acceleration.

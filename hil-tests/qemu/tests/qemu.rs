@@ -196,12 +196,20 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
 
     let mut c = scripted_controller();
     let mut host = vec![ControllerLine::of(&c).to_string()];
+    let (mut landed_ticks, mut slack_ticks) = (0u32, 0u32);
     while c.ticks() < CONTROLLER_TICKS {
         scripted_tick(&mut c);
+        let k = c.model().contact();
+        landed_ticks += u32::from(k.landed);
+        slack_ticks += u32::from(k.landed && k.slack);
         if c.ticks().is_multiple_of(PRINT_EVERY) {
             host.push(ControllerLine::of(&c).to_string());
         }
     }
+    // The count covers the elastic model: the script lands, slackens the rope and lifts off.
+    assert_eq!(c.model().contact().touchdowns, 1);
+    assert!(landed_ticks > 200 && slack_ticks > 100, "landed {landed_ticks} ticks, slack {slack_ticks}");
+    assert!(!c.model().contact().elastic, "lifted off again");
     let target: Vec<&str> = out.lines().filter(|l| l.starts_with("tick ")).collect();
     for (h, t) in host.iter().zip(&target) {
         assert_eq!(h, t, "target Controller differs from the host build");
