@@ -1,5 +1,5 @@
-//! Phase B: the real firmware Controller over emulated, scripted inputs (the first 10 s of a
-//! trolley-and-hoist move) on the Cortex-M4F under QEMU. Prints the model state, cylinder
+//! Phase B: the real firmware Controller over emulated, scripted inputs (10 s: a landing on a
+//! stack, slack rope, lift-off, trolley travel) on the Cortex-M4F under QEMU. Prints the model state, cylinder
 //! command and cue bits every 100th tick and the instructions per full tick.
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
