@@ -1,7 +1,7 @@
 //! Scoring of the trainee's moves (issue 4, part 3): one [`MoveScore`] per pick or place.
 //!
-//! The [`Controller`](crate::Controller) feeds a [`Scorer`] one [`ScoreSample`] per 1 ms tick;
-//! [`Scorer::update`] returns the score of a move on the tick that completes it, and
+//! The [`Controller`](crate::Controller) feeds a [`Scorer`] one [`ScoreSample`] every 10 ms;
+//! [`Scorer::update`] returns the score of a move on the sample that completes it, and
 //! [`MoveScore::to_msg`] / [`MoveScore::encode`] turn it into the DBC's `MoveScore` frame
 //! (0x130).
 //!
@@ -178,7 +178,7 @@ struct Prev {
     airborne_speed: Option<f32>,
 }
 
-/// Per-move scorer; feed it every tick with [`update`](Self::update).
+/// Per-move scorer; feed it at a fixed rate with [`update`](Self::update).
 #[derive(Clone, Copy, Debug)]
 pub struct Scorer {
     params: ScoreParams,

@@ -4,6 +4,7 @@
 //! standing on a slack rope. A refused press, or a landing outside the tolerance, makes it
 //! lift 0.3 m, re-align and land again. Its score is the baseline a trainee is compared to.
 
+use super::operator::profile;
 use firmware::{Limits, Snapshot};
 
 /// What the expert does at a target.
@@ -66,9 +67,6 @@ pub struct Expert {
     aligned_ticks: u32,
     refusals_at_press: u32,
     close_s: f32,
-    /// Lock/unlock presses made and landings refused by its own check.
-    pub presses: u32,
-    pub relandings: u32,
 }
 
 /// Alignment the expert aims for before lowering the last metre [m] (the lock tolerance is
@@ -76,15 +74,8 @@ pub struct Expert {
 pub const AIM: f32 = 0.012;
 /// Landing speed it aims for [m/s] (hard landing is 0.5).
 pub const TOUCH_SPEED: f32 = 0.12;
-/// Hoisting speed while the load comes off the support [m/s].
-pub const CREEP_SPEED: f32 = 0.15;
 /// Clearance over the highest support while travelling [m].
 pub const TRAVEL_CLEARANCE: f32 = 2.0;
-
-fn profile(e: f32, v_max: f32, decel: f32, kp: f32) -> f32 {
-    let a = e.abs();
-    (v_max.min((2.0 * decel * a).sqrt()).min(kp * a)).copysign(e)
-}
 
 impl Expert {
     pub fn new(targets: Vec<DrillTarget>, geo: Geometry) -> Expert {
@@ -101,8 +92,6 @@ impl Expert {
             aligned_ticks: 0,
             refusals_at_press: 0,
             close_s: 0.0,
-            presses: 0,
-            relandings: 0,
         }
     }
     /// After the last target, return the spreader over `park` (x, y) at travel height.
@@ -125,10 +114,6 @@ impl Expert {
             Phase::Return => "return",
             Phase::Done => "done",
         }
-    }
-    /// Targets done.
-    pub fn done(&self) -> usize {
-        self.next
     }
 
     /// Lever demands (hoist + = up, trolley, gantry) in −1…1 of each axis' speed, and the
@@ -172,7 +157,7 @@ impl Expert {
                 // Take the load up at creep speed until it hangs clear: the lift-off load
                 // factor grows with the hoisting speed (1 + v ω/g).
                 let creep = s.landed || s.slack || l > self.lift_from - 0.3;
-                let v_up = if creep { CREEP_SPEED } else { v_h * 0.98 };
+                let v_up = if creep { lim.hoist_creep } else { v_h * 0.98 };
                 v[0] = profile(l - l_travel, v_up, 0.35, 1.0);
                 if l < l_travel + 0.3 || dist < 0.5 {
                     self.phase = Phase::Travel;
@@ -215,7 +200,6 @@ impl Expert {
                         self.phase = Phase::Press;
                         self.press_ticks = 0;
                     } else {
-                        self.relandings += 1;
                         self.lift_from = l;
                         self.phase = Phase::Lift;
                     }
@@ -233,7 +217,6 @@ impl Expert {
                 let sp = &s.spreader;
                 let refusals = u32::from(sp.lock_refused) + u32::from(sp.unlock_refused);
                 if self.press_ticks == 1 {
-                    self.presses += 1;
                     self.refusals_at_press = refusals;
                 }
                 let done = match tg.action {
@@ -245,7 +228,6 @@ impl Expert {
                     self.lift_from = l;
                     self.phase = Phase::Raise;
                 } else if refusals != self.refusals_at_press || self.press_ticks > 30 {
-                    self.relandings += 1;
                     self.lift_from = l;
                     self.phase = Phase::Lift;
                 }

@@ -121,7 +121,9 @@ pub struct Operator {
     pub done: Vec<SetDown>,
 }
 
-fn profile(e: f32, v_max: f32, decel: f32, kp: f32) -> f32 {
+/// Speed towards a position error `e`: at most `v_max`, the speed that stops within `e` at
+/// `decel`, and `kp`·|e| close in.
+pub(crate) fn profile(e: f32, v_max: f32, decel: f32, kp: f32) -> f32 {
     let a = e.abs();
     (v_max.min((2.0 * decel * a).sqrt()).min(kp * a)).copysign(e)
 }
