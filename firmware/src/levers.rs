@@ -62,10 +62,42 @@ pub enum AxisFault {
 #[derive(Clone, Copy, Debug)]
 pub struct Axis {
     cfg: AxisConfig,
+    k: Derived,
     out: f32,
     shaped: f32,
     bad_run: u8,
     fault: Option<AxisFault>,
+}
+
+/// The configuration's bounds and sanitised shaping constants, computed once: the lever
+/// path runs every tick for three axes.
+#[derive(Clone, Copy, Debug)]
+struct Derived {
+    lo: u16,
+    hi: u16,
+    zero: f32,
+    span_up: f32,
+    span_down: f32,
+    deadband: f32,
+    expo: f32,
+    step: f32,
+    fault_samples: u8,
+}
+
+impl Derived {
+    fn new(c: &AxisConfig) -> Self {
+        Derived {
+            lo: c.raw_min.saturating_sub(c.band_margin),
+            hi: c.raw_max.saturating_add(c.band_margin).min(4095),
+            zero: f32::from(c.raw_zero),
+            span_up: f32::from(c.raw_max.saturating_sub(c.raw_zero).max(1)),
+            span_down: f32::from(c.raw_zero.saturating_sub(c.raw_min).max(1)),
+            deadband: if c.deadband.is_finite() { c.deadband.limit(0.0, 0.5) } else { 0.0 },
+            expo: if c.expo.is_finite() { c.expo.limit(0.0, 1.0) } else { 0.0 },
+            step: if c.slew_per_tick.is_finite() { c.slew_per_tick.limit(1e-4, 2.0) } else { 2.0 },
+            fault_samples: c.fault_samples.max(1),
+        }
+    }
 }
 
 impl Axis {
@@ -75,6 +107,7 @@ impl Axis {
         let ok = cfg.raw_min < cfg.raw_zero && cfg.raw_zero < cfg.raw_max;
         Axis {
             cfg,
+            k: Derived::new(&cfg),
             out: 0.0,
             shaped: 0.0,
             bad_run: 0,
@@ -84,12 +117,10 @@ impl Axis {
 
     /// Processes one raw sample; returns the slew-limited demand in −1…1 (0 when faulted).
     pub fn update(&mut self, raw: u16) -> f32 {
-        let c = &self.cfg;
-        let lo = c.raw_min.saturating_sub(c.band_margin);
-        let hi = c.raw_max.saturating_add(c.band_margin).min(4095);
-        let bad = if raw < lo {
+        let k = &self.k;
+        let bad = if raw < k.lo {
             Some(AxisFault::WireBreak)
-        } else if raw > hi {
+        } else if raw > k.hi {
             Some(AxisFault::Short)
         } else {
             None
@@ -97,7 +128,7 @@ impl Axis {
         match bad {
             Some(f) => {
                 self.bad_run = self.bad_run.saturating_add(1);
-                if self.bad_run >= c.fault_samples.max(1) && self.fault.is_none() {
+                if self.bad_run >= k.fault_samples && self.fault.is_none() {
                     self.fault = Some(f);
                 }
             }
@@ -118,8 +149,7 @@ impl Axis {
     }
 
     fn slew(&mut self) -> f32 {
-        let step =
-            if self.cfg.slew_per_tick.is_finite() { self.cfg.slew_per_tick.limit(1e-4, 2.0) } else { 2.0 };
+        let step = self.k.step;
         let d = (self.shaped - self.out).limit(-step, step);
         self.out = (self.out + d).limit(-1.0, 1.0);
         self.out
@@ -127,22 +157,18 @@ impl Axis {
 
     /// Calibration, deadband, curve and notches of an in-band sample.
     fn shape(&self, raw: u16) -> f32 {
-        let c = &self.cfg;
+        let (c, k) = (&self.cfg, &self.k);
         let r = f32::from(raw);
-        let z = f32::from(c.raw_zero);
-        let u = if r >= z {
-            (r - z) / f32::from(c.raw_max.saturating_sub(c.raw_zero).max(1))
-        } else {
-            (r - z) / f32::from(c.raw_zero.saturating_sub(c.raw_min).max(1))
-        };
+        let z = k.zero;
+        let u = if r >= z { (r - z) / k.span_up } else { (r - z) / k.span_down };
         let u = u.limit(-1.0, 1.0);
-        let db = if c.deadband.is_finite() { c.deadband.limit(0.0, 0.5) } else { 0.0 };
+        let db = k.deadband;
         let a = u.abs();
         if a <= db {
             return 0.0;
         }
         let mut m = (a - db) / (1.0 - db);
-        let e = if c.expo.is_finite() { c.expo.limit(0.0, 1.0) } else { 0.0 };
+        let e = k.expo;
         m = (1.0 - e) * m + e * m * m * m;
         if c.notches > 0 {
             // Step k of n is reached at (k − ½)/n: a notch engages half-way to it.
