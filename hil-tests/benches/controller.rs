@@ -1,5 +1,5 @@
 //! Host-side speed of the whole emulated cab (Controller + board + bus + host decoding):
-//! target ≥ 1 000× real time, i.e. a 10-minute shift in < 0.6 s.
+//! target ≥ 1 000× real time, i.e. a 10-minute shift in < 0.6 s of CPU.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use firmware::spreader::Bay;
@@ -8,7 +8,6 @@ use hil_tests::sitl::expert::{Action, DrillTarget};
 use hil_tests::sitl::operator::lever_for;
 use hil_tests::sitl::rig::Rig;
 use std::hint::black_box;
-use std::time::Instant;
 
 fn tick(c: &mut Criterion) {
     // The hanging load (no bay): the rigid-rope tick.
@@ -54,17 +53,18 @@ fn shift(_: &mut Criterion) {
     }
     setup.cfg.bay = bay;
     setup.max_time = 600.0;
-    let t = Instant::now();
     let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
-    let wall = t.elapsed().as_secs_f64();
     let sim = sum.ticks as f64 * 1e-3;
+    let cpu = sum.host_ns_per_tick * sum.ticks as f64 * 1e-9;
     println!(
-        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves) in {wall:.3} s wall = {:.0}× real time \
-         ({:.2} µs per tick; target ≥ 1000×, < 0.6 s)",
+        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves) in {cpu:.3} s CPU = {:.0}× real time \
+         ({:.2} µs per tick; target ≥ 1000×, < 0.6 s); wall {:.3} s = {:.0}×",
         sum.ticks,
         sum.moves.len(),
-        sim / wall,
-        wall / sum.ticks as f64 * 1e6
+        sim / cpu,
+        sum.host_ns_per_tick * 1e-3,
+        sum.wall,
+        sim / sum.wall
     );
 }
 

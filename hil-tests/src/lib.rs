@@ -1,6 +1,7 @@
 //! Host side of the cab controller: the SITL runner's model jobs, their CSV formats, the
 //! emulated cab hardware and the whole-Controller SITL.
 
+pub mod cpu;
 pub mod csv;
 pub mod emu;
 pub mod kinematics;

@@ -84,7 +84,7 @@ impl firmware::io::LeverAdc for Adc {
         let mut s = self.0 .0.borrow_mut();
         let mut out = [0u16; 3];
         for (i, o) in out.iter_mut().enumerate() {
-            let n: f32 = s.rng.normal();
+            let n = adc_noise(&mut s.rng);
             let noise = s.noise * n;
             // A broken or shorted wiper still picks up a few counts of noise at the rail.
             let rail = (n.abs() * 3.0).min(8.0);
@@ -93,8 +93,43 @@ impl firmware::io::LeverAdc for Adc {
                 Wiring::Break => rail,
                 Wiring::Short => 4095.0 - rail,
             };
-            *o = v.round().clamp(0.0, 4095.0) as u16;
+            // In range, so truncating v + ½ rounds (and is cheaper than a libm round).
+            *o = (v.clamp(0.0, 4095.0) + 0.5) as u16;
         }
         out
+    }
+}
+
+/// Unit-variance ADC noise: the Irwin–Hall sum of the four bytes of one draw, centred (mean 0,
+/// σ 1, |n| ≤ 3.45). Converter noise is a few counts and needs no far tails; one draw per
+/// channel instead of `Rng::normal`'s twelve keeps the emulated cab cheap beside the Controller.
+pub fn adc_noise(rng: &mut Rng) -> f32 {
+    let r = rng.next_u32();
+    let sum = (r & 0xFF) + ((r >> 8) & 0xFF) + ((r >> 16) & 0xFF) + (r >> 24);
+    // Each byte: mean 127.5, variance (256² − 1)/12.
+    (sum as f32 - 510.0) * (1.0 / 147.800_54)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adc_noise_is_centred_with_unit_variance_and_bounded() {
+        let mut rng = Rng::new(7);
+        let n = 200_000;
+        let (mut sum, mut sq, mut worst) = (0.0f64, 0.0f64, 0.0f32);
+        for _ in 0..n {
+            let x = adc_noise(&mut rng);
+            sum += f64::from(x);
+            sq += f64::from(x) * f64::from(x);
+            worst = worst.max(x.abs());
+        }
+        let mean = sum / f64::from(n);
+        let var = sq / f64::from(n) - mean * mean;
+        // Standard errors at n = 200 000: mean 0.0022, variance ≈ 0.003.
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.015, "variance {var}");
+        assert!(worst <= 3.451 && worst > 3.0, "worst {worst}");
     }
 }

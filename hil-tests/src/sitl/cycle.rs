@@ -185,7 +185,8 @@ pub struct CycleSummary {
     pub overruns: u32,
     /// Watchdog bites.
     pub watchdog_bites: u64,
-    /// Host CPU time per tick, whole rig [ns].
+    /// Host CPU time per tick of the whole loop: Controller, emulated cab, host decoding,
+    /// operator and the caller's per-tick work (CSV, candump) [ns].
     pub host_ns_per_tick: f64,
     /// Wall time of the run [s].
     pub wall: f64,
@@ -384,7 +385,9 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     let lim = *rig.c.limits();
     let cal = setup.cfg.levers;
     let max_ticks = (setup.max_time * 1000.0) as u64;
-    let mut cpu = std::time::Duration::ZERO;
+    let debug = std::env::var_os("SITL_DEBUG").is_some();
+    // Timed as a whole: clock reads around every tick would cost more than the ADC emulation.
+    let cpu0 = crate::cpu::thread_time();
     let wall = Instant::now();
     let mut tail = 0u64;
     while rig.c.ticks() < max_ticks {
@@ -393,10 +396,8 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
                 apply(&mut rig, &e.action);
             }
         }
-        let t0 = Instant::now();
         rig.step();
-        cpu += t0.elapsed();
-        let s = *rig.snap();
+        let s = rig.snap();
         if ready_at.is_none() && s.mode == CtrlMode::Ready {
             ready_at = Some(rig.time());
         }
@@ -417,13 +418,13 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
             // The expert and the trainee look and move every 10 ms once the cab is Ready;
             // the expert's buttons are held between looks.
             (None, Some(ex)) if look => {
-                let (d, (lock, unlock)) = ex.decide(&s, &lim, 0.01);
+                let (d, (lock, unlock)) = ex.decide(s, &lim, 0.01);
                 for (i, v) in d.iter().enumerate() {
                     rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
                 }
                 rig.hw.inputs.lock.set(lock);
                 rig.hw.inputs.unlock.set(unlock);
-                if std::env::var_os("SITL_DEBUG").is_some() && rig.c.ticks() % 2000 == 0 {
+                if debug && rig.c.ticks() % 2000 == 0 {
                     let m = &s.model;
                     eprintln!(
                         "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} err {:?}",
@@ -442,7 +443,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
                 }
             }
             (None, None) if look => {
-                let d = op.decide(&s, &lim, rig.c.ticks());
+                let d = op.decide(s, &lim, rig.c.ticks());
                 for (i, v) in d.iter().enumerate() {
                     rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
                 }
@@ -489,6 +490,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     sum.ticks = rig.c.ticks();
     sum.overruns = s.counters.overruns;
     sum.watchdog_bites = rig.watchdog_bites;
+    let cpu = crate::cpu::thread_time().saturating_sub(cpu0);
     sum.host_ns_per_tick = cpu.as_nanos() as f64 / sum.ticks.max(1) as f64;
     sum.wall = wall.elapsed().as_secs_f64();
     sum.final_mode = Some(s.mode);

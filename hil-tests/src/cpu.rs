@@ -1,0 +1,44 @@
+//! CPU time of the calling thread: the SITL's speed figure. On a shared machine the wall clock
+//! also counts the time other guests and processes hold the core; CPU time does not.
+
+use std::time::Duration;
+
+/// CPU time consumed by this thread so far.
+#[cfg(unix)]
+pub fn thread_time() -> Duration {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; the call only writes it.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+/// Without a thread CPU clock, the process's wall time since the first call.
+#[cfg(not(unix))]
+pub fn thread_time() -> Duration {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START.get_or_init(std::time::Instant::now).elapsed()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_time_grows_with_work_and_not_with_sleep() {
+        let t0 = thread_time();
+        std::thread::sleep(Duration::from_millis(50));
+        let slept = thread_time() - t0;
+        let t1 = thread_time();
+        let mut x = 1u64;
+        let start = std::time::Instant::now();
+        while start.elapsed() < Duration::from_millis(30) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let worked = thread_time() - t1;
+        assert!(slept < Duration::from_millis(20), "sleep counted as CPU: {slept:?}");
+        assert!(worked > Duration::from_millis(5), "busy loop not counted: {worked:?}");
+    }
+}
