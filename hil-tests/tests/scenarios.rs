@@ -455,3 +455,35 @@ fn trainee_cycle_completes_on_target_with_the_swing_damped() {
     assert_eq!(sum.final_faults, 0);
     assert_bus_continuous(&rig);
 }
+
+#[test]
+fn trainee_leads_the_wind_deflection_in_the_windy_scenario() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/windy-cycle.toml");
+    let setup = hil_tests::sitl::scenario::load(&path).unwrap();
+    // The spreader's offset from the trolley, averaged over each second.
+    let (mut acc, mut offsets) = (0.0f32, Vec::new());
+    let (rig, sum) = cycle::run(&setup, |r| {
+        let s = r.snap();
+        acc += s.payload[0] - s.model[0];
+        if s.tick % 1000 == 999 {
+            offsets.push(acc / 1000.0);
+            acc = 0.0;
+        }
+    })
+    .unwrap();
+    assert!(sum.completed);
+    assert_eq!(sum.set_downs.len(), setup.targets.len());
+    let mut widest = 0.0f32;
+    for d in &sum.set_downs {
+        assert!(!d.timed_out, "{}: settle timed out", d.name);
+        assert!(d.pos_err.abs() < setup.gains.pos_tol, "{}: {}", d.name, d.pos_err);
+        assert!(d.swing < setup.gains.swing_tol, "{}: {}", d.name, d.swing);
+        let at = offsets[(d.t as usize).saturating_sub(1)];
+        println!("{}: spreader error {:+.3} m, steady offset from the trolley {at:+.3} m", d.name, d.pos_err);
+        widest = widest.max(at.abs());
+    }
+    // The wind held the spreader off the trolley by more than twice the tolerance: a trolley
+    // aimed at the target would have missed it.
+    assert!(widest > 2.0 * setup.gains.pos_tol, "widest offset at a set-down {widest} m");
+    assert_bus_continuous(&rig);
+}

@@ -117,6 +117,9 @@ pub struct Operator {
     next: usize,
     settled: u32,
     close_since: Option<u64>,
+    /// Steady (wind) deflection of the rope: φ low-passed with τ = 20 s [rad].
+    defl: f32,
+    last_tick: Option<u64>,
     /// Set-downs done.
     pub done: Vec<SetDown>,
 }
@@ -131,7 +134,16 @@ pub(crate) fn profile(e: f32, v_max: f32, decel: f32, kp: f32) -> f32 {
 impl Operator {
     /// A trainee with these targets.
     pub fn new(targets: Vec<Target>, gains: Gains) -> Operator {
-        Operator { targets, gains, next: 0, settled: 0, close_since: None, done: Vec::new() }
+        Operator {
+            targets,
+            gains,
+            next: 0,
+            settled: 0,
+            close_since: None,
+            defl: 0.0,
+            last_tick: None,
+            done: Vec::new(),
+        }
     }
     /// All targets done.
     pub fn finished(&self) -> bool {
@@ -151,13 +163,19 @@ impl Operator {
         let v_tr = lim.trolley.v_max;
         let v_h = s.hoist_speed_limit.max(0.1);
         let w = (lim.g / l.max(1.0)).sqrt();
-        // Chase the load: trolley speed towards the spreader damps its swing (ζ of the
-        // pendulum with the trolley following its speed reference).
-        let chase = 2.0 * g.zeta * w * l * phi.sin();
+        // The wind's steady deflection, as the expert estimates it: τ = 20 s is well above the
+        // swing periods (6–9 s). The trolley leads by it so that the spreader reaches the target.
+        let dt = self.last_tick.map_or(0.0, |t| tick.saturating_sub(t) as f32 * 1e-3);
+        self.last_tick = Some(tick);
+        self.defl += (dt / 20.0).min(1.0) * (phi - self.defl);
+        let lead = l * self.defl.sin();
+        // Chase the load: trolley speed towards the swinging spreader damps its swing (ζ of
+        // the pendulum with the trolley following its speed reference).
+        let chase = 2.0 * g.zeta * w * l * (phi - self.defl).sin();
         let Some(tg) = self.targets.get(self.next).cloned() else {
             return [0.0, chase / v_tr * 0.5, 0.0];
         };
-        let ex = tg.x - x;
+        let ex = tg.x - lead - x;
         let close = ex.abs() < g.lower_within;
         let l_goal = if close { tg.l } else { l.min(g.travel_l) };
         let travel_ok = close || l < g.travel_l + 2.0;
@@ -168,7 +186,10 @@ impl Operator {
         if close {
             let since = *self.close_since.get_or_insert(tick);
             let x_load = x + l * phi.sin();
-            let swing = swing_amplitude(st, lim.g);
+            // The swing about the steady deflection.
+            let mut about = *st;
+            about[6] -= self.defl;
+            let swing = swing_amplitude(&about, lim.g);
             let ok = (x_load - tg.x).abs() < g.pos_tol
                 && (l - tg.l).abs() < g.l_tol
                 && swing < g.swing_tol
