@@ -5,8 +5,8 @@
 use crate::safety::Debounce;
 use model_core::{Layout, LoadError, Model, Support};
 
-/// Targets a bay can list.
-pub const MAX_TARGETS: usize = 8;
+/// Targets a bay can list: a 10-minute drill shuttling one box is about ten moves.
+pub const MAX_TARGETS: usize = 16;
 /// Alignment tolerance in x and y when none is configured [m].
 pub const DEFAULT_TOLERANCE: f32 = 0.03;
 

@@ -41,7 +41,8 @@ fn shift(_: &mut Criterion) {
     let h = setup.cfg.params.payload.height as f32;
     let pick_truck = DrillTarget { top: place_truck.top + h, action: Action::Lock, ..place_truck };
     let place_vessel = DrillTarget { top: pick_vessel.top - h, action: Action::Unlock, ..pick_vessel };
-    plan.targets = [pick_vessel, place_truck, pick_truck, place_vessel].repeat(2);
+    // 12 moves take longer than 10 minutes: the run ends at `max_time`, a full shift.
+    plan.targets = [pick_vessel, place_truck, pick_truck, place_vessel].repeat(3);
     plan.park = None;
     // The Controller's bay lists the same targets.
     let mut bay = Bay::empty();
@@ -53,18 +54,31 @@ fn shift(_: &mut Criterion) {
     }
     setup.cfg.bay = bay;
     setup.max_time = 600.0;
-    let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
+    // The machine's speed varies from run to run (shared host): five runs, all reported.
+    let mut cpu = Vec::new();
+    let mut last = None;
+    for _ in 0..5 {
+        let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
+        cpu.push(sum.host_ns_per_tick * sum.ticks as f64 * 1e-9);
+        last = Some(sum);
+    }
+    let sum = last.unwrap();
+    cpu.sort_by(f64::total_cmp);
     let sim = sum.ticks as f64 * 1e-3;
-    let cpu = sum.host_ns_per_tick * sum.ticks as f64 * 1e-9;
+    let x = |c: f64| sim / c;
     println!(
-        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves) in {cpu:.3} s CPU = {:.0}× real time \
-         ({:.2} µs per tick; target ≥ 1000×, < 0.6 s); wall {:.3} s = {:.0}×",
+        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves); CPU over 5 runs min / median / max \
+         {:.3} / {:.3} / {:.3} s = {:.0}× / {:.0}× / {:.0}× real time (target ≥ 1000×, < 0.6 s); \
+         median {:.2} µs per tick",
         sum.ticks,
         sum.moves.len(),
-        sim / cpu,
-        sum.host_ns_per_tick * 1e-3,
-        sum.wall,
-        sim / sum.wall
+        cpu[0],
+        cpu[2],
+        cpu[4],
+        x(cpu[0]),
+        x(cpu[2]),
+        x(cpu[4]),
+        cpu[2] / sum.ticks as f64 * 1e6
     );
 }
 
