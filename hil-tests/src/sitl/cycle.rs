@@ -267,9 +267,9 @@ impl CycleSummary {
             format!("{} status frames, {} broadcast cycles missing", self.status_frames, self.seq_missing),
         );
         row(
-            "host time per tick",
+            "host CPU per tick",
             format!(
-                "{:.2} µs  ({:.0}× real time)",
+                "{:.2} µs  ({:.0}× real time; Controller, emulated cab, host decoding, operator)",
                 self.host_ns_per_tick / 1e3,
                 1e6 / self.host_ns_per_tick.max(1e-9)
             ),
