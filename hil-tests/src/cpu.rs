@@ -31,14 +31,17 @@ mod tests {
         let t0 = thread_time();
         std::thread::sleep(Duration::from_millis(50));
         let slept = thread_time() - t0;
-        let t1 = thread_time();
+        // Busy until 10 ms of CPU are counted (however loaded the machine); a clock that
+        // does not count work never gets there.
+        let (t1, start) = (thread_time(), std::time::Instant::now());
         let mut x = 1u64;
-        let start = std::time::Instant::now();
-        while start.elapsed() < Duration::from_millis(30) {
+        while thread_time() - t1 < Duration::from_millis(10) && start.elapsed() < Duration::from_secs(10) {
             x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
         }
-        let worked = thread_time() - t1;
+        let (worked, wall) = (thread_time() - t1, start.elapsed());
         assert!(slept < Duration::from_millis(20), "sleep counted as CPU: {slept:?}");
-        assert!(worked > Duration::from_millis(5), "busy loop not counted: {worked:?}");
+        assert!(worked >= Duration::from_millis(10), "busy loop not counted: {worked:?} in {wall:?}");
+        // One thread cannot use more CPU than wall time (1 ms for clock granularity).
+        assert!(worked <= wall + Duration::from_millis(1), "{worked:?} CPU in {wall:?}");
     }
 }

@@ -269,7 +269,7 @@ impl CycleSummary {
         row(
             "host CPU per tick",
             format!(
-                "{:.2} µs  ({:.0}× real time; Controller, emulated cab, host decoding, operator)",
+                "{:.2} µs  ({:.0}× real time; the whole loop: Controller, emulated cab, host, operator, outputs)",
                 self.host_ns_per_tick / 1e3,
                 1e6 / self.host_ns_per_tick.max(1e-9)
             ),
