@@ -2,9 +2,7 @@
 //! target ≥ 1 000× real time, i.e. a 10-minute shift in < 0.6 s of CPU.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use firmware::spreader::Bay;
 use hil_tests::sitl::cycle::{self, CycleSetup};
-use hil_tests::sitl::expert::{Action, DrillTarget};
 use hil_tests::sitl::operator::lever_for;
 use hil_tests::sitl::rig::Rig;
 use std::hint::black_box;
@@ -34,26 +32,8 @@ fn landed_tick(c: &mut Criterion) {
 }
 
 fn shift(_: &mut Criterion) {
-    // The default cycle's bay, the box shuttled vessel → truck → vessel until 10 minutes are up.
-    let mut setup = CycleSetup::default_cycle();
-    let plan = setup.expert.as_mut().unwrap();
-    let (pick_vessel, place_truck) = (plan.targets[0], plan.targets[1]);
-    let h = setup.cfg.params.payload.height as f32;
-    let pick_truck = DrillTarget { top: place_truck.top + h, action: Action::Lock, ..place_truck };
-    let place_vessel = DrillTarget { top: pick_vessel.top - h, action: Action::Unlock, ..pick_vessel };
-    // 12 moves take longer than 10 minutes: the run ends at `max_time`, a full shift.
-    plan.targets = [pick_vessel, place_truck, pick_truck, place_vessel].repeat(3);
-    plan.park = None;
-    // The Controller's bay lists the same targets.
-    let mut bay = Bay::empty();
-    for b in setup.cfg.bay.layout.supports() {
-        bay.push_support(*b).unwrap();
-    }
-    for t in &plan.targets {
-        bay.push_target([t.x, t.y]).unwrap();
-    }
-    setup.cfg.bay = bay;
-    setup.max_time = 600.0;
+    // The default cycle's bay, the box shuttled vessel → truck → vessel for 10 minutes.
+    let setup = CycleSetup::shift(10.0);
     // The machine's speed varies from run to run (shared host): five runs, all reported.
     let mut cpu = Vec::new();
     let mut last = None;

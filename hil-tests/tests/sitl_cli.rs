@@ -131,3 +131,16 @@ fn the_default_job_s_candump_log_gives_host_bridge_its_move_scores() {
     println!("{}", host_bridge::scores::table(&scores.rows));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn shift_repeats_the_same_run_and_reports_each_cpu_time() {
+    // 40 s: the first pick (at 14 s) is scored.
+    let (ok, stdout, stderr) = sitl(&["shift", "--minutes", "0.667", "--runs", "2"]);
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("sitl: shift run ").count(), 2, "{stderr}");
+    assert!(stderr.contains("run 2/2: 40020 ticks, 1 moves"), "{stderr}");
+    assert!(stdout.contains("ticks                        40020 (40.0 s simulated)"), "{stdout}");
+    assert!(stdout.contains("over 2 runs"), "{stdout}");
+    let (ok, _, stderr) = sitl(&["shift", "--minutes", "0"]);
+    assert!(!ok && stderr.contains("0 min is outside"), "{stderr}");
+}

@@ -19,7 +19,7 @@ use std::process::ExitCode;
                   Without a subcommand: the main job. The firmware Controller runs against an emulated cab\n\
                   through the default ship-to-shore cycle (pick the box at the vessel, travel, set it down on\n\
                   the truck), faster than real time, with a progress line and a summary with the move scores.\n\
-                  `drill` flies alignment drills; `paper-case`, `drive` and `replay` step the model alone\n\
+                  `drill` flies alignment drills; `shift` times a 10-minute shift; `paper-case`, `drive` and `replay` step the model alone\n\
                   (docs/MODEL.md) at the controller's fixed 1 ms and write a CSV with columns\n\
                   t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons)."
 )]
@@ -60,6 +60,17 @@ enum Command {
         /// Drill files.
         #[arg(required = true, value_name = "DRILL.toml")]
         files: Vec<PathBuf>,
+    },
+    /// A shift for the host speed: the expert shuttles the default cycle's box between the
+    /// vessel and the truck until the time is up or its 16 moves are done (about 17 minutes), `runs`
+    /// times; prints the last run's summary and the CPU time of every run.
+    Shift {
+        /// Simulated length of the shift [min].
+        #[arg(long, default_value_t = 10.0, value_parser = minutes)]
+        minutes: f64,
+        /// Runs (the same shift each time: the machine's speed varies between them).
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+        runs: u32,
     },
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
     PaperCase {
@@ -169,6 +180,15 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Some(Command::Shift { minutes, runs }) = &cli.command {
+        return match shift(*minutes, *runs) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("sitl: error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if let Some(Command::Drill { files }) = &cli.command {
         let mut ok = true;
         for f in files {
@@ -197,6 +217,54 @@ fn main() -> ExitCode {
     }
 }
 
+fn minutes(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(m) if (0.01..=60.0).contains(&m) => Ok(m),
+        Ok(m) => Err(format!("{m} min is outside 0.01…60")),
+        Err(e) => Err(format!("not a number of minutes: {e}")),
+    }
+}
+
+/// Runs the shift `runs` times; the runs must agree (the same seed), their CPU times differ.
+fn shift(minutes: f64, runs: u32) -> Result<(), String> {
+    use hil_tests::sitl::cycle::{self, CycleSetup};
+    let setup = CycleSetup::shift(minutes);
+    let mut cpu = Vec::new();
+    let mut first: Option<cycle::CycleSummary> = None;
+    for i in 1..=runs {
+        let (_, sum) = cycle::run(&setup, |_| {})?;
+        let c = sum.host_ns_per_tick * sum.ticks as f64 * 1e-9;
+        eprintln!("sitl: shift run {i}/{runs}: {} ticks, {} moves, CPU {c:.3} s", sum.ticks, sum.moves.len());
+        cpu.push(c);
+        if let Some(f) = &first {
+            if (f.ticks, f.moves.len(), f.max_swing.to_bits())
+                != (sum.ticks, sum.moves.len(), sum.max_swing.to_bits())
+            {
+                return Err(format!("run {i} differs from run 1: the SITL is not deterministic"));
+            }
+        } else {
+            first = Some(sum);
+        }
+    }
+    let Some(sum) = first else { return Err("no run".into()) };
+    println!("SITL shift ({minutes} min, the expert shuttling the default cycle's box):");
+    print!("{}", sum.table());
+    cpu.sort_by(f64::total_cmp);
+    let sim = sum.ticks as f64 * 1e-3;
+    let med = cpu[cpu.len() / 2];
+    let (lo, hi) = (cpu[0], cpu[cpu.len() - 1]);
+    println!(
+        "  {:<28} min / median / max {lo:.3} / {med:.3} / {hi:.3} s = {:.0}× / {:.0}× / {:.0}× real time over {runs} runs; \
+         median {:.2} µs per tick",
+        "host CPU of the shift",
+        sim / lo,
+        sim / med,
+        sim / hi,
+        med / sum.ticks.max(1) as f64 * 1e6
+    );
+    Ok(())
+}
+
 fn job_options(a: &JobArgs) -> hil_tests::sitl::job::JobOptions {
     hil_tests::sitl::job::JobOptions {
         scenario: a.scenario.clone(),
@@ -214,7 +282,7 @@ fn run(cli: Cli) -> Result<Summary, String> {
         return Err("no subcommand".into());
     };
     match command {
-        Command::Drill { .. } => Err("drill is handled in main".into()),
+        Command::Drill { .. } | Command::Shift { .. } => Err("handled in main".into()),
         Command::PaperCase { common } => {
             let (p, every) = (common.params()?, common.every_ticks()?);
             let mut out = open(&common.csv)?;

@@ -132,6 +132,35 @@ impl CycleSetup {
         s
     }
 
+    /// A shift: the default cycle's box shuttled vessel → truck → truck pick → vessel by the
+    /// expert until `minutes` are up (the run ends at `max_time`, mid-move if need be) or the
+    /// 16 moves the bay can list are done (about 17 minutes).
+    pub fn shift(minutes: f64) -> Self {
+        let mut s = Self::default_cycle();
+        let h = s.cfg.params.payload.height as f32;
+        if let Some(plan) = s.expert.as_mut() {
+            let (pick_vessel, place_truck) = (plan.targets[0], plan.targets[1]);
+            let pick_truck =
+                DrillTarget { top: place_truck.top + h, action: expert::Action::Lock, ..place_truck };
+            let place_vessel =
+                DrillTarget { top: pick_vessel.top - h, action: expert::Action::Unlock, ..pick_vessel };
+            plan.targets = [pick_vessel, place_truck, pick_truck, place_vessel].repeat(4);
+            plan.park = None;
+            // The Controller's bay lists the same targets.
+            let mut bay = Bay::empty();
+            for b in s.cfg.bay.layout.supports() {
+                let _ = bay.push_support(*b);
+            }
+            for t in &plan.targets {
+                // 16 targets into a 16-target list: cannot fail.
+                let _ = bay.push_target([t.x, t.y]);
+            }
+            s.cfg.bay = bay;
+        }
+        s.max_time = minutes * 60.0;
+        s
+    }
+
     /// The trainee's cycle without a bay (no landing): spreader over the vessel at x = 45 m
     /// (rope 20 m), lower to the box (rope 30 m), hoist to travel height, travel landside,
     /// lower to the truck at x = 5 m (rope 28 m), hoist and return over the vessel (rope
