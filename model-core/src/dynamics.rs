@@ -82,6 +82,19 @@ pub fn derivative<T: Real>(
     rows: &[Row<T>; 3],
     wind: [T; 2],
 ) -> Result<Eval<T>, Faults> {
+    derivative_with(c, s, None, rows, wind)
+}
+
+/// As [`derivative`], with (sinφ, cosφ, sinθ, cosθ) of `s` when already known (the step's
+/// first stage is at the state whose payload position the controller asked for).
+#[inline(always)]
+pub(crate) fn derivative_with<T: Real>(
+    c: &Coefficients<T>,
+    s: &SVector<T, 10>,
+    trig: Option<[T; 4]>,
+    rows: &[Row<T>; 3],
+    wind: [T; 2],
+) -> Result<Eval<T>, Faults> {
     let xd = s[idx::XD];
     let yd = s[idx::YD];
     let l = s[idx::L];
@@ -100,8 +113,10 @@ pub fn derivative<T: Real>(
         return Err(Faults::ANGLE_OUT_OF_RANGE);
     }
 
-    let (sp, cp) = phi.sin_cos_small();
-    let (st, ct) = th.sin_cos_small();
+    let [sp, cp, st, ct] = match trig {
+        Some(t) => t,
+        None => trig_of(phi, th),
+    };
     let g = c.g;
     let m = c.m;
     let cpct = cp * ct;
@@ -165,4 +180,12 @@ pub fn derivative<T: Real>(
 
     let ds = SVector::<T, 10>::from([xd, a[0], yd, a[1], ld, a[2], pd, phidd, td, thdd]);
     Ok(Eval { ds, tension, torque, speed_rpm: speed, wind_force: [fx, fy] })
+}
+
+/// (sinφ, cosφ, sinθ, cosθ) for angles within the guard.
+#[inline(always)]
+pub(crate) fn trig_of<T: Real>(phi: T, theta: T) -> [T; 4] {
+    let (sp, cp) = phi.sin_cos_small();
+    let (st, ct) = theta.sin_cos_small();
+    [sp, cp, st, ct]
 }

@@ -5,7 +5,7 @@ use crate::contact::{
     elastic_derivative, geometry, rope_tension, support_forces, zdx, Contact, ElasticEval, Ground, Layout,
     LoadError, Support,
 };
-use crate::dynamics::{derivative, Eval, Row};
+use crate::dynamics::{derivative, derivative_with, trig_of, Eval, Row};
 use crate::faults::Faults;
 use crate::inputs::{Inputs, Mode};
 use crate::params::{ParamError, Params};
@@ -69,7 +69,17 @@ pub struct Model<T: Real> {
     /// Payload position and velocity of the current state, computed on first use: the
     /// controller asks several times a tick, the model-only step never.
     kin: Cell<Option<([T; 3], [T; 3])>>,
+    /// (sinφ, cosφ, sinθ, cosθ) of the current state, kept by the hanging kinematics for
+    /// the next step's first stage (only where [`CACHE_TRIG`]).
+    trig: Cell<Option<[T; 4]>>,
 }
+
+/// Reuse the kinematics' sin/cos in the next step's first stage. On the host this takes
+/// the first stage's sin/cos off the step's critical path (SITL ~9 % faster). On the
+/// Cortex-M4F the cached path costs the model-only RK4 step more instructions than it
+/// saves (its worst case would pass the 2 000 budget). The values are the same either way
+/// (the same kernel on the same angles): host and target stay bit-identical.
+const CACHE_TRIG: bool = cfg!(not(target_os = "none"));
 
 /// Clearance that makes the payload airborne again [m].
 const AIRBORNE: f64 = 0.01;
@@ -115,6 +125,7 @@ impl<T: Real> Model<T> {
             contact: Contact::default(),
             airborne: true,
             kin: Cell::new(None),
+            trig: Cell::new(None),
         })
     }
 
@@ -136,7 +147,7 @@ impl<T: Real> Model<T> {
         self.phase = Phase::Hanging;
         self.contact = Contact::default();
         self.airborne = true;
-        self.kin.set(None);
+        self.forget_kinematics();
     }
     /// The supports the payload can land on (none by default).
     pub fn layout(&self) -> &Layout<T> {
@@ -167,10 +178,25 @@ impl<T: Real> Model<T> {
             Phase::Elastic { z, .. } => {
                 ([z[zdx::P], z[zdx::P + 1], z[zdx::P + 2]], [z[zdx::V], z[zdx::V + 1], z[zdx::V + 2]])
             }
-            Phase::Hanging => self.state.payload_kinematics(self.coeffs.contact.h),
+            Phase::Hanging => {
+                let s = &self.state;
+                let trig = trig_of(s.phi(), s.theta());
+                if CACHE_TRIG {
+                    self.trig.set(Some(trig));
+                }
+                s.payload_kinematics_with(self.coeffs.contact.h, trig)
+            }
         };
         self.kin.set(Some(k));
         k
+    }
+
+    /// The state changed: its kinematics and sin/cos are computed again when asked for.
+    fn forget_kinematics(&self) {
+        self.kin.set(None);
+        if CACHE_TRIG {
+            self.trig.set(None);
+        }
     }
 
     /// Sets whether a container hangs on the spreader, for a scenario's start (the
@@ -232,7 +258,7 @@ impl<T: Real> Model<T> {
         let new = self.coeffs.m.to_f64();
         let g_ea = self.params.environment.g / self.params.contact.rope_ea;
         let f = T::from_f64((1.0 - old * g_ea) / (1.0 - new * g_ea));
-        self.kin.set(None);
+        self.forget_kinematics();
         self.state.0[idx::L] *= f;
         self.comp[idx::L] = T::ZERO;
         if let Phase::Elastic { z, comp, .. } = &mut self.phase {
@@ -321,7 +347,8 @@ impl<T: Real> Model<T> {
         let h = self.dt;
         let h2 = h * T::HALF;
 
-        let k1 = derivative(c, &s0.0, &rows0, w)?;
+        let trig = if CACHE_TRIG { self.trig.get() } else { None };
+        let k1 = derivative_with(c, &s0.0, trig, &rows0, w)?;
         let k2 = derivative(c, &(s0.0 + k1.ds * h2), &rows_mid, w)?;
         let k3 = derivative(c, &(s0.0 + k2.ds * h2), &rows_mid, w)?;
         let k4 = derivative(c, &(s0.0 + k3.ds * h), &rows1, w)?;
@@ -343,7 +370,7 @@ impl<T: Real> Model<T> {
         self.comp = comp;
         self.locked_by_brake = locked;
         self.tick += 1;
-        self.kin.set(None);
+        self.forget_kinematics();
         // Cheap test on the hot path; the probe itself stays out of line.
         let slack = k1.tension < T::ZERO;
         if slack || !self.layout.is_empty() {
@@ -516,7 +543,7 @@ impl<T: Real> Model<T> {
         self.state = s;
         self.locked_by_brake = locked;
         self.tick += 1;
-        self.kin.set(None);
+        self.forget_kinematics();
         Ok(elastic_outputs(&k1, modes, acc))
     }
 

@@ -83,6 +83,12 @@ impl<T: Real> State<T> {
     pub fn payload_kinematics(&self, h: T) -> ([T; 3], [T; 3]) {
         let (sp, cp) = self.phi().sin_cos_small();
         let (st, ct) = self.theta().sin_cos_small();
+        self.payload_kinematics_with(h, [sp, cp, st, ct])
+    }
+
+    /// As [`State::payload_kinematics`] with `trig` = (sinφ, cosφ, sinθ, cosθ) of this state.
+    pub fn payload_kinematics_with(&self, h: T, trig: [T; 4]) -> ([T; 3], [T; 3]) {
+        let [sp, cp, st, ct] = trig;
         let (l, ld, pd, td) = (self.l(), self.ld(), self.phid(), self.thetad());
         let pos = [self.x() + l * sp, self.y() + l * cp * st, h - l * cp * ct];
         let vel = [

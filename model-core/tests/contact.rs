@@ -326,3 +326,47 @@ fn layout_rejects_bad_boxes() {
     assert_eq!(l.push(boxed([0.0, 1.0], [0.0, 1.0], 0.0, false)), Err(model_core::LayoutError::Full));
     assert!(l.remove(99).is_none());
 }
+
+#[test]
+fn asking_for_the_payload_position_does_not_change_the_run() {
+    // The kinematics' sin/cos are reused by the next step (host builds): a model asked for
+    // the payload every tick must step exactly as one never asked, hanging, landed, through
+    // lift-off, a load change and a new state.
+    let p = Params::default_crane();
+    let l0 = rope_for(&p, 0.0, 0.3, true) as f32;
+    let start = State::at_rest(10.0f32, 50.0, l0);
+    let mut asked = Model::<f32>::new(p, start).unwrap();
+    let mut plain = Model::<f32>::new(p, start).unwrap();
+    for m in [&mut asked, &mut plain] {
+        m.set_layout(layout(&[quay()]));
+    }
+    let trolley_and_hoist = |hoist: f64| Inputs {
+        hoist: Mode::Motor { n0: hoist_rpm(&p, hoist) as f32 },
+        trolley: Mode::Motor { n0: 300.0 },
+        gantry: Mode::Locked,
+        wind: [3.0, -1.0],
+    };
+    let mut touched = false;
+    for k in 0..12_000u32 {
+        let input = trolley_and_hoist(if k < 4000 { -0.3 } else { 0.5 });
+        if k == 9000 {
+            let swinging = State::from_array([20.0, 0.5, 50.0, 0.0, 15.0, 0.0, 0.2, 0.1, -0.1, 0.05]);
+            asked.set_state(swinging);
+            plain.set_state(swinging);
+        }
+        if k == 10_000 {
+            asked.set_load(false);
+            plain.set_load(false);
+        }
+        let seen = asked.payload_position();
+        let ra = asked.step(&input).map(|o| o.tension.to_bits());
+        let rp = plain.step(&input).map(|o| o.tension.to_bits());
+        assert_eq!(ra, rp, "step {k}");
+        let bits = |m: &Model<f32>| m.state().to_array().map(f32::to_bits);
+        assert_eq!(bits(&asked), bits(&plain), "state after step {k}");
+        assert!(seen.iter().all(|v| v.is_finite()));
+        touched |= asked.contact().landed;
+    }
+    assert!(touched, "the run never landed, so the elastic path went untested");
+    assert_eq!(asked.payload_position().map(f32::to_bits), plain.payload_position().map(f32::to_bits));
+}
