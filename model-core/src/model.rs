@@ -70,16 +70,37 @@ pub struct Model<T: Real> {
     /// controller asks several times a tick, the model-only step never.
     kin: Cell<Option<([T; 3], [T; 3])>>,
     /// (sinφ, cosφ, sinθ, cosθ) of the current state, kept by the hanging kinematics for
-    /// the next step's first stage (only where [`CACHE_TRIG`]).
-    trig: Cell<Option<[T; 4]>>,
+    /// the next step's first stage.
+    trig: TrigCache<T>,
 }
 
-/// Reuse the kinematics' sin/cos in the next step's first stage. On the host this takes
-/// the first stage's sin/cos off the step's critical path (SITL ~9 % faster). On the
+/// The kinematics' sin/cos, reused by the next step's first stage. On the host this takes
+/// the first stage's sin/cos off the step's critical path (SITL a few % faster). On the
 /// Cortex-M4F the cached path costs the model-only RK4 step more instructions than it
-/// saves (its worst case would pass the 2 000 budget). The values are the same either way
-/// (the same kernel on the same angles): host and target stay bit-identical.
-const CACHE_TRIG: bool = cfg!(not(target_os = "none"));
+/// saves (its worst case would pass the 2 000 budget), so there it holds nothing and
+/// occupies no RAM. The values are the same either way (the same kernel on the same
+/// angles): host and target stay bit-identical.
+#[derive(Clone, Debug, Default)]
+struct TrigCache<T: Real> {
+    #[cfg(not(target_os = "none"))]
+    cell: Cell<Option<[T; 4]>>,
+    _t: core::marker::PhantomData<T>,
+}
+
+impl<T: Real> TrigCache<T> {
+    #[inline(always)]
+    fn get(&self) -> Option<[T; 4]> {
+        #[cfg(not(target_os = "none"))]
+        return self.cell.get();
+        #[cfg(target_os = "none")]
+        None
+    }
+    #[inline(always)]
+    fn set(&self, _trig: Option<[T; 4]>) {
+        #[cfg(not(target_os = "none"))]
+        self.cell.set(_trig);
+    }
+}
 
 /// Clearance that makes the payload airborne again [m].
 const AIRBORNE: f64 = 0.01;
@@ -125,7 +146,7 @@ impl<T: Real> Model<T> {
             contact: Contact::default(),
             airborne: true,
             kin: Cell::new(None),
-            trig: Cell::new(None),
+            trig: TrigCache::default(),
         })
     }
 
@@ -181,9 +202,7 @@ impl<T: Real> Model<T> {
             Phase::Hanging => {
                 let s = &self.state;
                 let trig = trig_of(s.phi(), s.theta());
-                if CACHE_TRIG {
-                    self.trig.set(Some(trig));
-                }
+                self.trig.set(Some(trig));
                 s.payload_kinematics_with(self.coeffs.contact.h, trig)
             }
         };
@@ -194,9 +213,7 @@ impl<T: Real> Model<T> {
     /// The state changed: its kinematics and sin/cos are computed again when asked for.
     fn forget_kinematics(&self) {
         self.kin.set(None);
-        if CACHE_TRIG {
-            self.trig.set(None);
-        }
+        self.trig.set(None);
     }
 
     /// Sets whether a container hangs on the spreader, for a scenario's start (the
@@ -347,8 +364,7 @@ impl<T: Real> Model<T> {
         let h = self.dt;
         let h2 = h * T::HALF;
 
-        let trig = if CACHE_TRIG { self.trig.get() } else { None };
-        let k1 = derivative_with(c, &s0.0, trig, &rows0, w)?;
+        let k1 = derivative_with(c, &s0.0, self.trig.get(), &rows0, w)?;
         let k2 = derivative(c, &(s0.0 + k1.ds * h2), &rows_mid, w)?;
         let k3 = derivative(c, &(s0.0 + k2.ds * h2), &rows_mid, w)?;
         let k4 = derivative(c, &(s0.0 + k3.ds * h), &rows1, w)?;
