@@ -3,7 +3,7 @@
 use crate::coefficients::Coefficients;
 use crate::faults::Faults;
 use crate::real::Real;
-use crate::state::idx;
+use crate::state::{idx, trig_of};
 use nalgebra::SVector;
 
 /// The largest |φ|, |θ| the model accepts [rad].
@@ -180,12 +180,4 @@ pub(crate) fn derivative_with<T: Real>(
 
     let ds = SVector::<T, 10>::from([xd, a[0], yd, a[1], ld, a[2], pd, phidd, td, thdd]);
     Ok(Eval { ds, tension, torque, speed_rpm: speed, wind_force: [fx, fy] })
-}
-
-/// (sinφ, cosφ, sinθ, cosθ) for angles within the guard.
-#[inline(always)]
-pub(crate) fn trig_of<T: Real>(phi: T, theta: T) -> [T; 4] {
-    let (sp, cp) = phi.sin_cos_small();
-    let (st, ct) = theta.sin_cos_small();
-    [sp, cp, st, ct]
 }

@@ -5,7 +5,7 @@ use crate::contact::{
     elastic_derivative, geometry, rope_tension, support_forces, zdx, Contact, ElasticEval, Ground, Layout,
     LoadError, Support,
 };
-use crate::dynamics::{derivative, derivative_with, trig_of, Eval, Row};
+use crate::dynamics::{derivative, derivative_with, Eval, Row};
 use crate::faults::Faults;
 use crate::inputs::{Inputs, Mode};
 use crate::params::{ParamError, Params};
@@ -200,10 +200,9 @@ impl<T: Real> Model<T> {
                 ([z[zdx::P], z[zdx::P + 1], z[zdx::P + 2]], [z[zdx::V], z[zdx::V + 1], z[zdx::V + 2]])
             }
             Phase::Hanging => {
-                let s = &self.state;
-                let trig = trig_of(s.phi(), s.theta());
+                let trig = self.state.trig();
                 self.trig.set(Some(trig));
-                s.payload_kinematics_with(self.coeffs.contact.h, trig)
+                self.state.payload_kinematics(self.coeffs.contact.h, trig)
             }
         };
         self.kin.set(Some(k));

@@ -70,24 +70,25 @@ impl<T: Real> State<T> {
         self.0.iter().all(|v| v.is_finite())
     }
 
+    /// (sinφ, cosφ, sinθ, cosθ), for angles within the model's guard.
+    pub fn trig(&self) -> [T; 4] {
+        trig_of(self.phi(), self.theta())
+    }
+
     /// Payload centre in the ground frame, suspension point at height `h`:
     /// P = (x + l sinφ, y + l cosφ sinθ, H − l cosφ cosθ).
     pub fn payload_position(&self, h: T) -> [T; 3] {
-        let (sp, cp) = self.phi().sin_cos_small();
-        let (st, ct) = self.theta().sin_cos_small();
-        let l = self.l();
-        [self.x() + l * sp, self.y() + l * cp * st, h - l * cp * ct]
+        self.payload_kinematics(h, self.trig()).0
     }
 
-    /// Payload position and velocity together (one sin/cos pair for both).
-    pub fn payload_kinematics(&self, h: T) -> ([T; 3], [T; 3]) {
-        let (sp, cp) = self.phi().sin_cos_small();
-        let (st, ct) = self.theta().sin_cos_small();
-        self.payload_kinematics_with(h, [sp, cp, st, ct])
+    /// Payload velocity Ṗ in the ground frame.
+    pub fn payload_velocity(&self) -> [T; 3] {
+        self.payload_kinematics(T::ZERO, self.trig()).1
     }
 
-    /// As [`State::payload_kinematics`] with `trig` = (sinφ, cosφ, sinθ, cosθ) of this state.
-    pub fn payload_kinematics_with(&self, h: T, trig: [T; 4]) -> ([T; 3], [T; 3]) {
+    /// Payload position and velocity together, `trig` = [`State::trig`] (one sin/cos pair
+    /// for both, and the model reuses it).
+    pub fn payload_kinematics(&self, h: T, trig: [T; 4]) -> ([T; 3], [T; 3]) {
         let [sp, cp, st, ct] = trig;
         let (l, ld, pd, td) = (self.l(), self.ld(), self.phid(), self.thetad());
         let pos = [self.x() + l * sp, self.y() + l * cp * st, h - l * cp * ct];
@@ -98,16 +99,12 @@ impl<T: Real> State<T> {
         ];
         (pos, vel)
     }
+}
 
-    /// Payload velocity Ṗ in the ground frame.
-    pub fn payload_velocity(&self) -> [T; 3] {
-        let (sp, cp) = self.phi().sin_cos_small();
-        let (st, ct) = self.theta().sin_cos_small();
-        let (l, ld, pd, td) = (self.l(), self.ld(), self.phid(), self.thetad());
-        [
-            self.xd() + ld * sp + l * cp * pd,
-            self.yd() + ld * cp * st - l * sp * st * pd + l * cp * ct * td,
-            -(ld * cp * ct) + l * sp * ct * pd + l * cp * st * td,
-        ]
-    }
+/// (sinφ, cosφ, sinθ, cosθ) for angles within the guard.
+#[inline(always)]
+pub(crate) fn trig_of<T: Real>(phi: T, theta: T) -> [T; 4] {
+    let (sp, cp) = phi.sin_cos_small();
+    let (st, ct) = theta.sin_cos_small();
+    [sp, cp, st, ct]
 }
