@@ -49,7 +49,7 @@ for round in 1 2; do
     done
 done
 # Everything but the CPU figures must agree: the optimisation may not change a bit.
-strip_cpu() { grep -v -e 'host CPU' "$1"; }
+strip_cpu() { grep -v -e 'host CPU' -e "Controller's ticks alone" "$1"; }
 if ! diff <(strip_cpu "$out/plain-1.txt") <(strip_cpu "$out/pgo-1.txt") > "$out/diff.txt"; then
     echo "pgo: the profile-guided build computes something else:" >&2
     cat "$out/diff.txt" >&2

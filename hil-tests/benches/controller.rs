@@ -34,31 +34,42 @@ fn landed_tick(c: &mut Criterion) {
 fn shift(_: &mut Criterion) {
     // The default cycle's bay, the box shuttled vessel → truck → vessel for 10 minutes.
     let setup = CycleSetup::shift(10.0);
-    // The machine's speed varies from run to run (shared host): five runs, all reported.
+    let timed = CycleSetup { time_controller: true, ..setup.clone() };
+    // The machine's speed varies from run to run (shared host): five runs, all reported;
+    // each also run with the Controller's ticks timed apart (their fences slow the loop ~6 %).
     let mut cpu = Vec::new();
+    let mut ctrl = Vec::new();
     let mut last = None;
     for _ in 0..5 {
         let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
+        let (_, t) = cycle::run(&timed, |_| {}).unwrap();
         cpu.push(sum.host_ns_per_tick * sum.ticks as f64 * 1e-9);
+        ctrl.push(t.host_ns_per_tick * t.ticks as f64 * 1e-9 * t.controller_share.unwrap_or(f64::NAN));
         last = Some(sum);
     }
     let sum = last.unwrap();
-    cpu.sort_by(f64::total_cmp);
     let sim = sum.ticks as f64 * 1e-3;
-    let x = |c: f64| sim / c;
+    let figures = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let x = |c: f64| sim / c;
+        format!(
+            "{:.3} / {:.3} / {:.3} s = {:.0}× / {:.0}× / {:.0}× real time; median {:.2} µs per tick",
+            v[0],
+            v[2],
+            v[4],
+            x(v[0]),
+            x(v[2]),
+            x(v[4]),
+            v[2] / sum.ticks as f64 * 1e6
+        )
+    };
     println!(
-        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves); CPU over 5 runs min / median / max \
-         {:.3} / {:.3} / {:.3} s = {:.0}× / {:.0}× / {:.0}× real time (target ≥ 1000×, < 0.6 s); \
-         median {:.2} µs per tick",
+        "10-minute shift: {} ticks ({sim:.0} s simulated, {} moves); CPU over 5 runs min / median / max {} \
+         (target ≥ 1000×, < 0.6 s); the Controller's ticks alone (timed apart) {}",
         sum.ticks,
         sum.moves.len(),
-        cpu[0],
-        cpu[2],
-        cpu[4],
-        x(cpu[0]),
-        x(cpu[2]),
-        x(cpu[4]),
-        cpu[2] / sum.ticks as f64 * 1e6
+        figures(&mut cpu),
+        figures(&mut ctrl)
     );
 }
 

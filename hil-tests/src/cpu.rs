@@ -15,6 +15,29 @@ pub fn thread_time() -> Duration {
     Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
 }
 
+/// A cycle count for timing a stretch of code inside a run: the TSC on x86_64, fenced so
+/// that the code before and after it stays outside; elsewhere nanoseconds since the first
+/// call. Only ratios of two counts are meaningful (the Controller's share of the loop).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub fn cycles() -> u64 {
+    use core::arch::x86_64::{_mm_lfence, _rdtsc};
+    // SAFETY: LFENCE and RDTSC exist on every x86_64 CPU and touch no memory.
+    unsafe {
+        _mm_lfence();
+        let t = _rdtsc();
+        _mm_lfence();
+        t
+    }
+}
+
+/// A cycle count for timing a stretch of code inside a run (nanoseconds on this platform).
+#[cfg(not(target_arch = "x86_64"))]
+pub fn cycles() -> u64 {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START.get_or_init(std::time::Instant::now).elapsed().as_nanos() as u64
+}
+
 /// Without a thread CPU clock, the process's wall time since the first call.
 #[cfg(not(unix))]
 pub fn thread_time() -> Duration {
@@ -43,5 +66,18 @@ mod tests {
         assert!(worked >= Duration::from_millis(10), "busy loop not counted: {worked:?} in {wall:?}");
         // One thread cannot use more CPU than wall time (1 ms for clock granularity).
         assert!(worked <= wall + Duration::from_millis(1), "{worked:?} CPU in {wall:?}");
+    }
+
+    #[test]
+    fn cycles_count_up_with_work() {
+        let c0 = cycles();
+        let t0 = std::time::Instant::now();
+        let mut x = 1u64;
+        while t0.elapsed() < Duration::from_millis(5) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let c1 = cycles();
+        // 5 ms is millions of TSC cycles (or nanoseconds): far above any resolution.
+        assert!(c1.wrapping_sub(c0) > 1_000_000, "{c0} → {c1}");
     }
 }

@@ -141,6 +141,11 @@ fn shift_repeats_the_same_run_and_reports_each_cpu_time() {
     assert!(stderr.contains("run 2/2: 40020 ticks, 1 moves"), "{stderr}");
     assert!(stdout.contains("ticks                        40020 (40.0 s simulated)"), "{stdout}");
     assert!(stdout.contains("over 2 runs"), "{stdout}");
+    // The Controller's own time, from the runs timed apart: a real, smaller figure.
+    let line = stdout.lines().find(|l| l.contains("the Controller's ticks alone")).expect("Controller line");
+    let min: f64 =
+        line.split("max ").nth(1).and_then(|r| r.split(' ').next()).and_then(|v| v.parse().ok()).unwrap();
+    assert!(min > 0.0, "{line}");
     let (ok, _, stderr) = sitl(&["shift", "--minutes", "0"]);
     assert!(!ok && stderr.contains("0 min is outside"), "{stderr}");
 }

@@ -68,7 +68,8 @@ enum Command {
         /// Simulated length of the shift [min].
         #[arg(long, default_value_t = 10.0, value_parser = minutes)]
         minutes: f64,
-        /// Runs (the same shift each time: the machine's speed varies between them).
+        /// Runs (the same shift each time: the machine's speed varies between them). Each is run
+        /// twice: as is for the loop's CPU time, and with the Controller's ticks timed apart.
         #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
         runs: u32,
     },
@@ -229,39 +230,59 @@ fn minutes(s: &str) -> Result<f64, String> {
 fn shift(minutes: f64, runs: u32) -> Result<(), String> {
     use hil_tests::sitl::cycle::{self, CycleSetup};
     let setup = CycleSetup::shift(minutes);
+    // Each run twice: as is (the loop's CPU), and with the Controller's ticks timed apart,
+    // whose fences slow the loop by ~6 %.
+    let timed = CycleSetup { time_controller: true, ..setup.clone() };
     let mut cpu = Vec::new();
+    let mut ctrl = Vec::new();
     let mut first: Option<cycle::CycleSummary> = None;
     for i in 1..=runs {
         let (_, sum) = cycle::run(&setup, |_| {})?;
+        let (_, t) = cycle::run(&timed, |_| {})?;
         let c = sum.host_ns_per_tick * sum.ticks as f64 * 1e-9;
-        eprintln!("sitl: shift run {i}/{runs}: {} ticks, {} moves, CPU {c:.3} s", sum.ticks, sum.moves.len());
+        let share = t.controller_share.unwrap_or(f64::NAN);
+        let c_ctrl = t.host_ns_per_tick * t.ticks as f64 * 1e-9 * share;
+        eprintln!(
+            "sitl: shift run {i}/{runs}: {} ticks, {} moves, CPU {c:.3} s; timed apart, the Controller's ticks \
+             {c_ctrl:.3} s ({:.1} % of that run)",
+            sum.ticks,
+            sum.moves.len(),
+            share * 100.0
+        );
         cpu.push(c);
-        if let Some(f) = &first {
-            if (f.ticks, f.moves.len(), f.max_swing.to_bits())
-                != (sum.ticks, sum.moves.len(), sum.max_swing.to_bits())
-            {
-                return Err(format!("run {i} differs from run 1: the SITL is not deterministic"));
+        ctrl.push(c_ctrl);
+        for (k, s) in [(2 * i - 1, &sum), (2 * i, &t)] {
+            if let Some(f) = &first {
+                if (f.ticks, f.moves.len(), f.max_swing.to_bits())
+                    != (s.ticks, s.moves.len(), s.max_swing.to_bits())
+                {
+                    return Err(format!("run {k} differs from run 1: the SITL is not deterministic"));
+                }
+            } else {
+                first = Some(s.clone());
             }
-        } else {
-            first = Some(sum);
         }
     }
     let Some(sum) = first else { return Err("no run".into()) };
     println!("SITL shift ({minutes} min, the expert shuttling the default cycle's box):");
     print!("{}", sum.table());
-    cpu.sort_by(f64::total_cmp);
     let sim = sum.ticks as f64 * 1e-3;
-    let med = cpu[cpu.len() / 2];
-    let (lo, hi) = (cpu[0], cpu[cpu.len() - 1]);
-    println!(
-        "  {:<28} min / median / max {lo:.3} / {med:.3} / {hi:.3} s = {:.0}× / {:.0}× / {:.0}× real time over {runs} runs; \
-         median {:.2} µs per tick",
-        "host CPU of the shift",
-        sim / lo,
-        sim / med,
-        sim / hi,
-        med / sum.ticks.max(1) as f64 * 1e6
-    );
+    let line = |what: &str, v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let med = v[v.len() / 2];
+        let (lo, hi) = (v[0], v[v.len() - 1]);
+        println!(
+            "  {what:<28} min / median / max {lo:.3} / {med:.3} / {hi:.3} s = {:.0}× / {:.0}× / {:.0}× real time over \
+             {runs} runs; median {:.2} µs per tick",
+            sim / lo,
+            sim / med,
+            sim / hi,
+            med / sum.ticks.max(1) as f64 * 1e6
+        );
+    };
+    line("host CPU of the shift", &mut cpu);
+    // The ticks' share of a timed run's cycles times that run's CPU.
+    line("the Controller's ticks alone", &mut ctrl);
     Ok(())
 }
 

@@ -65,6 +65,9 @@ pub struct CycleSetup {
     pub events: Vec<Event>,
     /// Stop after this long at the latest [s].
     pub max_time: f64,
+    /// Time the Controller's tick apart from the rest of the loop (two fenced cycle-counter
+    /// reads per tick).
+    pub time_controller: bool,
 }
 
 /// What the expert is to do.
@@ -183,6 +186,7 @@ impl CycleSetup {
             expert: None,
             events: Vec::new(),
             max_time: 900.0,
+            time_controller: false,
         }
     }
 }
@@ -219,6 +223,8 @@ pub struct CycleSummary {
     pub host_ns_per_tick: f64,
     /// Wall time of the run [s].
     pub wall: f64,
+    /// The Controller's tick's share of the loop's time, with `time_controller`.
+    pub controller_share: Option<f64>,
     /// Final state and faults.
     pub final_mode: Option<CtrlMode>,
     /// Faults latched at the end.
@@ -415,8 +421,12 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     let cal = setup.cfg.levers;
     let max_ticks = (setup.max_time * 1000.0) as u64;
     let debug = std::env::var_os("SITL_DEBUG").is_some();
-    // Timed as a whole: clock reads around every tick would cost more than the ADC emulation.
+    // The loop is timed as a whole; only with `time_controller` is the tick timed apart.
+    if setup.time_controller {
+        rig.time_controller();
+    }
     let cpu0 = crate::cpu::thread_time();
+    let cycles0 = crate::cpu::cycles();
     let wall = Instant::now();
     let mut tail = 0u64;
     while rig.c.ticks() < max_ticks {
@@ -519,7 +529,9 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     sum.ticks = rig.c.ticks();
     sum.overruns = s.counters.overruns;
     sum.watchdog_bites = rig.watchdog_bites;
+    let loop_cycles = crate::cpu::cycles().wrapping_sub(cycles0);
     let cpu = crate::cpu::thread_time().saturating_sub(cpu0);
+    sum.controller_share = rig.controller_cycles().map(|c| c as f64 / loop_cycles.max(1) as f64);
     sum.host_ns_per_tick = cpu.as_nanos() as f64 / sum.ticks.max(1) as f64;
     sum.wall = wall.elapsed().as_secs_f64();
     sum.final_mode = Some(s.mode);
@@ -527,4 +539,26 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     sum.seq_missing = rig.host.report.seq_missing;
     sum.status_frames = rig.host.report.status_frames;
     Ok((rig, sum))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timing_the_controller_apart_changes_nothing_and_gives_a_share_of_the_loop() {
+        let plain = CycleSetup::shift(0.5);
+        let timed = CycleSetup { time_controller: true, ..plain.clone() };
+        let (_, a) = run(&plain, |_| {}).unwrap();
+        let (_, b) = run(&timed, |_| {}).unwrap();
+        assert_eq!(
+            (a.ticks, a.moves.len(), a.max_swing.to_bits()),
+            (b.ticks, b.moves.len(), b.max_swing.to_bits())
+        );
+        assert_eq!(a.controller_share, None);
+        // The emulated cab, host and expert do real work besides the tick (~15 % of the
+        // instructions), so the tick's share is well inside (0, 1).
+        let share = b.controller_share.unwrap();
+        assert!(share > 0.3 && share < 0.99, "{share}");
+    }
 }

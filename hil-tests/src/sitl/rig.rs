@@ -19,6 +19,7 @@ pub struct Rig {
     pub watchdog_bites: u64,
     tx: Vec<Frame>,
     rx: Vec<(u64, Frame)>,
+    controller_cycles: Option<u64>,
 }
 
 impl Rig {
@@ -34,6 +35,7 @@ impl Rig {
             watchdog_bites: 0,
             tx: Vec::new(),
             rx: Vec::new(),
+            controller_cycles: None,
         })
     }
 
@@ -60,7 +62,14 @@ impl Rig {
             self.hw.bus.host_send(now, *f);
         }
         self.hw.clock.set(now as u32);
-        self.c.tick();
+        match self.controller_cycles.as_mut() {
+            Some(total) => {
+                let t0 = crate::cpu::cycles();
+                self.c.tick();
+                *total += crate::cpu::cycles().wrapping_sub(t0);
+            }
+            None => self.c.tick(),
+        }
         self.rx.clear();
         self.hw.bus.advance(now, &mut self.rx);
         for (t, f) in &self.rx {
@@ -70,6 +79,15 @@ impl Rig {
         if self.hw.watchdog.tick() {
             self.watchdog_bites += 1;
         }
+    }
+
+    /// Counts [`crate::cpu::cycles`] spent in the Controller's tick from now on.
+    pub fn time_controller(&mut self) {
+        self.controller_cycles.get_or_insert(0);
+    }
+    /// Cycles spent in the Controller's tick since [`Rig::time_controller`].
+    pub fn controller_cycles(&self) -> Option<u64> {
+        self.controller_cycles
     }
 
     /// Runs `n` ticks.
