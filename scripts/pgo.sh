@@ -46,6 +46,7 @@ for round in 1 2; do
         [ $b = pgo ] && bin=$pgo
         "$bin" shift --runs "$runs" > "$out/$b-$round.txt" 2> /dev/null
         echo "  round $round, $b: $(grep 'host CPU of the shift' "$out/$b-$round.txt" | sed 's/^ *host CPU of the shift *//')"
+        echo "    its Controller's ticks alone: $(grep "Controller's ticks alone" "$out/$b-$round.txt" | sed "s/^ *the Controller's ticks alone *//")"
     done
 done
 # Everything but the CPU figures must agree: the optimisation may not change a bit.
