@@ -547,7 +547,7 @@ mod tests {
 
     #[test]
     fn timing_the_controller_apart_changes_nothing_and_gives_a_share_of_the_loop() {
-        let plain = CycleSetup::shift(0.5);
+        let plain = CycleSetup::shift(1.0);
         let timed = CycleSetup { time_controller: true, ..plain.clone() };
         let (_, a) = run(&plain, |_| {}).unwrap();
         let (_, b) = run(&timed, |_| {}).unwrap();
@@ -557,8 +557,9 @@ mod tests {
         );
         assert_eq!(a.controller_share, None);
         // The emulated cab, host and expert do real work besides the tick (~15 % of the
-        // instructions), so the tick's share is well inside (0, 1).
+        // instructions): the tick's share is well inside (0, 1) unless the thread is
+        // descheduled for most of the ~60 ms run.
         let share = b.controller_share.unwrap();
-        assert!(share > 0.3 && share < 0.99, "{share}");
+        assert!(share > 0.3 && share < 0.98, "{share}");
     }
 }
