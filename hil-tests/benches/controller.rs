@@ -43,8 +43,8 @@ fn shift(_: &mut Criterion) {
     for _ in 0..5 {
         let (_, sum) = cycle::run(&setup, |_| {}).unwrap();
         let (_, t) = cycle::run(&timed, |_| {}).unwrap();
-        cpu.push(sum.host_ns_per_tick * sum.ticks as f64 * 1e-9);
-        ctrl.push(t.host_ns_per_tick * t.ticks as f64 * 1e-9 * t.controller_share.unwrap_or(f64::NAN));
+        cpu.push(sum.cpu_s());
+        ctrl.push(t.controller_cpu_s().unwrap_or(f64::NAN));
         last = Some(sum);
     }
     let sum = last.unwrap();

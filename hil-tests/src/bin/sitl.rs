@@ -239,9 +239,9 @@ fn shift(minutes: f64, runs: u32) -> Result<(), String> {
     for i in 1..=runs {
         let (_, sum) = cycle::run(&setup, |_| {})?;
         let (_, t) = cycle::run(&timed, |_| {})?;
-        let c = sum.host_ns_per_tick * sum.ticks as f64 * 1e-9;
+        let c = sum.cpu_s();
         let share = t.controller_share.unwrap_or(f64::NAN);
-        let c_ctrl = t.host_ns_per_tick * t.ticks as f64 * 1e-9 * share;
+        let c_ctrl = t.controller_cpu_s().unwrap_or(f64::NAN);
         eprintln!(
             "sitl: shift run {i}/{runs}: {} ticks, {} moves, CPU {c:.3} s; timed apart, the Controller's ticks \
              {c_ctrl:.3} s ({:.1} % of that run)",

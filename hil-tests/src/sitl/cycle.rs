@@ -248,6 +248,15 @@ pub fn m4f_tick_instructions() -> Option<(u64, u64)> {
 pub const M4F_HZ: f64 = 168e6;
 
 impl CycleSummary {
+    /// CPU time of the run's loop [s].
+    pub fn cpu_s(&self) -> f64 {
+        self.host_ns_per_tick * self.ticks as f64 * 1e-9
+    }
+    /// The Controller's ticks' part of it [s] (their share of the run's cycles), with
+    /// `time_controller`.
+    pub fn controller_cpu_s(&self) -> Option<f64> {
+        self.controller_share.map(|s| s * self.cpu_s())
+    }
     /// The summary table.
     pub fn table(&self) -> String {
         let mut s = String::new();
