@@ -128,8 +128,8 @@ impl<T: Real> Coefficients<T> {
                 collision_margin: f(ct.collision_margin),
                 bottom: f(bottom),
                 half: [f(0.5 * pl.width), f(0.5 * pl.length)],
-                min_cos2: f(libm::cos(crate::dynamics::ANGLE_GUARD) * libm::cos(crate::dynamics::ANGLE_GUARD)),
-                rope_guard: f(crate::dynamics::ROPE_GUARD),
+                min_cos2: f(libm::cos(crate::faults::ANGLE_GUARD) * libm::cos(crate::faults::ANGLE_GUARD)),
+                rope_guard: f(crate::faults::ROPE_GUARD),
             },
         }
     }

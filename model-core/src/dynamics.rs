@@ -2,14 +2,10 @@
 
 use crate::coefficients::Coefficients;
 use crate::faults::Faults;
+pub use crate::faults::{ANGLE_GUARD, ROPE_GUARD};
 use crate::real::Real;
 use crate::state::{idx, trig_of};
 use nalgebra::SVector;
-
-/// The largest |φ|, |θ| the model accepts [rad].
-pub const ANGLE_GUARD: f64 = 1.2;
-/// The shortest rope the model accepts [m].
-pub const ROPE_GUARD: f64 = 1.0;
 
 /// One drive row as evaluated in a stage: array order (trolley, gantry, hoist) = (ẍ, ÿ, l̈).
 #[derive(Clone, Copy, Debug, PartialEq)]
