@@ -1,39 +1,43 @@
-//! The [`Controller`]: one [`Controller::tick`] per 1 ms, and the [`Snapshot`] of its state.
+//! The [`Controller`]: one [`Controller::tick`] per 1 ms, in named stages.
 //!
-//! Tick order: CAN in → inputs → levers → interlocks and safety → drive references and
-//! brakes → one model-core f32 RK4 step → cue and cylinder command → outputs → CAN out →
-//! timing and watchdog. The cue step runs the cab vibration model, then the cue (by default
-//! the [`Washout`]). The model's tension and positions are the crane logic's sensors.
+//! The stages, in order, each a method below with its result as a small struct:
+//! [`begin`](Controller::begin) (timing) → [`receive`](Controller::receive) (CAN in, host
+//! heartbeat, instructor) → [`read_inputs`](Controller::read_inputs) (ADC and pins, injected
+//! faults) → [`read_levers`](Controller::read_levers) → [`sense`](Controller::sense)
+//! (load and wind from the model) → [`supervise`](Controller::supervise) (safety state) →
+//! [`demands`](Controller::demands) (limits, zones, drives and brakes) →
+//! [`step_model`](Controller::step_model) (one model-core f32 RK4 step) →
+//! [`train`](Controller::train) (twistlocks and the move score) →
+//! [`drive_cylinder`](Controller::drive_cylinder) (cab vibration, cue, seat command) →
+//! [`annunciate`](Controller::annunciate) (alarms, lamp) → [`publish`](Controller::publish)
+//! (snapshot, CAN out) → [`end`](Controller::end) (overruns, watchdog). The model's tension
+//! and positions are the crane logic's sensors; the periodic slots are in [`crate::schedule`].
 
+use crate::config::Config;
 use crate::cueing::{Washout, WashoutParams};
 use crate::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder};
 use crate::drives::{Brake, Command, Drive};
 use crate::interlocks::{Overload, WindGuard};
 use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
-use crate::levers::{AxisConfig, Levers};
+use crate::levers::Levers;
 use crate::limits::{Axis, Limits};
-use crate::link::{Link, LinkCounters, RX_PER_TICK};
-use crate::safety::{self, Safety, State as Mode};
+use crate::link::{Link, RX_PER_TICK};
+use crate::safety::{self, Safety};
+use crate::schedule::{
+    self, QUIET_PHASE, SCORE_DIVIDER, SCORE_PHASE, TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
+};
 use crate::scoring::{MoveScore, ScoreSample, Scorer};
-use crate::spreader::{Bay, Spreader, Status as SpreaderStatus, DEFAULT_TOLERANCE};
-use crate::zones::{self, Zone};
+use crate::snapshot::{Counters, CylinderSnapshot, InputSnapshot, Snapshot};
+use crate::spreader::{Spreader, Status as SpreaderStatus};
+use crate::zones::{self, Zone, SENSE};
 use embedded_can::nb::Can;
 use embedded_hal::pwm::SetDutyCycle;
 use model_core::{
-    Effective, Inputs, Model, ParamError, Params, State, Vibration, VibrationInput, VibrationParams, Wind,
+    Axes, Contact, Inputs, Mechanism, Mode, Model, Outputs, ParamError, Params, State, Vibration,
+    VibrationInput, VibrationParams, Wind,
 };
-use protocol::{alarm, fault, inject, Frame};
+use protocol::{alarm, fault, inject, CtrlMode, Frame};
 
-/// Model steps between gust updates (the gust filter runs at 100 Hz).
-pub const WIND_DIVIDER: u64 = 10;
-/// Ticks between move-score samples (100 Hz) and the tick of each period they take: one
-/// after the broadcast's quiet tick, which encodes no frame either.
-pub const SCORE_DIVIDER: u32 = 10;
-/// See [`SCORE_DIVIDER`].
-pub const SCORE_PHASE: u32 = crate::link::QUIET_PHASE + 1;
-const _: () = assert!(
-    SCORE_PHASE < SCORE_DIVIDER && SCORE_DIVIDER == <protocol::CtrlStatus as protocol::CanMessage>::PERIOD_MS
-);
 /// A gap between tick starts longer than this means a tick was missed [µs].
 pub const MISSED_TICK_US: u32 = 1500;
 /// Tick period [µs].
@@ -47,183 +51,6 @@ pub const INJECT_LOAD_GAIN: f32 = 3.0;
 /// Feedback offset while `inject::CYL_FOLLOWING` is set [m].
 pub const INJECT_FOLLOWING: f32 = 0.03;
 
-/// What the controller is built from.
-#[derive(Clone, Copy, Debug)]
-pub struct Config {
-    /// The crane (model-core parameter set); [`Limits`] are derived from it.
-    pub params: Params,
-    /// Lever calibrations: hoist, trolley, gantry.
-    pub levers: [AxisConfig; 3],
-    /// Model state at power-on.
-    pub initial: State<f32>,
-    /// Seed of the gust generator.
-    pub wind_seed: u64,
-    /// Motion needs the host heartbeat (false for a cab without a host).
-    pub require_host: bool,
-    /// Supports the payload can land on and the targets of the moves.
-    pub bay: Bay,
-    /// A container is on the spreader at power-on.
-    pub loaded: bool,
-    /// Twistlocks lock only within this distance of the target in x and in y [m].
-    pub align_tolerance: f32,
-}
-
-impl Config {
-    /// The default crane, trolley at x = 0, gantry at y = 50 m, rope 20 m, default levers.
-    pub fn default_crane() -> Self {
-        Config {
-            params: Params::default_crane(),
-            levers: [AxisConfig::default(); 3],
-            initial: State::at_rest(0.0, 50.0, 20.0),
-            wind_seed: 1,
-            require_host: true,
-            bay: Bay::empty(),
-            loaded: true,
-            align_tolerance: DEFAULT_TOLERANCE,
-        }
-    }
-}
-
-/// Raw inputs as read this tick (after fault injection).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct InputSnapshot {
-    /// Lever ADC counts: hoist, trolley, gantry.
-    pub raw: [u16; 3],
-    /// E-stop loop closed (raw).
-    pub estop_closed: bool,
-    /// Reset button (raw).
-    pub reset: bool,
-    /// Key switch (raw).
-    pub key: bool,
-    /// Servo ready.
-    pub servo_ready: bool,
-    /// Cylinder end switch.
-    pub end_switch: bool,
-    /// Twistlock lock button.
-    pub lock: bool,
-    /// Twistlock unlock button.
-    pub unlock: bool,
-}
-
-/// The cylinder's part of the snapshot.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct CylinderSnapshot {
-    /// Position command [m from neutral].
-    pub cmd: f32,
-    /// Command velocity [m/s].
-    pub vel: f32,
-    /// Measured position [m].
-    pub feedback: f32,
-    /// Cue acceleration [m/s²].
-    pub cue_acc: f32,
-    /// Enable output.
-    pub enable: bool,
-    /// Servo ready input.
-    pub ready: bool,
-    /// Homed since last enable.
-    pub homed: bool,
-    /// End switch input.
-    pub end_switch: bool,
-    /// Service state.
-    pub mode: CylMode,
-}
-
-/// Controller counters (saturating).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Counters {
-    /// Ticks that overran their period or followed a missed one.
-    pub overruns: u32,
-    /// Ticks the watchdog was not fed.
-    pub watchdog_skipped: u32,
-    /// Model steps rejected with a fault.
-    pub model_faults: u32,
-    /// Pin or PWM driver errors.
-    pub io_errors: u32,
-    /// Resets refused (e-stop open or a lever off zero).
-    pub resets_refused: u32,
-    /// CAN link counters.
-    pub link: LinkCounters,
-}
-
-/// Everything a test or the SITL CSV wants to see, by value.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Snapshot {
-    /// Ticks completed since power-on (the time base: t = tick · 1 ms).
-    pub tick: u64,
-    /// Safety state.
-    pub mode: Mode,
-    /// Latched faults (`protocol::fault` bits).
-    pub faults: u16,
-    /// Active alarms (`protocol::alarm` bits).
-    pub alarms: u16,
-    /// Inputs as read.
-    pub inputs: InputSnapshot,
-    /// Processed lever demands in −1…1: hoist (+ = up), trolley, gantry.
-    pub levers: [f32; 3],
-    /// Lever axis faults latched.
-    pub lever_faults: [bool; 3],
-    /// Zero interlock satisfied (every healthy lever in neutral).
-    pub levers_zero: bool,
-    /// Speed targets after every limit [m/s]: hoist (+ = up), trolley, gantry.
-    pub targets: [f32; 3],
-    /// Ramped speed references [m/s].
-    pub v_ref: [f32; 3],
-    /// Drive n0 [rpm].
-    pub n0: [f32; 3],
-    /// Brake states.
-    pub brakes: [Brake; 3],
-    /// Brake open.
-    pub brake_open: [bool; 3],
-    /// Mode each mechanism had in the last model step.
-    pub modes: [Effective; 3],
-    /// Zone each mechanism is in.
-    pub zones: [Zone; 3],
-    /// Model state (x, ẋ, y, ẏ, l, l̇, φ, φ̇, θ, θ̇).
-    pub model: [f32; 10],
-    /// Payload position (X, Y, Z) [m].
-    pub payload: [f32; 3],
-    /// Rope tension [N] (at the last step's start).
-    pub tension: f32,
-    /// Rope slack (tension below a tenth of the spreader's weight).
-    pub slack: bool,
-    /// Payload standing on a support (model contact, without micro-bounces).
-    pub landed: bool,
-    /// Twistlocks, target and alignment.
-    pub spreader: SpreaderStatus,
-    /// Moves completed (picks and places scored).
-    pub moves: u32,
-    /// The score of the last completed move.
-    pub last_score: Option<MoveScore>,
-    /// Load under the spreader, filtered [kg].
-    pub load_estimate: f32,
-    /// Hoist speed limit for that load [m/s].
-    pub hoist_speed_limit: f32,
-    /// Wind velocity given to the model (X, Y) [m/s].
-    pub wind: [f32; 2],
-    /// Mean wind as measured [m/s].
-    pub wind_mean: f32,
-    /// Overload active.
-    pub overload: bool,
-    /// Wind stop active.
-    pub wind_stop: bool,
-    /// Host heartbeat present.
-    pub host_ok: bool,
-    /// Simulation frozen by the instructor.
-    pub frozen: bool,
-    /// Fault-injection bits in force.
-    pub inject: u16,
-    /// Cylinder.
-    pub cylinder: CylinderSnapshot,
-    /// Counters.
-    pub counters: Counters,
-    /// Last tick's execution time [µs].
-    pub tick_time_us: u32,
-    /// Longest tick in the current 100 ms window [µs].
-    pub tick_time_max_us: u32,
-    /// Last tick's time over the period [%].
-    pub cpu_load_percent: f32,
-}
-
 /// The cab controller over the hardware of board `B`, with motion cue `C`.
 pub struct Controller<B: Board, C: Cue = Washout> {
     io: Io<B>,
@@ -234,7 +61,7 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     wind_vel: [f32; 2],
     wind_setting: (f32, f32, f32),
     levers: Levers,
-    drives: [Drive; 3],
+    drives: Axes<Drive>,
     safety: Safety,
     overload: Overload,
     wind_guard: WindGuard,
@@ -248,11 +75,99 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     sampled_locked: bool,
     tick: u64,
     snap: Snapshot,
-    beyond_final: [bool; 3],
+    beyond_final: Axes<bool>,
     last_start_us: Option<u32>,
     consecutive_overruns: u32,
     window_max_us: u32,
     counters: Counters,
+}
+
+/// [`Controller::begin`]: when this tick started.
+struct TickStart {
+    now: u64,
+    t0_us: u32,
+    missed: bool,
+}
+
+/// [`Controller::receive`]: the host and the instructor.
+#[derive(Clone, Copy)]
+struct Host {
+    /// Heartbeat present.
+    ok: bool,
+    /// Motion may go on as far as the host is concerned (present, or not required).
+    permit: bool,
+    /// Instructor freeze.
+    frozen: bool,
+    /// Fault-injection bits in force.
+    inject: u16,
+}
+
+/// [`Controller::read_inputs`]: the pins and ADC after fault injection, and the feedback.
+#[derive(Clone, Copy)]
+struct Sensed {
+    pins: InputSnapshot,
+    feedback: f32,
+}
+
+/// [`Controller::read_levers`].
+#[derive(Clone, Copy)]
+struct LeverState {
+    demand: Axes<f32>,
+    faults: Axes<bool>,
+}
+
+/// [`Controller::sense`]: the crane's sensors (the model is the crane).
+#[derive(Clone, Copy)]
+struct Sensors {
+    /// Model state at the tick's start.
+    state: State<f32>,
+    /// Rope tension at the last step's start [N].
+    tension: f32,
+    overload: bool,
+    wind_mean: f32,
+    wind_stop: bool,
+}
+
+/// [`Controller::supervise`]: the safety state and what it allows.
+#[derive(Clone, Copy)]
+struct Supervision {
+    state: CtrlMode,
+    levers_zero: bool,
+    emergency: bool,
+    permitted: bool,
+}
+
+/// [`Controller::demands`]: per-axis targets and the drives' model modes.
+#[derive(Clone, Copy)]
+struct Demands {
+    targets: Axes<f32>,
+    zones: Axes<Zone>,
+    modes: Axes<Mode<f32>>,
+    slowdown: bool,
+    hoist_limit: f32,
+}
+
+/// [`Controller::step_model`].
+#[derive(Clone, Copy)]
+struct Step {
+    out: Option<Outputs<f32>>,
+    /// Tension after the step (the last one when it was rejected or frozen) [N].
+    tension: f32,
+}
+
+/// [`Controller::train`]: twistlocks and the move score.
+#[derive(Clone, Copy)]
+struct Training {
+    contact: Contact<f32>,
+    spreader: SpreaderStatus,
+    score: Option<MoveScore>,
+}
+
+/// [`Controller::drive_cylinder`].
+#[derive(Clone, Copy)]
+struct CylinderOut {
+    enable: bool,
+    io_ok: bool,
 }
 
 impl<B: Board> Controller<B, Washout> {
@@ -283,11 +198,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
             levers: Levers::new(cfg.levers),
             // The hoist drive's cap is the empty-spreader speed; the load-dependent limit
             // comes in through its target.
-            drives: [
-                drive(Axis { v_max: lim.hoist_v_empty, ..lim.hoist }),
-                drive(lim.trolley),
-                drive(lim.gantry),
-            ],
+            drives: Axes::new(Axis { v_max: lim.hoist_v_empty, ..lim.hoist }, lim.trolley, lim.gantry)
+                .map(drive),
             safety: Safety::new(lim.estop_debounce_ticks, lim.input_debounce_ticks),
             overload: Overload::new(tension / lim.g - lim.spreader_mass),
             wind_guard: WindGuard::default(),
@@ -304,15 +216,15 @@ impl<B: Board, C: Cue> Controller<B, C> {
             scorer: Scorer::default(),
             sampled_locked: cfg.loaded,
             tick: 0,
-            snap: empty_snapshot(),
-            beyond_final: [false; 3],
+            snap: Snapshot::default(),
+            beyond_final: Axes::splat(false),
             last_start_us: None,
             consecutive_overruns: 0,
             window_max_us: 0,
             counters: Counters::default(),
         };
         c.snap.tension = tension;
-        c.snap.model = cfg.initial.to_array();
+        c.snap.model = cfg.initial;
         c.beyond_final = c.beyond_final_now();
         c.snap.mode = c.safety.state();
         Ok(c)
@@ -320,12 +232,37 @@ impl<B: Board, C: Cue> Controller<B, C> {
 
     /// One 1 ms tick. Never blocks, never panics.
     pub fn tick(&mut self) {
-        let t0 = self.io.clock.now_us();
-        let missed = self.last_start_us.is_some_and(|p| t0.wrapping_sub(p) > MISSED_TICK_US);
-        self.last_start_us = Some(t0);
-        let now = self.tick;
+        let start = self.begin();
+        let now = start.now;
+        let host = self.receive(now);
+        let sensed = self.read_inputs(host.inject);
+        let lever = self.read_levers(sensed.pins.raw);
+        let sensors = self.sense(host.inject);
+        let sup = self.supervise(&sensed.pins, host.permit);
+        let demands = self.demands(&sensors, &lever, &sup, host.frozen);
+        let step = self.step_model(now, host.frozen, demands.modes);
+        let training = self.train(now, &sensed.pins);
+        let cyl = self.drive_cylinder(&step, &sensed, &sup, &host);
+        let (alarms, io_ok) = self.annunciate(now, &sensors, &sup, &demands, &lever, &host);
+        if !(cyl.io_ok && io_ok) {
+            self.counters.io_errors = self.counters.io_errors.saturating_add(1);
+        }
+        self.publish(
+            now, alarms, &host, &sensed, &lever, &sensors, &sup, &demands, &step, &training, cyl.enable,
+        );
+        self.end(&start, host.inject);
+    }
 
-        // CAN in.
+    /// Timing: the tick's start, and whether the gap since the last start lost a tick.
+    fn begin(&mut self) -> TickStart {
+        let t0_us = self.io.clock.now_us();
+        let missed = self.last_start_us.is_some_and(|p| t0_us.wrapping_sub(p) > MISSED_TICK_US);
+        self.last_start_us = Some(t0_us);
+        TickStart { now: self.tick, t0_us, missed }
+    }
+
+    /// CAN in (at most [`RX_PER_TICK`] frames), host supervision, the instructor's command.
+    fn receive(&mut self, now: u64) -> Host {
         let inj_prev = self.snap.inject;
         for _ in 0..RX_PER_TICK {
             match self.io.can.receive() {
@@ -340,65 +277,78 @@ impl<B: Board, C: Cue> Controller<B, C> {
                 }
             }
         }
-        let host_ok = self.link.supervise(now);
-        let host_permit = host_ok || !self.cfg.require_host;
-        let (frozen, inj) = self.apply_instructor();
+        let ok = self.link.supervise(now);
+        let permit = ok || !self.cfg.require_host;
+        let (frozen, inject) = self.apply_instructor();
+        Host { ok, permit, frozen, inject }
+    }
 
-        // Inputs, with injected faults.
+    /// The ADC and the pins, with injected faults. A pin that cannot be read reads as its
+    /// unsafe-to-ignore level.
+    fn read_inputs(&mut self, inj: u16) -> Sensed {
         let mut raw = self.io.adc.sample();
         if inj & inject::LEVER_HOIST_BREAK != 0 {
-            raw[0] = 0;
+            raw.hoist = 0;
         }
         if inj & inject::LEVER_TROLLEY_BREAK != 0 {
-            raw[1] = 0;
+            raw.trolley = 0;
         }
         if inj & inject::LEVER_GANTRY_BREAK != 0 {
-            raw[2] = 0;
+            raw.gantry = 0;
         }
         if inj & inject::LEVER_HOIST_SHORT != 0 {
-            raw[0] = 4095;
+            raw.hoist = 4095;
         }
-        // A pin that cannot be read reads as its unsafe-to-ignore level.
         let estop_closed = read_pin(&mut self.io.estop, false) && inj & inject::ESTOP == 0;
         let reset = read_pin(&mut self.io.reset, false);
         let key = read_pin(&mut self.io.key, false);
         let lock = read_pin(&mut self.io.lock, false);
         let unlock = read_pin(&mut self.io.unlock, false);
-        let ready = read_pin(&mut self.io.servo_ready, false) && inj & inject::SERVO_NOT_READY == 0;
+        let servo_ready = read_pin(&mut self.io.servo_ready, false) && inj & inject::SERVO_NOT_READY == 0;
         let end_switch = read_pin(&mut self.io.end_switch, true) || inj & inject::CYL_END_SWITCH != 0;
         let mut feedback = self.io.feedback.position();
         if inj & inject::CYL_FOLLOWING != 0 {
             feedback += INJECT_FOLLOWING;
         }
+        let pins = InputSnapshot { raw, estop_closed, reset, key, servo_ready, end_switch, lock, unlock };
+        Sensed { pins, feedback }
+    }
 
-        // Levers.
-        let lever = self.levers.update(raw);
-        let lf = self.levers.faults();
-        let lever_bits = [fault::LEVER_HOIST, fault::LEVER_TROLLEY, fault::LEVER_GANTRY];
-        for (f, b) in lf.iter().zip(lever_bits) {
-            if *f {
+    /// Lever demands; a lever fault latches its axis's fault bit.
+    fn read_levers(&mut self, raw: Axes<u16>) -> LeverState {
+        let demand = self.levers.update(raw);
+        let faults = self.levers.faults();
+        let bits = Axes::new(fault::LEVER_HOIST, fault::LEVER_TROLLEY, fault::LEVER_GANTRY);
+        for (f, b) in faults.zip(bits).into_array() {
+            if f {
                 self.safety.latch(b);
             }
         }
+        LeverState { demand, faults }
+    }
 
-        // Sensors: the model is the crane.
-        let st = *self.model.state();
+    /// Load and wind supervision from the model (the crane's load cell and anemometer).
+    fn sense(&mut self, inj: u16) -> Sensors {
+        let state = *self.model.state();
         let tension = self.snap.tension;
         let load_gain = if inj & inject::OVERLOAD_SENSOR != 0 { INJECT_LOAD_GAIN } else { 1.0 };
         let overload = self.overload.update(tension * load_gain, &self.lim);
         let wind_mean = if inj & inject::WIND_SENSOR != 0 { INJECT_WIND } else { self.wind.mean_speed() };
         let wind_stop = self.wind_guard.update(wind_mean, &self.lim);
+        Sensors { state, tension, overload, wind_mean, wind_stop }
+    }
 
-        // Safety.
+    /// The safety state machine; an accepted reset clears the lever and model faults.
+    fn supervise(&mut self, pins: &InputSnapshot, host_permit: bool) -> Supervision {
         let levers_zero = self.levers.all_at_zero();
         let state = self.safety.update(&safety::Inputs {
-            estop_closed,
-            reset_button: reset,
+            estop_closed: pins.estop_closed,
+            reset_button: pins.reset,
             reset_remote: self.link.take_reset(),
-            key,
+            key: pins.key,
             levers_zero,
             host_ok: host_permit,
-            all_stopped: self.drives.iter().all(Drive::is_stopped),
+            all_stopped: self.drives.iter().all(|d| d.is_stopped()),
         });
         if self.safety.reset_accepted() {
             self.levers.reset();
@@ -406,77 +356,77 @@ impl<B: Board, C: Cue> Controller<B, C> {
         }
         let emergency = self.safety.emergency();
         let permitted = self.safety.motion_permitted(self.safety.key() && host_permit);
+        Supervision { state, levers_zero, emergency, permitted }
+    }
 
-        // Targets and drives.
+    /// Speed targets after every limit, and each drive's model mode. While frozen the drives
+    /// hold their state (an emergency still drops the brakes).
+    fn demands(&mut self, s: &Sensors, lever: &LeverState, sup: &Supervision, frozen: bool) -> Demands {
         let contact = *self.model.contact();
+        let st = &s.state;
         let mut hoist_limit = self.lim.hoist_speed_for_load(self.overload.estimate());
         // Slack rope or standing on a support: the load cell does not see the load yet.
         if contact.landed || contact.slack {
             hoist_limit = hoist_limit.min(self.lim.hoist_creep);
         }
-        let v_lim = [hoist_limit, self.lim.trolley.v_max, self.lim.gantry.v_max];
-        let pos = [st.l(), st.x(), st.y()];
-        let sense = [-1.0, 1.0, 1.0];
-        let speed = [-st.ld(), st.xd(), st.yd()];
-        let hold = [self.lim.hoist_load_factor * tension / self.lim.hoist.k.max(1e-3), 0.0, 0.0];
-        let mut targets = [0.0f32; 3];
-        let mut zone = [Zone::Free; 3];
-        let mut modes = [model_core::Mode::Braking; 3];
-        let mut slowdown = false;
-        for i in 0..3 {
-            let (Some(d), Some(t), Some(z), Some(m)) =
-                (self.drives.get_mut(i), targets.get_mut(i), zone.get_mut(i), modes.get_mut(i))
-            else {
-                continue;
-            };
-            let l = lever.get(i).copied().unwrap_or(0.0);
-            let mut v = if permitted { l * v_lim.get(i).copied().unwrap_or(0.0) } else { 0.0 };
-            if i == 0 && overload {
-                v = v.min(0.0);
-            }
-            // Slack-rope stop: no lowering once the rope lies slack on a landed spreader.
-            if i == 0 && contact.landed && contact.slack {
-                v = v.max(0.0);
-            }
-            if i == 2 && wind_stop {
-                v = 0.0;
-            }
-            let p = pos.get(i).copied().unwrap_or(f32::NAN);
-            let s = sense.get(i).copied().unwrap_or(1.0);
-            let r = zones::limit(d.axis(), p, v, s);
-            let was = self.beyond_final.get(i).copied().unwrap_or(false);
-            if r.beyond_final && !was {
+        let v_lim = Axes::new(hoist_limit, self.lim.trolley.v_max, self.lim.gantry.v_max);
+        let pos = Axes::new(st.l(), st.x(), st.y());
+        let speed = Axes::new(-st.ld(), st.xd(), st.yd());
+        let hold = Axes::new(self.lim.hoist_load_factor * s.tension / self.lim.hoist.k.max(1e-3), 0.0, 0.0);
+        let mut v = lever.demand.zip(v_lim).map(|(l, lim)| if sup.permitted { l * lim } else { 0.0 });
+        if s.overload {
+            v.hoist = v.hoist.min(0.0);
+        }
+        // Slack-rope stop: no lowering once the rope lies slack on a landed spreader.
+        if contact.landed && contact.slack {
+            v.hoist = v.hoist.max(0.0);
+        }
+        if s.wind_stop {
+            v.gantry = 0.0;
+        }
+        let mut d = Demands {
+            targets: Axes::splat(0.0),
+            zones: Axes::splat(Zone::Free),
+            modes: Axes::splat(Mode::Braking),
+            slowdown: false,
+            hoist_limit,
+        };
+        for m in Mechanism::ALL {
+            let drive = &mut self.drives[m];
+            let r = zones::limit(drive.axis(), pos[m], v[m], SENSE[m]);
+            if r.beyond_final && !self.beyond_final[m] {
                 self.safety.latch(fault::FINAL_LIMIT);
             }
-            if let Some(b) = self.beyond_final.get_mut(i) {
-                *b = r.beyond_final;
-            }
-            slowdown |= r.zone == Zone::Slowdown;
-            *t = r.target;
-            *z = r.zone;
-            if !frozen || emergency {
-                *m = d.update(&Command {
+            self.beyond_final[m] = r.beyond_final;
+            d.slowdown |= r.zone == Zone::Slowdown;
+            d.targets[m] = r.target;
+            d.zones[m] = r.zone;
+            d.modes[m] = if !frozen || sup.emergency {
+                let cmd = Command {
                     target: r.target,
-                    speed: speed.get(i).copied().unwrap_or(0.0),
-                    hold_rpm: hold.get(i).copied().unwrap_or(0.0),
-                    emergency,
-                });
-            } else {
-                *m = match d.brake() {
-                    Brake::Open => model_core::Mode::Motor { n0: d.n0() },
-                    _ => model_core::Mode::Braking,
+                    speed: speed[m],
+                    hold_rpm: hold[m],
+                    emergency: sup.emergency,
                 };
-            }
+                drive.update(&cmd)
+            } else {
+                match drive.brake() {
+                    Brake::Open => Mode::Motor { n0: drive.n0() },
+                    _ => Mode::Braking,
+                }
+            };
         }
+        d
+    }
 
-        // One model step.
+    /// One model step (none while frozen); a rejected step latches the model fault.
+    fn step_model(&mut self, now: u64, frozen: bool, modes: Axes<Mode<f32>>) -> Step {
         let mut out = None;
         if !frozen {
             if now.is_multiple_of(WIND_DIVIDER) {
                 self.wind_vel = self.wind.step();
             }
-            let inputs = Inputs { hoist: modes[0], trolley: modes[1], gantry: modes[2], wind: self.wind_vel };
-            match self.model.step(&inputs) {
+            match self.model.step(&Inputs::new(modes, self.wind_vel)) {
                 Ok(o) => out = Some(o),
                 Err(_) => {
                     self.counters.model_faults = self.counters.model_faults.saturating_add(1);
@@ -484,47 +434,54 @@ impl<B: Board, C: Cue> Controller<B, C> {
                 }
             }
         }
-        let tension_now = out.map_or(self.snap.tension, |o| o.tension);
+        Step { out, tension: out.map_or(self.snap.tension, |o| o.tension) }
+    }
 
-        // Twistlocks and the move score at 100 Hz, on a tick that encodes no frame: a button
-        // acts within 10 ms after its 20 ms debounce; landings are judged from `down`, which
-        // has no micro-bounces. Between samples the status stands (its event is cleared).
+    /// Twistlocks and the move score at 100 Hz, on a tick that encodes no frame: a button
+    /// acts within 10 ms after its 20 ms debounce; landings are judged from `down`, which
+    /// has no micro-bounces. Between samples the status stands (its event is cleared).
+    fn train(&mut self, now: u64, pins: &InputSnapshot) -> Training {
         let contact = *self.model.contact();
-        let mut score = None;
-        let sample_tick = now % u64::from(SCORE_DIVIDER) == u64::from(SCORE_PHASE);
-        let spreader = if sample_tick {
-            self.spreader.update(&mut self.model, lock, unlock)
-        } else {
-            SpreaderStatus { event: None, ..*self.spreader.status() }
-        };
-        if sample_tick {
-            let st_now = self.model.state();
-            let (phi, theta) = (st_now.phi(), st_now.theta());
-            let sample = ScoreSample {
-                t: now as f32 * crate::TICK_S,
-                landed: contact.down,
-                locked: spreader.locked,
-                swing: model_core::Real::sqrt(phi * phi + theta * theta),
-                payload_vz: self.model.payload_velocity()[2],
-                // A lock or unlock since the last sample moved the target on: its move is
-                // judged against the target it completed.
-                align_err: if spreader.locked != self.sampled_locked {
-                    spreader.done_align_err
-                } else {
-                    spreader.align_err
-                },
-                collision: contact.collision,
-            };
-            self.sampled_locked = spreader.locked;
-            score = self.scorer.update(&sample);
-            if let Some(s) = score {
-                self.link.send_score(now, &s);
-            }
+        if !schedule::at(now, SCORE_DIVIDER, SCORE_PHASE) {
+            let spreader = SpreaderStatus { event: None, ..*self.spreader.status() };
+            return Training { contact, spreader, score: None };
         }
+        let spreader = self.spreader.update(&mut self.model, pins.lock, pins.unlock);
+        let st = self.model.state();
+        let (phi, theta) = (st.phi(), st.theta());
+        let sample = ScoreSample {
+            t: now as f32 * crate::TICK_S,
+            landed: contact.down,
+            locked: spreader.locked,
+            swing: model_core::Real::sqrt(phi * phi + theta * theta),
+            payload_vz: self.model.payload_velocity()[2],
+            // A lock or unlock since the last sample moved the target on: its move is
+            // judged against the target it completed.
+            align_err: if spreader.locked != self.sampled_locked {
+                spreader.done_align_err
+            } else {
+                spreader.align_err
+            },
+            collision: contact.collision,
+        };
+        self.sampled_locked = spreader.locked;
+        let score = self.scorer.update(&sample);
+        if let Some(s) = score {
+            self.link.send_score(now, &s);
+        }
+        Training { contact, spreader, score }
+    }
 
-        // Cue and cylinder.
+    /// The cab vibration model, the cue, and the seat cylinder's command and outputs.
+    fn drive_cylinder(
+        &mut self,
+        step: &Step,
+        sensed: &Sensed,
+        sup: &Supervision,
+        host: &Host,
+    ) -> CylinderOut {
         let st = *self.model.state();
-        let acc = out.map_or([0.0; 5], |o| o.acc);
+        let acc = step.out.map_or([0.0; 5], |o| o.acc);
         let cab_acc = self.vibration.step(&VibrationInput {
             x: st.x(),
             xd: st.xd(),
@@ -532,20 +489,25 @@ impl<B: Board, C: Cue> Controller<B, C> {
             y: st.y(),
             yd: st.yd(),
             ydd: acc[1],
-            tension: tension_now,
+            tension: step.tension,
         });
-        let cue_in =
-            CueInput { tension: tension_now, acc, speed: [st.xd(), st.yd()], pos: [st.x(), st.y()], cab_acc };
+        let cue_in = CueInput {
+            tension: step.tension,
+            acc,
+            speed: [st.xd(), st.yd()],
+            pos: [st.x(), st.y()],
+            cab_acc,
+        };
         let cue_target = self.cue.target(&cue_in);
-        let running = matches!(state, Mode::Ready | Mode::Running);
+        let running = matches!(sup.state, CtrlMode::Ready | CtrlMode::Running);
         let cyl = self.cylinder.step(&CylInputs {
             target: cue_target,
-            feedback,
-            ready,
-            end_switch,
-            estop_open: !estop_closed,
-            shutdown: emergency,
-            hold_neutral: !running || !host_permit || frozen,
+            feedback: sensed.feedback,
+            ready: sensed.pins.servo_ready,
+            end_switch: sensed.pins.end_switch,
+            estop_open: !sensed.pins.estop_closed,
+            shutdown: sup.emergency,
+            hold_neutral: !running || !host.permit || host.frozen,
         });
         if cyl.faults != 0 {
             self.safety.latch(cyl.faults);
@@ -556,97 +518,119 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let mut io_ok = write_pin(&mut self.io.servo_enable, cyl.enable);
         let max = self.io.pwm.max_duty_cycle();
         io_ok &= self.io.pwm.set_duty_cycle(self.cylinder.duty(max)).is_ok();
+        CylinderOut { enable: cyl.enable, io_ok }
+    }
 
-        // Alarms and the lamp.
+    /// Active alarms, and the lamp (any fault, or any alarm but the zero interlock's).
+    /// Returns the alarms and whether the lamp was written.
+    fn annunciate(
+        &mut self,
+        now: u64,
+        s: &Sensors,
+        sup: &Supervision,
+        d: &Demands,
+        lever: &LeverState,
+        host: &Host,
+    ) -> (u16, bool) {
         let mut alarms = 0u16;
         let flag = |a: &mut u16, on: bool, bit: u16| {
             if on {
                 *a |= bit;
             }
         };
-        flag(&mut alarms, overload, alarm::OVERLOAD);
-        flag(&mut alarms, wind_stop, alarm::WIND);
-        flag(&mut alarms, self.cfg.require_host && !host_ok, alarm::HOST_LOST);
-        flag(&mut alarms, state == Mode::WaitLeversZero, alarm::ZERO_INTERLOCK);
-        flag(&mut alarms, slowdown, alarm::SLOWDOWN);
-        flag(&mut alarms, lf.iter().any(|f| *f), alarm::LEVER);
+        flag(&mut alarms, s.overload, alarm::OVERLOAD);
+        flag(&mut alarms, s.wind_stop, alarm::WIND);
+        flag(&mut alarms, self.cfg.require_host && !host.ok, alarm::HOST_LOST);
+        flag(&mut alarms, sup.state == CtrlMode::WaitLeversZero, alarm::ZERO_INTERLOCK);
+        flag(&mut alarms, d.slowdown, alarm::SLOWDOWN);
+        flag(&mut alarms, lever.faults.any(|f| *f), alarm::LEVER);
         flag(&mut alarms, self.link.recent_drop(now), alarm::CAN_TX_DROP);
         flag(&mut alarms, self.link.recent_reject(now), alarm::CAN_RX_REJECT);
         let faults = self.safety.faults();
-        io_ok &= write_pin(&mut self.io.lamp, faults != 0 || alarms & !alarm::ZERO_INTERLOCK != 0);
-        if !io_ok {
-            self.counters.io_errors = self.counters.io_errors.saturating_add(1);
-        }
+        let lamp = write_pin(&mut self.io.lamp, faults != 0 || alarms & !alarm::ZERO_INTERLOCK != 0);
+        (alarms, lamp)
+    }
 
-        // Snapshot, then the broadcast from it.
-        let payload = self.model.payload_position();
+    /// The snapshot of this tick, then the broadcast from it and CAN out.
+    #[allow(clippy::too_many_arguments)]
+    fn publish(
+        &mut self,
+        now: u64,
+        alarms: u16,
+        host: &Host,
+        sensed: &Sensed,
+        lever: &LeverState,
+        s: &Sensors,
+        sup: &Supervision,
+        d: &Demands,
+        step: &Step,
+        t: &Training,
+        enable: bool,
+    ) {
         self.counters.resets_refused = self.safety.resets_refused();
         self.counters.link = self.link.counters;
+        let drives = self.drives.each_ref();
+        let prev = self.snap;
         self.snap = Snapshot {
             tick: now,
-            mode: state,
-            faults,
+            mode: sup.state,
+            faults: self.safety.faults(),
             alarms,
-            inputs: InputSnapshot {
-                raw,
-                estop_closed,
-                reset,
-                key,
-                servo_ready: ready,
-                end_switch,
-                lock,
-                unlock,
-            },
-            levers: lever,
-            lever_faults: lf,
-            levers_zero,
-            targets,
-            v_ref: self.drives.each_ref().map(Drive::v_ref),
-            n0: self.drives.each_ref().map(Drive::n0),
-            brakes: self.drives.each_ref().map(Drive::brake),
-            brake_open: self.drives.each_ref().map(|d| d.brake() == Brake::Open),
-            modes: out.map_or(self.snap.modes, |o| o.modes),
-            zones: zone,
-            model: st.to_array(),
-            payload,
-            tension: tension_now,
-            slack: tension_now < 0.1 * self.lim.spreader_mass * self.lim.g,
-            landed: contact.down,
-            spreader,
-            moves: self.snap.moves + u32::from(score.is_some()),
-            last_score: score.or(self.snap.last_score),
+            inputs: sensed.pins,
+            levers: lever.demand,
+            lever_faults: lever.faults,
+            levers_zero: sup.levers_zero,
+            targets: d.targets,
+            v_ref: drives.map(|d| d.v_ref()),
+            n0: drives.map(|d| d.n0()),
+            brakes: drives.map(|d| d.brake()),
+            brake_open: drives.map(|d| d.brake() == Brake::Open),
+            modes: step.out.map_or(prev.modes, |o| o.modes),
+            zones: d.zones,
+            model: *self.model.state(),
+            payload: self.model.payload_position(),
+            tension: step.tension,
+            slack: step.tension < 0.1 * self.lim.spreader_mass * self.lim.g,
+            landed: t.contact.down,
+            spreader: t.spreader,
+            moves: prev.moves + u32::from(t.score.is_some()),
+            last_score: t.score.or(prev.last_score),
             load_estimate: self.overload.estimate(),
-            hoist_speed_limit: hoist_limit,
+            hoist_speed_limit: d.hoist_limit,
             wind: self.wind_vel,
-            wind_mean,
-            overload,
-            wind_stop,
-            host_ok,
-            frozen,
-            inject: inj,
+            wind_mean: s.wind_mean,
+            overload: s.overload,
+            wind_stop: s.wind_stop,
+            host_ok: host.ok,
+            frozen: host.frozen,
+            inject: host.inject,
             cylinder: CylinderSnapshot {
                 cmd: self.cylinder.cmd(),
                 vel: self.cylinder.vel(),
-                feedback,
+                feedback: sensed.feedback,
                 cue_acc: self.cue.cue_acc(),
-                enable: cyl.enable,
-                ready,
+                enable,
+                ready: sensed.pins.servo_ready,
                 homed: self.cylinder.homed(),
-                end_switch,
+                end_switch: sensed.pins.end_switch,
                 mode: self.cylinder.mode(),
             },
             counters: self.counters,
-            tick_time_us: self.snap.tick_time_us,
-            tick_time_max_us: self.snap.tick_time_max_us,
-            cpu_load_percent: self.snap.cpu_load_percent,
+            tick_time_us: prev.tick_time_us,
+            tick_time_max_us: prev.tick_time_max_us,
+            cpu_load_percent: prev.cpu_load_percent,
         };
         self.link.broadcast(now, &self.snap);
         self.flush_tx();
+    }
 
-        // Timing: an overrunning tick does not feed the watchdog.
-        let dur = self.io.clock.now_us().wrapping_sub(t0);
-        let overrun = dur > TICK_US || missed || inj & inject::TICK_OVERRUN != 0;
-        if now.is_multiple_of(100) {
+    /// Timing: an overrunning tick does not feed the watchdog; overruns in a row latch the
+    /// timing fault.
+    fn end(&mut self, start: &TickStart, inj: u16) {
+        let now = start.now;
+        let dur = self.io.clock.now_us().wrapping_sub(start.t0_us);
+        let overrun = dur > TICK_US || start.missed || inj & inject::TICK_OVERRUN != 0;
+        if now.is_multiple_of(TICK_TIME_WINDOW) {
             self.window_max_us = 0;
         }
         self.window_max_us = self.window_max_us.max(dur);
@@ -714,13 +698,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
         }
     }
 
-    fn beyond_final_now(&self) -> [bool; 3] {
+    fn beyond_final_now(&self) -> Axes<bool> {
         let s = self.model.state();
-        [
-            zones::limit(&self.lim.hoist, s.l(), 0.0, -1.0).beyond_final,
-            zones::limit(&self.lim.trolley, s.x(), 0.0, 1.0).beyond_final,
-            zones::limit(&self.lim.gantry, s.y(), 0.0, 1.0).beyond_final,
-        ]
+        let pos = Axes::new(s.l(), s.x(), s.y());
+        let axes = Axes::new(&self.lim.hoist, &self.lim.trolley, &self.lim.gantry);
+        axes.zip(pos).zip(SENSE).map(|((a, p), sense)| zones::limit(a, p, 0.0, sense).beyond_final)
     }
 
     /// The state after the last tick.
@@ -769,57 +751,13 @@ impl<B: Board, C: Cue> Controller<B, C> {
     }
 }
 
-/// The vibration model's defaults with the legs and the outreach tip of this crane. Its
-/// coefficient update (an exp and a sin/cos) runs every 20 ticks (the trolley moves ≤ 28 mm in
-/// between) at the broadcast's [`crate::link::QUIET_PHASE`], never on a tick that latches or encodes
-/// CAN frames, which keeps the worst tick down.
+/// The vibration model's defaults with the legs and the outreach tip of this crane; its
+/// coefficient update runs in the schedule's quiet slot.
 pub fn vibration_params(p: &Params) -> VibrationParams {
     VibrationParams {
         x_tip: p.structure.x_max,
-        update_every: 2 * <protocol::CtrlStatus as protocol::CanMessage>::PERIOD_MS,
-        update_phase: crate::link::QUIET_PHASE,
+        update_every: VIBRATION_EVERY,
+        update_phase: QUIET_PHASE,
         ..VibrationParams::default()
-    }
-}
-
-fn empty_snapshot() -> Snapshot {
-    Snapshot {
-        tick: 0,
-        mode: Mode::PowerOn,
-        faults: 0,
-        alarms: 0,
-        inputs: InputSnapshot::default(),
-        levers: [0.0; 3],
-        lever_faults: [false; 3],
-        levers_zero: false,
-        targets: [0.0; 3],
-        v_ref: [0.0; 3],
-        n0: [0.0; 3],
-        brakes: [Brake::Set; 3],
-        brake_open: [false; 3],
-        modes: [Effective::Locked; 3],
-        zones: [Zone::Free; 3],
-        model: [0.0; 10],
-        payload: [0.0; 3],
-        tension: 0.0,
-        slack: false,
-        landed: false,
-        spreader: SpreaderStatus::default(),
-        moves: 0,
-        last_score: None,
-        load_estimate: 0.0,
-        hoist_speed_limit: 0.0,
-        wind: [0.0; 2],
-        wind_mean: 0.0,
-        overload: false,
-        wind_stop: false,
-        host_ok: false,
-        frozen: false,
-        inject: 0,
-        cylinder: CylinderSnapshot::default(),
-        counters: Counters::default(),
-        tick_time_us: 0,
-        tick_time_max_us: 0,
-        cpu_load_percent: 0.0,
     }
 }

@@ -1,4 +1,4 @@
-//! The seat cylinder: a cue stage (the seam for issue 7's washout) and the command stage
+//! The seat cylinder: a cue stage (the seam for the washout) and the command stage
 //! that owns the safety limits: stroke, velocity and acceleration limiting, homing and the
 //! return to neutral at low speed, enable handshake, and the e-stop enable cut.
 
@@ -36,7 +36,7 @@ pub trait Cue {
     fn reset(&mut self) {}
 }
 
-/// Placeholder cue: the seat stays at neutral (the default is [`crate::cueing::Washout`]).
+/// Placeholder cue: the seat stays at neutral (the default cue is the `cueing` module's washout).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NeutralCue;
 

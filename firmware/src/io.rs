@@ -6,12 +6,13 @@
 
 use embedded_hal::digital::{InputPin, OutputPin};
 use embedded_hal::pwm::SetDutyCycle;
+use model_core::Axes;
 
 /// Latest raw samples of the three lever potentiometers (12-bit ADC counts).
 pub trait LeverAdc {
-    /// `[hoist, trolley, gantry]`, each 0..=4095 on a healthy ADC (larger values are
-    /// treated as out of band, not trusted).
-    fn sample(&mut self) -> [u16; 3];
+    /// One count per lever, each 0..=4095 on a healthy ADC (larger values are treated as
+    /// out of band, not trusted).
+    fn sample(&mut self) -> Axes<u16>;
 }
 
 /// Measured seat-cylinder position.

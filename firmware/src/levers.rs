@@ -5,6 +5,7 @@
 //! with a latched flag, deadband, response curve, optional notches, and a slew-rate limit.
 
 use crate::Limit;
+use model_core::Axes;
 /// Calibration and shaping of one lever axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisConfig {
@@ -214,43 +215,45 @@ impl Axis {
     }
 }
 
-/// The three axes: hoist, trolley, gantry.
+/// The three axes.
 #[derive(Clone, Copy, Debug)]
 pub struct Levers {
-    /// `[hoist, trolley, gantry]`.
-    pub axes: [Axis; 3],
+    /// One lever per mechanism.
+    pub axes: Axes<Axis>,
 }
 
 impl Levers {
     /// Three axes with their calibrations.
-    pub fn new(cfg: [AxisConfig; 3]) -> Self {
+    pub fn new(cfg: Axes<AxisConfig>) -> Self {
         Levers { axes: cfg.map(Axis::new) }
     }
-    /// Processes one ADC sample set; returns `[hoist, trolley, gantry]` demands.
-    pub fn update(&mut self, raw: [u16; 3]) -> [f32; 3] {
-        let [h, t, g] = &mut self.axes;
-        [h.update(raw[0]), t.update(raw[1]), g.update(raw[2])]
+    /// Processes one ADC sample set; returns the demands.
+    pub fn update(&mut self, raw: Axes<u16>) -> Axes<f32> {
+        let a = &mut self.axes;
+        Axes {
+            hoist: a.hoist.update(raw.hoist),
+            trolley: a.trolley.update(raw.trolley),
+            gantry: a.gantry.update(raw.gantry),
+        }
     }
     /// Every healthy lever in neutral (a faulted axis is out of service and outputs 0).
     pub fn all_at_zero(&self) -> bool {
         self.axes.iter().all(|a| a.fault().is_some() || a.at_zero())
     }
     /// Latched faults per axis.
-    pub fn faults(&self) -> [bool; 3] {
+    pub fn faults(&self) -> Axes<bool> {
         self.axes.each_ref().map(|a| a.fault().is_some())
     }
     /// Current outputs.
-    pub fn values(&self) -> [f32; 3] {
+    pub fn values(&self) -> Axes<f32> {
         self.axes.each_ref().map(Axis::value)
     }
     /// Tries to clear every axis fault; true if all are healthy afterwards.
     pub fn reset(&mut self) -> bool {
         // Every axis gets its reset, so no short-circuiting `all`.
-        let mut ok = true;
-        for a in &mut self.axes {
-            ok &= a.reset();
-        }
-        ok
+        let a = &mut self.axes;
+        let (h, t, g) = (a.hoist.reset(), a.trolley.reset(), a.gantry.reset());
+        h && t && g
     }
 }
 

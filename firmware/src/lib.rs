@@ -14,13 +14,16 @@
 //! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
 //! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
 //! | [`interlocks`] | overload and wind supervision |
-//! | [`safety`] | the state machine, e-stop debounce, latched faults, reset, overrun count |
+//! | [`safety`] | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset |
 //! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
 //! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
 //! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
 //! | [`spreader`] | twistlock buttons, the bay's targets, lock only landed and aligned, unlock only landed |
 //! | [`scoring`] | per-move score of picks and places: cycle time, swing, landing speed, alignment, attempts, collisions |
-//! | [`controller`] | [`Controller::tick`] and the [`Snapshot`] of its state |
+//! | [`schedule`] | the 10 ms slot table: which tick does which periodic work |
+//! | [`config`] | what a controller is built from: the crane, levers, bay, start state |
+//! | [`snapshot`] | the [`Snapshot`] of a tick, and the broadcast frames made from it |
+//! | [`controller`] | [`Controller::tick`] as its stages in order |
 #![no_std]
 // Tests may index and unwrap; the library itself may not (checked by the non-test lint run).
 #![cfg_attr(
@@ -29,6 +32,7 @@
 )]
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod controller;
 pub mod cueing;
 pub mod cylinder;
@@ -39,13 +43,19 @@ pub mod levers;
 pub mod limits;
 pub mod link;
 pub mod safety;
+pub mod schedule;
 pub mod scoring;
+pub mod snapshot;
 pub mod spreader;
 pub mod zones;
 
-pub use controller::{Config, Controller, Snapshot};
+pub use config::Config;
+pub use controller::Controller;
 pub use io::{Board, Io};
 pub use limits::Limits;
+pub use model_core::{Axes, Mechanism};
+pub use protocol::CtrlMode;
+pub use snapshot::Snapshot;
 
 /// `f32::clamp` without its panic: `clamp` asserts `lo <= hi`, a panic path the compiler
 /// keeps wherever the bounds are not constants. Same result for ordered bounds (NaN stays

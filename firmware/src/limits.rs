@@ -85,7 +85,7 @@ pub struct Limits {
     pub cylinder: CylinderLimits,
 }
 
-/// Seat-cylinder command limits (issue 7 defaults).
+/// Seat-cylinder command limits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderLimits {
     /// Usable stroke either side of neutral [m].

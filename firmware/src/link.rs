@@ -6,7 +6,7 @@
 //! waits. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
 //! (CRC, counter); a heartbeat missing for the timeout means the host is lost.
 
-use crate::controller::Snapshot;
+use crate::schedule::{FRAMES_PER_TICK, STATE_FRAMES};
 use heapless::Deque;
 use protocol::{
     CanMessage, CtrlStatus, CtrlTiming, CylinderState, Frame, GantryState, HoistState, InstructorCmd,
@@ -57,7 +57,7 @@ pub struct Link {
     reset_prev: bool,
     reset_edge: bool,
     seq: u16,
-    latched: Latched,
+    latched: StateCycle,
     /// Index of the next latched state frame to encode ([`STATE_FRAMES`]: none pending).
     next: u8,
     timing: Option<CtrlTiming>,
@@ -86,7 +86,7 @@ impl Link {
             reset_prev: false,
             reset_edge: false,
             seq: 0,
-            latched: Latched::default(),
+            latched: StateCycle::default(),
             next: STATE_FRAMES,
             timing: None,
             spreader: None,
@@ -205,43 +205,27 @@ impl Link {
     /// tick on, every tick encodes and queues up to [`FRAMES_PER_TICK`] latched frames, in the
     /// order `CtrlStatus`, the seven state frames, `CtrlTiming`, `SpreaderState`. Spreading
     /// the encoding bounds the worst tick's time (the latch tick also steps the gusts, see
-    /// `WIND_DIVIDER`); the last frame of a cycle is queued [`CYCLE_SPREAD_TICKS`] ticks
-    /// after the latch, well inside the 10 ms period, and [`QUIET_PHASE`] is free for other
-    /// periodic work.
-    pub fn broadcast(&mut self, now: u64, s: &Snapshot) {
+    /// `WIND_DIVIDER`); the last frame of a cycle is queued [`crate::schedule::CYCLE_SPREAD_TICKS`] ticks
+    /// after the latch, well inside the 10 ms period (see [`crate::schedule`]).
+    pub fn broadcast(&mut self, now: u64, s: &impl Broadcast) {
         if !self.scores.is_empty() {
             self.release_score(now);
         }
         let due = |period: u32| period > 0 && now.is_multiple_of(u64::from(period));
         let latch = due(CtrlStatus::PERIOD_MS);
         if latch {
-            // Never the case at these rates (asserted at compile time below): frames still
+            // Never the case at these rates (asserted in `schedule`): frames still
             // pending go out before the next cycle is latched.
             while self.encode_one(now) {}
-            self.latched = Latched::of(s, self.seq);
+            self.latched = s.state_cycle(self.seq);
             self.next = 0;
             self.seq = self.seq.wrapping_add(1);
         }
         if due(SpreaderState::PERIOD_MS) {
-            let sp = &s.spreader;
-            let err = sp.align_err.unwrap_or([0.0; 2]);
-            self.spreader = Some(SpreaderState {
-                landed: s.landed,
-                aligned: sp.aligned,
-                locked: sp.locked,
-                collision: sp.collision,
-                lock_refused: sp.lock_refused,
-                align_err_x: err[0],
-                align_err_y: err[1],
-                target: sp.target.unwrap_or(NO_TARGET),
-            });
+            self.spreader = Some(s.spreader_state());
         }
         if due(CtrlTiming::PERIOD_MS) {
-            self.timing = Some(CtrlTiming {
-                tick_counter: now as u32,
-                overruns: s.counters.overruns.min(u32::from(u16::MAX)) as u16,
-                tick_time_max: s.tick_time_max_us.min(u32::from(u16::MAX)) as u16,
-            });
+            self.timing = Some(s.timing(now));
         }
         if !latch {
             for _ in 0..FRAMES_PER_TICK {
@@ -317,103 +301,28 @@ pub const SCORE_QUEUE: usize = 4;
 /// `SpreaderTarget` when no target is active (all moves done, or a bay without targets).
 pub const NO_TARGET: u8 = 255;
 
-/// Frames of one 10 ms state cycle (`CtrlStatus` and 0x100–0x106).
-pub const STATE_FRAMES: u8 = 8;
-/// Latched broadcast frames encoded per tick (the tick's CAN share of its time budget).
-pub const FRAMES_PER_TICK: u8 = 2;
-/// Ticks from a cycle's latch to its last frame queued (encoding starts the tick after the
-/// latch), the timing and spreader frames included.
-pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 2).div_ceil(FRAMES_PER_TICK as u32);
-/// A tick of each 10 ms broadcast period (`now % 10`) that neither latches nor encodes a
-/// frame: the Controller schedules the cab vibration model's coefficient update there.
-pub const QUIET_PHASE: u32 = CYCLE_SPREAD_TICKS + 2;
-const _: () = assert!(
-    QUIET_PHASE < CtrlStatus::PERIOD_MS
-        && FRAMES_PER_TICK > 0
-        && CtrlTiming::PERIOD_MS % CtrlStatus::PERIOD_MS == 0
-        && SpreaderState::PERIOD_MS % CtrlStatus::PERIOD_MS == 0
-);
+/// What the broadcast reads of the controller's state.
+pub trait Broadcast {
+    /// The frames of state cycle `seq` (latched at the cycle's first tick).
+    fn state_cycle(&self, seq: u16) -> StateCycle;
+    /// The spreader frame.
+    fn spreader_state(&self) -> SpreaderState;
+    /// The timing frame at tick `now`.
+    fn timing(&self, now: u64) -> CtrlTiming;
+}
 
 /// The values of one state cycle, latched at its first tick.
 #[derive(Clone, Copy, Debug, Default)]
-struct Latched {
-    status: CtrlStatus,
-    trolley: TrolleyState,
-    gantry: GantryState,
-    hoist: HoistState,
-    swing: SwingState,
-    payload: PayloadPos,
-    cylinder: CylinderState,
-    levers: LeverEcho,
-}
-
-impl Latched {
-    /// The cycle `seq` from the snapshot `s`.
-    fn of(s: &Snapshot, seq: u16) -> Self {
-        let cycle = (seq & 0x0F) as u8;
-        let st = &s.model;
-        Latched {
-            status: CtrlStatus {
-                mode: s.mode,
-                faults: s.faults,
-                alarms: s.alarms,
-                cpu_load: s.cpu_load_percent,
-                frozen: s.frozen,
-                host_ok: s.host_ok,
-                state_seq: seq,
-            },
-            trolley: TrolleyState {
-                x: st[0],
-                xd: st[1],
-                xd_ref: s.v_ref[1],
-                brake_open: s.brake_open[1],
-                cycle,
-            },
-            gantry: GantryState {
-                y: st[2],
-                yd: st[3],
-                yd_ref: s.v_ref[2],
-                brake_open: s.brake_open[2],
-                cycle,
-            },
-            hoist: HoistState {
-                l: st[4],
-                ld: st[5],
-                tension: s.tension.max(0.0),
-                brake_open: s.brake_open[0],
-                slack: s.slack,
-                cycle,
-            },
-            swing: SwingState { phi: st[6], phid: st[7], theta: st[8], thetad: st[9], cycle },
-            payload: PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle },
-            cylinder: CylinderState {
-                cmd: s.cylinder.cmd,
-                pos: s.cylinder.feedback,
-                vel: s.cylinder.vel,
-                cue_acc: s.cylinder.cue_acc,
-                servo_enable: s.cylinder.enable,
-                servo_ready: s.cylinder.ready,
-                homed: s.cylinder.homed,
-                end_switch: s.cylinder.end_switch,
-                cycle,
-            },
-            levers: LeverEcho {
-                hoist: s.levers[0],
-                trolley: s.levers[1],
-                gantry: s.levers[2],
-                e_stop: !s.inputs.estop_closed,
-                key: s.inputs.key,
-                reset: s.inputs.reset,
-                lock: s.inputs.lock,
-                unlock: s.inputs.unlock,
-                fault_hoist: s.lever_faults[0],
-                fault_trolley: s.lever_faults[1],
-                fault_gantry: s.lever_faults[2],
-                zero_ok: s.levers_zero,
-                cycle,
-            },
-        }
-    }
+#[allow(missing_docs)]
+pub struct StateCycle {
+    pub status: CtrlStatus,
+    pub trolley: TrolleyState,
+    pub gantry: GantryState,
+    pub hoist: HoistState,
+    pub swing: SwingState,
+    pub payload: PayloadPos,
+    pub cylinder: CylinderState,
+    pub levers: LeverEcho,
 }
 
 /// A guard's verdict as accept/reject: a frame after a counter gap is accepted (it is valid

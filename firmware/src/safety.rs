@@ -1,8 +1,7 @@
 //! The safety state machine: power-on → waiting for levers at zero → ready → running, and the
 //! safe states e-stop and fault. Latched fault bits are protocol's `fault::*`.
 
-use protocol::fault;
-pub use protocol::CtrlMode as State;
+use protocol::{fault, CtrlMode};
 
 /// Latched faults that put the whole crane into the safe state (drives braking, cylinder to
 /// neutral then disabled). Lever faults are per axis: that lever goes neutral, the rest runs.
@@ -76,7 +75,7 @@ pub const POWER_ON_TICKS: u32 = 50;
 /// The state machine with its latched faults.
 #[derive(Clone, Copy, Debug)]
 pub struct Safety {
-    state: State,
+    state: CtrlMode,
     faults: u16,
     estop: Debounce,
     reset: Debounce,
@@ -91,7 +90,7 @@ impl Safety {
     /// At power-on; inputs are assumed in their safe level (e-stop open, key off).
     pub fn new(estop_debounce: u32, input_debounce: u32) -> Self {
         Safety {
-            state: State::PowerOn,
+            state: CtrlMode::PowerOn,
             faults: 0,
             estop: Debounce::new(false, estop_debounce),
             reset: Debounce::new(false, input_debounce),
@@ -109,7 +108,7 @@ impl Safety {
     }
 
     /// One tick; returns the new state.
-    pub fn update(&mut self, i: &Inputs) -> State {
+    pub fn update(&mut self, i: &Inputs) -> CtrlMode {
         let estop_closed = self.estop.update(i.estop_closed);
         let key = self.key.update(i.key);
         let button = self.reset.update(i.reset_button);
@@ -124,33 +123,33 @@ impl Safety {
             if estop_closed && i.levers_zero {
                 self.faults = 0;
                 self.reset_accepted = true;
-                if matches!(self.state, State::EStop | State::Fault) {
-                    self.enter(State::WaitLeversZero);
+                if matches!(self.state, CtrlMode::EStop | CtrlMode::Fault) {
+                    self.enter(CtrlMode::WaitLeversZero);
                 }
             } else {
                 self.resets_refused = self.resets_refused.saturating_add(1);
             }
         }
         let next = if !estop_closed || self.faults & fault::ESTOP != 0 {
-            State::EStop
+            CtrlMode::EStop
         } else if self.faults & SAFE_STATE_FAULTS != 0 {
-            State::Fault
+            CtrlMode::Fault
         } else {
             let permitted = key && i.host_ok;
             match self.state {
-                State::PowerOn if self.ticks_in_state + 1 >= POWER_ON_TICKS => State::WaitLeversZero,
-                State::PowerOn => State::PowerOn,
-                State::WaitLeversZero if permitted && i.levers_zero => State::Ready,
-                State::WaitLeversZero => State::WaitLeversZero,
-                State::Ready if !permitted => State::WaitLeversZero,
-                State::Ready if !i.levers_zero => State::Running,
-                State::Ready => State::Ready,
+                CtrlMode::PowerOn if self.ticks_in_state + 1 >= POWER_ON_TICKS => CtrlMode::WaitLeversZero,
+                CtrlMode::PowerOn => CtrlMode::PowerOn,
+                CtrlMode::WaitLeversZero if permitted && i.levers_zero => CtrlMode::Ready,
+                CtrlMode::WaitLeversZero => CtrlMode::WaitLeversZero,
+                CtrlMode::Ready if !permitted => CtrlMode::WaitLeversZero,
+                CtrlMode::Ready if !i.levers_zero => CtrlMode::Running,
+                CtrlMode::Ready => CtrlMode::Ready,
                 // Not permitted any more: the drives ramp to a stop, then re-arm the interlock.
-                State::Running if !permitted && i.all_stopped => State::WaitLeversZero,
-                State::Running if i.levers_zero && i.all_stopped => State::Ready,
-                State::Running => State::Running,
+                CtrlMode::Running if !permitted && i.all_stopped => CtrlMode::WaitLeversZero,
+                CtrlMode::Running if i.levers_zero && i.all_stopped => CtrlMode::Ready,
+                CtrlMode::Running => CtrlMode::Running,
                 // Safe states are left only by a reset (handled above).
-                State::EStop | State::Fault => self.state,
+                CtrlMode::EStop | CtrlMode::Fault => self.state,
             }
         };
         if next != self.state {
@@ -161,13 +160,13 @@ impl Safety {
         self.state
     }
 
-    fn enter(&mut self, s: State) {
+    fn enter(&mut self, s: CtrlMode) {
         self.state = s;
         self.ticks_in_state = 0;
     }
 
     /// The state.
-    pub fn state(&self) -> State {
+    pub fn state(&self) -> CtrlMode {
         self.state
     }
     /// Latched fault bits.
@@ -176,11 +175,11 @@ impl Safety {
     }
     /// Drives may open their brakes and follow the levers.
     pub fn motion_permitted(&self, key_and_host: bool) -> bool {
-        matches!(self.state, State::Ready | State::Running) && key_and_host
+        matches!(self.state, CtrlMode::Ready | CtrlMode::Running) && key_and_host
     }
     /// Drives must drop their brakes now.
     pub fn emergency(&self) -> bool {
-        matches!(self.state, State::EStop | State::Fault)
+        matches!(self.state, CtrlMode::EStop | CtrlMode::Fault)
     }
     /// Debounced key switch.
     pub fn key(&self) -> bool {
@@ -220,7 +219,7 @@ mod tests {
         }
     }
 
-    fn run(s: &mut Safety, i: &Inputs, n: u32) -> State {
+    fn run(s: &mut Safety, i: &Inputs, n: u32) -> CtrlMode {
         for _ in 0..n {
             s.update(i);
         }
@@ -230,12 +229,12 @@ mod tests {
     #[test]
     fn estop_open_at_power_on_latches() {
         let mut s = Safety::new(5, 20);
-        assert_eq!(s.update(&Inputs { estop_closed: false, ..healthy() }), State::EStop);
+        assert_eq!(s.update(&Inputs { estop_closed: false, ..healthy() }), CtrlMode::EStop);
     }
 
     fn booted() -> Safety {
         let mut s = Safety::new(5, 20);
-        assert_eq!(run(&mut s, &healthy(), POWER_ON_TICKS + 30), State::Ready);
+        assert_eq!(run(&mut s, &healthy(), POWER_ON_TICKS + 30), CtrlMode::Ready);
         s
     }
 
@@ -243,15 +242,15 @@ mod tests {
     fn power_on_waits_then_needs_levers_at_zero() {
         let mut s = Safety::new(5, 20);
         let off_zero = Inputs { levers_zero: false, ..healthy() };
-        assert_eq!(s.update(&off_zero), State::PowerOn);
+        assert_eq!(s.update(&off_zero), CtrlMode::PowerOn);
         assert_eq!(
             run(&mut s, &off_zero, 1000),
-            State::WaitLeversZero,
+            CtrlMode::WaitLeversZero,
             "lever off zero at power-up: no motion"
         );
         assert!(!s.motion_permitted(true));
-        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
-        assert_eq!(run(&mut s, &off_zero, 1), State::Running);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
+        assert_eq!(run(&mut s, &off_zero, 1), CtrlMode::Running);
         assert!(s.motion_permitted(true));
     }
 
@@ -261,20 +260,20 @@ mod tests {
         let open = Inputs { estop_closed: false, ..healthy() };
         // Bounce shorter than the debounce: ignored.
         run(&mut s, &open, 4);
-        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
-        assert_eq!(run(&mut s, &open, 5), State::EStop);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
+        assert_eq!(run(&mut s, &open, 5), CtrlMode::EStop);
         assert!(s.emergency());
         assert_ne!(s.faults() & fault::ESTOP, 0);
         // Loop closed again: still latched.
-        assert_eq!(run(&mut s, &healthy(), 100), State::EStop);
+        assert_eq!(run(&mut s, &healthy(), 100), CtrlMode::EStop);
         // Reset with a lever off zero: refused.
         let bad_reset = Inputs { reset_remote: true, levers_zero: false, ..healthy() };
-        assert_eq!(run(&mut s, &bad_reset, 1), State::EStop);
+        assert_eq!(run(&mut s, &bad_reset, 1), CtrlMode::EStop);
         assert_eq!(s.resets_refused(), 1);
         // Reset pressed (debounced 20 ticks) with levers at zero.
         let press = Inputs { reset_button: true, ..healthy() };
-        assert_eq!(run(&mut s, &press, 19), State::EStop);
-        assert_eq!(run(&mut s, &press, 1), State::Ready);
+        assert_eq!(run(&mut s, &press, 19), CtrlMode::EStop);
+        assert_eq!(run(&mut s, &press, 1), CtrlMode::Ready);
         assert_eq!(s.faults(), 0);
     }
 
@@ -283,7 +282,7 @@ mod tests {
         let mut s = booted();
         let open = Inputs { estop_closed: false, ..healthy() };
         run(&mut s, &open, 10);
-        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..open }, 1), State::EStop);
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..open }, 1), CtrlMode::EStop);
         assert_eq!(s.resets_refused(), 1);
     }
 
@@ -291,11 +290,11 @@ mod tests {
     fn latched_fault_goes_to_fault_and_lever_fault_does_not() {
         let mut s = booted();
         s.latch(fault::LEVER_TROLLEY);
-        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
         s.latch(fault::FINAL_LIMIT);
-        assert_eq!(run(&mut s, &healthy(), 1), State::Fault);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Fault);
         assert!(s.emergency());
-        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), State::Ready);
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), CtrlMode::Ready);
         assert_eq!(s.faults(), 0);
     }
 
@@ -303,18 +302,18 @@ mod tests {
     fn host_loss_or_key_off_stops_then_rearms_the_interlock() {
         let mut s = booted();
         let moving = Inputs { levers_zero: false, all_stopped: false, ..healthy() };
-        assert_eq!(run(&mut s, &moving, 1), State::Running);
+        assert_eq!(run(&mut s, &moving, 1), CtrlMode::Running);
         let lost = Inputs { host_ok: false, ..moving };
         // Still moving: stays Running (drives ramp down) but motion no longer permitted.
-        assert_eq!(run(&mut s, &lost, 100), State::Running);
+        assert_eq!(run(&mut s, &lost, 100), CtrlMode::Running);
         assert!(!s.motion_permitted(false));
         let stopped = Inputs { all_stopped: true, ..lost };
-        assert_eq!(run(&mut s, &stopped, 1), State::WaitLeversZero);
+        assert_eq!(run(&mut s, &stopped, 1), CtrlMode::WaitLeversZero);
         // Host back but lever still deflected: waits for zero.
-        assert_eq!(run(&mut s, &Inputs { host_ok: true, ..stopped }, 100), State::WaitLeversZero);
-        assert_eq!(run(&mut s, &healthy(), 1), State::Ready);
+        assert_eq!(run(&mut s, &Inputs { host_ok: true, ..stopped }, 100), CtrlMode::WaitLeversZero);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
         // Key off (debounced) from Ready.
-        assert_eq!(run(&mut s, &Inputs { key: false, ..healthy() }, 20), State::WaitLeversZero);
+        assert_eq!(run(&mut s, &Inputs { key: false, ..healthy() }, 20), CtrlMode::WaitLeversZero);
     }
 
     #[test]

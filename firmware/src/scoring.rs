@@ -1,4 +1,4 @@
-//! Scoring of the trainee's moves (issue 4, part 3): one [`MoveScore`] per pick or place.
+//! Scoring of the trainee's moves: one [`MoveScore`] per pick or place.
 //!
 //! The [`Controller`](crate::Controller) feeds a [`Scorer`] one [`ScoreSample`] every 10 ms;
 //! [`Scorer::update`] returns the score of a move on the sample that completes it, and
@@ -232,104 +232,118 @@ impl Scorer {
 
     /// One tick. Returns the score of the move that ends on this sample, if one does.
     pub fn update(&mut self, s: &ScoreSample) -> Option<MoveScore> {
-        let t_ok = s.t.is_finite();
-        let swing_ok = s.swing.is_finite();
-        let vz_ok = s.payload_vz.is_finite();
-        let align = match s.align_err {
-            Some([x, y]) if x.is_finite() && y.is_finite() => {
-                Some(Some(model_core::Real::sqrt(x * x + y * y)))
-            }
-            Some(_) => None, // present but not finite
-            None => Some(None),
-        };
-        if !(t_ok && swing_ok && vz_ok && align.is_some()) {
+        let v = Valid::of(s);
+        if !(v.t && v.swing && v.vz && v.align.is_some()) {
             self.nonfinite = self.nonfinite.saturating_add(1);
         }
         let swing = s.swing.abs();
-
         let Some(mut p) = self.prev else {
-            // First sample: levels only, the first move starts here.
-            let t = if t_ok { s.t } else { 0.0 };
-            self.acc = Acc { t_start: t, ..Acc::default() };
-            if !s.landed && swing_ok {
-                self.acc.max_swing = swing;
-            }
-            self.prev = Some(Prev {
-                landed: s.landed,
-                locked: s.locked,
-                collision: s.collision,
-                t,
-                swing: if swing_ok { swing } else { 0.0 },
-                airborne_speed: if !s.landed && vz_ok { Some(s.payload_vz.abs()) } else { None },
-            });
+            self.start(s, &v, swing);
             return None;
         };
-
-        if t_ok {
+        if v.t {
             p.t = s.t;
         }
-        if swing_ok {
+        if v.swing {
             p.swing = swing;
         }
-        let a = &mut self.acc;
-
-        // Airborne metrics.
-        if !s.landed {
-            if swing_ok && swing > a.max_swing {
-                a.max_swing = swing;
-            }
-            if vz_ok {
-                p.airborne_speed = Some(s.payload_vz.abs());
-            }
-        }
-
-        // Touchdown.
-        if s.landed && !p.landed {
-            a.attempts = a.attempts.saturating_add(1);
-            let v = p.airborne_speed.unwrap_or(0.0);
-            if v > a.landing_speed {
-                a.landing_speed = v;
-            }
-            if v > self.params.hard_landing_speed {
-                a.hard_landing = true;
-            }
-            a.residual_swing = p.swing;
-            p.airborne_speed = None;
-        }
-
-        // Collision.
-        if s.collision && !p.collision {
-            a.collisions = a.collisions.saturating_add(1);
-        }
-
-        // End of move.
-        let out = if s.locked != p.locked {
-            let kind = if s.locked { MoveKind::Pick } else { MoveKind::Place };
-            let cycle = p.t - a.t_start;
-            let score = MoveScore {
-                kind,
-                t_start: a.t_start,
-                t_end: p.t,
-                cycle_time: if cycle > 0.0 { cycle } else { 0.0 },
-                max_swing: a.max_swing,
-                residual_swing: a.residual_swing,
-                landing_speed: a.landing_speed,
-                hard_landing: a.hard_landing,
-                align_error: align.flatten(),
-                attempts: a.attempts,
-                collisions: a.collisions,
-            };
-            *a = Acc { t_start: p.t, ..Acc::default() };
-            Some(score)
-        } else {
-            None
-        };
-
+        self.accumulate(&mut p, s, &v, swing);
+        let out =
+            if s.locked != p.locked { Some(self.finish(&p, s.locked, v.align.flatten())) } else { None };
         p.landed = s.landed;
         p.locked = s.locked;
         p.collision = s.collision;
         self.prev = Some(p);
         out
+    }
+
+    /// The first sample: levels only, the first move starts here.
+    fn start(&mut self, s: &ScoreSample, v: &Valid, swing: f32) {
+        let t = if v.t { s.t } else { 0.0 };
+        self.acc = Acc { t_start: t, ..Acc::default() };
+        if !s.landed && v.swing {
+            self.acc.max_swing = swing;
+        }
+        self.prev = Some(Prev {
+            landed: s.landed,
+            locked: s.locked,
+            collision: s.collision,
+            t,
+            swing: if v.swing { swing } else { 0.0 },
+            airborne_speed: if !s.landed && v.vz { Some(s.payload_vz.abs()) } else { None },
+        });
+    }
+
+    /// Airborne metrics, touchdowns and collisions of the move in progress.
+    fn accumulate(&mut self, p: &mut Prev, s: &ScoreSample, v: &Valid, swing: f32) {
+        let a = &mut self.acc;
+        if !s.landed {
+            if v.swing && swing > a.max_swing {
+                a.max_swing = swing;
+            }
+            if v.vz {
+                p.airborne_speed = Some(s.payload_vz.abs());
+            }
+        }
+        if s.landed && !p.landed {
+            a.attempts = a.attempts.saturating_add(1);
+            let speed = p.airborne_speed.unwrap_or(0.0);
+            if speed > a.landing_speed {
+                a.landing_speed = speed;
+            }
+            if speed > self.params.hard_landing_speed {
+                a.hard_landing = true;
+            }
+            a.residual_swing = p.swing;
+            p.airborne_speed = None;
+        }
+        if s.collision && !p.collision {
+            a.collisions = a.collisions.saturating_add(1);
+        }
+    }
+
+    /// The score of the move that ends now (a lock ends a pick, an unlock a place); the next
+    /// move starts.
+    fn finish(&mut self, p: &Prev, locked: bool, align_error: Option<f32>) -> MoveScore {
+        let a = &mut self.acc;
+        let cycle = p.t - a.t_start;
+        let score = MoveScore {
+            kind: if locked { MoveKind::Pick } else { MoveKind::Place },
+            t_start: a.t_start,
+            t_end: p.t,
+            cycle_time: if cycle > 0.0 { cycle } else { 0.0 },
+            max_swing: a.max_swing,
+            residual_swing: a.residual_swing,
+            landing_speed: a.landing_speed,
+            hard_landing: a.hard_landing,
+            align_error,
+            attempts: a.attempts,
+            collisions: a.collisions,
+        };
+        *a = Acc { t_start: p.t, ..Acc::default() };
+        score
+    }
+}
+
+/// Which of a sample's values are finite; `align` is `None` for a non-finite error and
+/// `Some(None)` for no target.
+struct Valid {
+    t: bool,
+    swing: bool,
+    vz: bool,
+    align: Option<Option<f32>>,
+}
+
+impl Valid {
+    fn of(s: &ScoreSample) -> Self {
+        let align = match s.align_err {
+            Some([x, y]) if x.is_finite() && y.is_finite() => {
+                Some(Some(model_core::Real::sqrt(x * x + y * y)))
+            }
+            Some(_) => None,
+            None => Some(None),
+        };
+        Valid { t: s.t.is_finite(), swing: s.swing.is_finite(), vz: s.payload_vz.is_finite(), align }
     }
 }
 

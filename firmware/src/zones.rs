@@ -6,6 +6,10 @@
 
 use crate::limits::Axis;
 use crate::Limit;
+use model_core::Axes;
+
+/// `sense` of each mechanism (see the module doc).
+pub const SENSE: Axes<f32> = Axes::new(-1.0, 1.0, 1.0);
 
 /// Where a mechanism is relative to its ends, for the demanded direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

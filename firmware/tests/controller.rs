@@ -6,12 +6,13 @@ use common::{decode, Rig};
 use firmware::drives::Brake;
 use firmware::zones::Zone;
 use firmware::Config;
+use firmware::{Axes, Mechanism};
 use model_core::{Effective, State};
 use protocol::{alarm, fault, inject, CtrlMode, CtrlStatus, CtrlTiming, Frame, LeverEcho, TrolleyState};
 
-const HOIST: usize = 0;
-const TROLLEY: usize = 1;
-const GANTRY: usize = 2;
+const HOIST: Mechanism = Mechanism::Hoist;
+const TROLLEY: Mechanism = Mechanism::Trolley;
+const GANTRY: Mechanism = Mechanism::Gantry;
 
 fn at(x: f32, y: f32, l: f32) -> Config {
     Config { initial: State::at_rest(x, y, l), ..Config::default_crane() }
@@ -26,13 +27,13 @@ fn power_up_with_a_lever_off_zero_does_not_move_until_it_returns() {
     assert_eq!(s.mode, CtrlMode::WaitLeversZero);
     assert_ne!(s.alarms & alarm::ZERO_INTERLOCK, 0);
     assert_eq!(s.brakes[TROLLEY], Brake::Set);
-    assert_eq!(s.model[1], 0.0, "trolley still");
+    assert_eq!(s.model.xd(), 0.0, "trolley still");
     r.lever(TROLLEY, 0.0);
     assert!(r.run_until(200, |s| s.mode == CtrlMode::Ready).is_some());
     r.lever(TROLLEY, 1.0);
     r.run(2000);
     assert_eq!(r.c.snapshot().mode, CtrlMode::Running);
-    assert!(r.c.snapshot().model[1] > 0.5);
+    assert!(r.c.snapshot().model.xd() > 0.5);
 }
 
 #[test]
@@ -46,7 +47,7 @@ fn no_motion_without_the_host_or_the_key() {
     r.c.io_mut().key.0 = false;
     r.lever(TROLLEY, 1.0);
     r.run(1000);
-    assert_eq!(r.c.snapshot().model[1], 0.0);
+    assert_eq!(r.c.snapshot().model.xd(), 0.0);
 }
 
 #[test]
@@ -63,14 +64,14 @@ fn trolley_ramps_to_the_n0_limited_speed() {
     let s = r.c.snapshot();
     assert!(s.n0[TROLLEY] <= lim.trolley.n0_max);
     // Steady speed = n0 minus the running-resistance slip (MODEL.md §8.5): within 2 %.
-    let v = s.model[1];
+    let v = s.model.xd();
     assert!((v - lim.trolley.v_max).abs() < 0.02 * lim.trolley.v_max, "v = {v}");
 }
 
 #[test]
 fn hoist_holds_the_load_when_the_brake_opens_and_does_not_creep_at_rest() {
     let mut r = Rig::default().ready();
-    let l0 = r.c.snapshot().model[4];
+    let l0 = r.c.snapshot().model.l();
     // A tap on the lever: brake releases, reference stays tiny, lever returns.
     r.lever(HOIST, 0.06);
     r.run_until(1000, |s| s.brakes[HOIST] == Brake::Open).expect("brake opens");
@@ -83,9 +84,9 @@ fn hoist_holds_the_load_when_the_brake_opens_and_does_not_creep_at_rest() {
         let s = r.c.snapshot();
         if s.brakes[HOIST] == Brake::Open && s.v_ref[HOIST] == 0.0 {
             open_ticks += 1;
-            max_creep = max_creep.max(s.model[5].abs());
+            max_creep = max_creep.max(s.model.ld().abs());
         }
-        sag = sag.max(s.model[4] - l0);
+        sag = sag.max(s.model.l() - l0);
     }
     assert!(open_ticks > 50, "the brake was open at zero reference for {open_ticks} ticks");
     // Without compensation the drive would give no torque at n0 = 0 and the 25.8 t load
@@ -105,7 +106,7 @@ fn hoist_speed_follows_the_load() {
         r.run(6000);
         let s = r.c.snapshot();
         assert!((s.hoist_speed_limit - expect).abs() < 0.01, "limit {} vs {expect}", s.hoist_speed_limit);
-        let v = -s.model[5];
+        let v = -s.model.ld();
         assert!((v - expect).abs() < 0.02 * expect, "container {container}: hoisting at {v}, limit {expect}");
     }
 }
@@ -123,7 +124,7 @@ fn estop_at_speed_brakes_every_drive_and_cuts_the_cylinder_enable_at_once() {
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::EStop);
     assert_ne!(s.faults & fault::ESTOP, 0);
-    assert_eq!(s.brakes, [Brake::Set; 3]);
+    assert_eq!(s.brakes, Axes::splat(Brake::Set));
     assert!(s.modes.iter().all(|m| matches!(m, Effective::Braking | Effective::Locked)));
     // Brake torque 1.5 × rated decelerates ~80 t at ≈1.3 m/s²: stopped within 2 s.
     let k = r.run_until(3000, |s| s.modes[TROLLEY] == Effective::Locked).expect("trolley stops");
@@ -150,10 +151,10 @@ fn estop_at_speed_brakes_every_drive_and_cuts_the_cylinder_enable_at_once() {
 
 /// Drives one mechanism towards an end from `cfg` and returns (max speed inside the slowdown
 /// zone, final position, snapshot).
-fn run_to_end(cfg: Config, axis: usize, lever: f32) -> (f32, f32, firmware::Snapshot) {
+fn run_to_end(cfg: Config, axis: Mechanism, lever: f32) -> (f32, f32, firmware::Snapshot) {
     let mut r = Rig::new(cfg).ready();
     let lim = *r.c.limits();
-    let a = [lim.hoist, lim.trolley, lim.gantry][axis];
+    let a = Axes::new(lim.hoist, lim.trolley, lim.gantry)[axis];
     r.lever(axis, lever);
     let mut max_in_zone: f32 = 0.0;
     let mut entered = false;
@@ -161,9 +162,9 @@ fn run_to_end(cfg: Config, axis: usize, lever: f32) -> (f32, f32, firmware::Snap
         r.step();
         let s = r.c.snapshot();
         let (pos, v) = match axis {
-            HOIST => (s.model[4], -s.model[5]),
-            TROLLEY => (s.model[0], s.model[1]),
-            _ => (s.model[2], s.model[3]),
+            HOIST => (s.model.l(), -s.model.ld()),
+            TROLLEY => (s.model.x(), s.model.xd()),
+            _ => (s.model.y(), s.model.yd()),
         };
         let dist = if (v > 0.0) == (axis != HOIST) { a.stop_hi - pos } else { pos - a.stop_lo };
         // The reference drops to the slowdown speed at the zone's start and the ramp takes
@@ -180,11 +181,11 @@ fn run_to_end(cfg: Config, axis: usize, lever: f32) -> (f32, f32, firmware::Snap
     }
     let s = *r.c.snapshot();
     let pos = match axis {
-        HOIST => s.model[4],
-        TROLLEY => s.model[0],
-        _ => s.model[2],
+        HOIST => s.model.l(),
+        TROLLEY => s.model.x(),
+        _ => s.model.y(),
     };
-    assert!(entered, "axis {axis} never reached its slowdown zone");
+    assert!(entered, "axis {axis:?} never reached its slowdown zone");
     (max_in_zone, pos, s)
 }
 
@@ -203,12 +204,12 @@ fn slowdown_and_stop_at_every_end_without_final_limit() {
     for (axis, lever, cfg, a, hi) in cases {
         let (vmax, pos, s) = run_to_end(cfg, axis, lever);
         // The drive's slip lets the speed differ from its reference by < 2 %.
-        assert!(vmax <= a.slowdown_speed * 1.03, "axis {axis}: {vmax} m/s in the slowdown zone");
+        assert!(vmax <= a.slowdown_speed * 1.03, "axis {axis:?}: {vmax} m/s in the slowdown zone");
         let stop = if hi { a.stop_hi } else { a.stop_lo };
         // Stopping from the slowdown speed at the ramp rate: v²/2a = 5–8 cm past the stop point.
         let over = a.slowdown_speed * a.slowdown_speed / (2.0 * a.ramp) + 0.02;
         let past = if hi { pos - stop } else { stop - pos };
-        assert!((-0.01..over).contains(&past), "axis {axis} stopped {past} m past its stop point");
+        assert!((-0.01..over).contains(&past), "axis {axis:?} stopped {past} m past its stop point");
         assert_eq!(s.faults & fault::FINAL_LIMIT, 0);
         assert_eq!(s.zones[axis], Zone::Stop);
         assert_eq!(s.targets[axis], 0.0, "lever still on, target zero at the stop");
@@ -228,7 +229,7 @@ fn overtravel_into_a_final_limit_latches_the_fault_and_only_allows_moving_out() 
     let mut r = Rig::new(cfg);
     r.run(3000);
     let s = *r.c.snapshot();
-    assert!(s.model[0] > lim.trolley.final_hi);
+    assert!(s.model.x() > lim.trolley.final_hi);
     assert_ne!(s.faults & fault::FINAL_LIMIT, 0);
     assert_eq!(s.mode, CtrlMode::Fault);
     // Reset; then the lever towards the end is refused, away from it works.
@@ -242,7 +243,7 @@ fn overtravel_into_a_final_limit_latches_the_fault_and_only_allows_moving_out() 
     assert_eq!(r.c.snapshot().brakes[TROLLEY], Brake::Set);
     r.lever(TROLLEY, -1.0);
     r.run(2000);
-    assert!(r.c.snapshot().model[1] < -0.1);
+    assert!(r.c.snapshot().model.xd() < -0.1);
     assert_eq!(r.c.snapshot().faults & fault::FINAL_LIMIT, 0, "leaving the final zone is no new fault");
 }
 
@@ -259,10 +260,10 @@ fn overload_inhibits_hoisting_up_but_not_lowering() {
     r.lever(HOIST, 1.0);
     r.run(2000);
     assert_eq!(r.c.snapshot().targets[HOIST], 0.0);
-    assert!(r.c.snapshot().model[5].abs() < 1e-3, "no hoisting up");
+    assert!(r.c.snapshot().model.ld().abs() < 1e-3, "no hoisting up");
     r.lever(HOIST, -1.0);
     r.run(3000);
-    assert!(r.c.snapshot().model[5] > 0.5, "lowering allowed: l̇ = {}", r.c.snapshot().model[5]);
+    assert!(r.c.snapshot().model.ld() > 0.5, "lowering allowed: l̇ = {}", r.c.snapshot().model.ld());
 }
 
 #[test]
@@ -279,7 +280,7 @@ fn wind_above_the_limit_stops_the_gantry_only() {
     r.lever(GANTRY, 1.0);
     r.lever(TROLLEY, 1.0);
     r.run(6000);
-    assert!(r.c.snapshot().model[3] > 0.7);
+    assert!(r.c.snapshot().model.yd() > 0.7);
     r.instructor().wind_mean = 22.0;
     r.run(200);
     let s = *r.c.snapshot();
@@ -289,12 +290,12 @@ fn wind_above_the_limit_stops_the_gantry_only() {
     // A controlled stop on the ramp (0.75 m/s at 0.2 m/s² ≈ 3.75 s), then the brake sets.
     let k = r.run_until(8000, |s| s.brakes[GANTRY] == Brake::Set).expect("gantry stops");
     assert!(k > 3000, "ramped, not braked: {k}");
-    assert!(r.c.snapshot().model[1] > 1.0, "trolley keeps going");
+    assert!(r.c.snapshot().model.xd() > 1.0, "trolley keeps going");
     // Wind drops below the clear level: gantry may run again.
     r.instructor().wind_mean = 15.0;
     r.run(3000);
     assert!(!r.c.snapshot().wind_stop);
-    assert!(r.c.snapshot().model[3] > 0.3);
+    assert!(r.c.snapshot().model.yd() > 0.3);
 }
 
 #[test]
@@ -323,7 +324,7 @@ fn heartbeat_loss_ramps_to_stop_and_recovers_when_the_host_returns() {
     r.run(300);
     r.lever(TROLLEY, 1.0);
     r.run(3000);
-    assert!(r.c.snapshot().model[1] > 0.5);
+    assert!(r.c.snapshot().model.xd() > 0.5);
     assert_eq!(r.c.snapshot().counters.link.host_losses, 1);
 }
 
@@ -343,7 +344,7 @@ fn lever_wire_break_mid_travel_stops_that_axis_only() {
     r.run(5000);
     let s = *r.c.snapshot();
     assert_eq!(s.brakes[TROLLEY], Brake::Set);
-    assert!(-s.model[5] > 0.5, "hoist still hoisting");
+    assert!(-s.model.ld() > 0.5, "hoist still hoisting");
     // Wire repaired, lever at zero, reset: axis back.
     r.lever(HOIST, 0.0);
     r.lever(TROLLEY, 0.0);
@@ -475,7 +476,7 @@ fn freeze_holds_the_model() {
     assert_eq!(r.c.snapshot().model, a);
     r.instructor().freeze = false;
     r.run(200);
-    assert!(r.c.snapshot().model[0] > a[0]);
+    assert!(r.c.snapshot().model.x() > a.x());
 }
 
 #[test]

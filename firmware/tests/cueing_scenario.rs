@@ -1,4 +1,4 @@
-//! Issue 7's worst case through the whole Controller with the default washout: a 25 t
+//! The cue's worst case through the whole Controller with the default washout: a 25 t
 //! container hoisted off (model-core has no ground contact, so the lift-off is the hoist
 //! start with the load hanging: the tension transient that rings the girder), trolley at
 //! full speed, 20 m/s wind, then an emergency stop.
@@ -7,11 +7,12 @@ mod common;
 
 use common::Rig;
 use firmware::cylinder::CylMode;
+use firmware::Mechanism;
 use firmware::{Config, Limits};
 use protocol::{fault, inject, CtrlMode};
 
-const HOIST: usize = 0;
-const TROLLEY: usize = 1;
+const HOIST: Mechanism = Mechanism::Hoist;
+const TROLLEY: Mechanism = Mechanism::Trolley;
 
 struct Watch {
     max_stroke: f32,
@@ -67,7 +68,7 @@ fn at_full_speed() -> (Rig, Watch) {
     w.run(&mut r, 500);
     let s = *r.c.snapshot();
     let v_max = r.c.limits().trolley.v_max;
-    assert!((s.model[1] - v_max).abs() < 0.02, "full trolley speed: {}", s.model[1]);
+    assert!((s.model.xd() - v_max).abs() < 0.02, "full trolley speed: {}", s.model.xd());
     assert!(s.cylinder.enable && s.cylinder.mode == CylMode::Active, "the seat is cueing");
     assert!(w.max_cue > 0.1, "the lift-off and the rail joints were felt: {}", w.max_cue);
     (r, w)

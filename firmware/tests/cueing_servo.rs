@@ -1,4 +1,4 @@
-//! Issue 7 item 3 through the whole Controller: enable handshake, homing at low speed,
+//! The servo cylinder through the whole Controller: enable handshake, homing at low speed,
 //! neutral return then disable on a latched fault (following error, end switch).
 
 mod common;

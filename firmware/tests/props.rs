@@ -5,7 +5,7 @@ mod common;
 use common::Rig;
 use firmware::cylinder::{CylInputs, Cylinder, Limiter};
 use firmware::levers::{Axis, AxisConfig};
-use firmware::{Config, Limits, TICK_S};
+use firmware::{Axes, Config, Limits, Mechanism, TICK_S};
 use proptest::prelude::*;
 use protocol::Frame;
 
@@ -89,7 +89,7 @@ proptest! {
                     // len up to 15: an out-of-range length must be harmless too.
                     r.send(Frame { id, len, data });
                 }
-                r.c.io_mut().adc.0 = levers[(k / 10) % levers.len()];
+                r.c.io_mut().adc.0 = Axes::from_array(levers[(k / 10) % levers.len()]);
                 let p = pins[(k / 10) % pins.len()];
                 let io = r.c.io_mut();
                 io.estop.0 = p & 1 != 0;
@@ -102,14 +102,14 @@ proptest! {
             r.c.io_mut().feedback.0 = feedback[k % feedback.len()];
             let s = r.c.snapshot();
             prop_assert!(s.cylinder.cmd.abs() <= lim.cylinder.full_stroke);
-            let caps = [lim.hoist_v_empty, lim.trolley.v_max, lim.gantry.v_max];
-            let n0 = [lim.hoist.n0_max, lim.trolley.n0_max, lim.gantry.n0_max];
-            for i in 0..3 {
-                prop_assert!(s.v_ref[i].abs() <= caps[i] + 1e-6);
-                prop_assert!(s.n0[i].abs() <= n0[i]);
-                prop_assert!(s.levers[i].abs() <= 1.0);
+            let caps = Axes::new(lim.hoist_v_empty, lim.trolley.v_max, lim.gantry.v_max);
+            let n0 = Axes::new(lim.hoist.n0_max, lim.trolley.n0_max, lim.gantry.n0_max);
+            for m in Mechanism::ALL {
+                prop_assert!(s.v_ref[m].abs() <= caps[m] + 1e-6);
+                prop_assert!(s.n0[m].abs() <= n0[m]);
+                prop_assert!(s.levers[m].abs() <= 1.0);
             }
-            prop_assert!(s.model.iter().all(|v| v.is_finite()));
+            prop_assert!(s.model.is_finite());
         }
     }
 }

@@ -6,11 +6,12 @@ mod common;
 use common::{decode, Rig};
 use firmware::spreader::{Bay, Event, Refusal};
 use firmware::Config;
+use firmware::Mechanism;
 use model_core::{Params, State, Support};
 use protocol::{CanMessage, Frame, MoveScore, SpreaderState};
 
-const HOIST: usize = 0;
-const TROLLEY: usize = 1;
+const HOIST: Mechanism = Mechanism::Hoist;
+const TROLLEY: Mechanism = Mechanism::Trolley;
 
 /// The quay, one 40 ft container on it centred at (20, 50), targets: that container, then a
 /// slot on the quay at (30, 50). The empty spreader hangs `clear` above the container's top,
@@ -116,9 +117,9 @@ fn unlock_only_landed_then_the_box_stays_where_it_was_set_down() {
     r.lever(HOIST, 0.0);
     assert_eq!(press(&mut r, false), Some(Event::UnlockRefused(Refusal::NotLanded)));
     r.lever(TROLLEY, 0.3);
-    assert!(r.run_until(60_000, |s| s.model[0] > 29.0).is_some());
+    assert!(r.run_until(60_000, |s| s.model.x() > 29.0).is_some());
     r.lever(TROLLEY, 0.0);
-    assert!(r.run_until(20_000, |s| s.model[1].abs() < 0.01).is_some());
+    assert!(r.run_until(20_000, |s| s.model.xd().abs() < 0.01).is_some());
     land(&mut r);
     assert_eq!(press(&mut r, false), Some(Event::Unlocked));
     assert!(!r.c.model().loaded());
@@ -143,9 +144,9 @@ fn lowering_stops_on_a_slack_rope() {
     let v = s0.v_ref[HOIST].abs();
     let ramp = r.c.limits().hoist.ramp;
     let bound = v * v / (2.0 * ramp) + 0.01;
-    let paid = s.model[4] - s0.model[4];
+    let paid = s.model.l() - s0.model.l();
     assert!(paid < bound, "rope kept paying out: {paid} m (bound {bound})");
-    assert_eq!(s.model[5], 0.0, "hoist stopped");
+    assert_eq!(s.model.ld(), 0.0, "hoist stopped");
     assert_eq!(s.targets[HOIST], 0.0, "no lowering demand passes");
 }
 

@@ -14,8 +14,8 @@ fn tick(c: &mut Criterion) {
     rig.power_up().unwrap();
     // Trolley and hoist moving: the full tick with both drives in motor mode.
     let cal = setup.cfg.levers;
-    rig.hw.levers.set_demand(1, lever_for(&cal[1], -0.3));
-    rig.hw.levers.set_demand(0, lever_for(&cal[0], -0.1));
+    rig.hw.levers.set_demand(1, lever_for(&cal.trolley, -0.3));
+    rig.hw.levers.set_demand(0, lever_for(&cal.hoist, -0.1));
     c.bench_function("whole cab tick (moving)", |b| b.iter(|| black_box(&mut rig).step()));
 }
 
@@ -25,7 +25,7 @@ fn landed_tick(c: &mut Criterion) {
     let mut rig = Rig::new(setup.cfg, 1).unwrap();
     rig.power_up().unwrap();
     let cal = setup.cfg.levers;
-    rig.hw.levers.set_demand(0, lever_for(&cal[0], -0.2));
+    rig.hw.levers.set_demand(0, lever_for(&cal.hoist, -0.2));
     rig.run_until(60_000, |r| r.snap().landed && r.snap().slack).unwrap();
     rig.hw.levers.set_demand(0, 0.0);
     c.bench_function("whole cab tick (landed)", |b| b.iter(|| black_box(&mut rig).step()));

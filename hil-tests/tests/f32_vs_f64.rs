@@ -1,5 +1,5 @@
 //! The firmware's f32 trajectory against an f64 model run on the same drive references, over
-//! the whole default ship-to-shore cycle (issue 6 item 4).
+//! the whole default ship-to-shore cycle.
 
 use hil_tests::sitl::compare::Shadow;
 use hil_tests::sitl::cycle::{self, CycleSetup};

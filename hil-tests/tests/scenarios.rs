@@ -10,12 +10,12 @@ use hil_tests::emu::bus::BusFaults;
 use hil_tests::sitl::cycle::{self, CycleSetup};
 use hil_tests::sitl::operator::lever_for;
 use hil_tests::sitl::rig::Rig;
-use model_core::State;
+use model_core::{Mechanism, State};
 use protocol::{alarm, fault, inject, CtrlMode, Frame, HostHeartbeat, TxCounter};
 
-const HOIST: usize = 0;
-const TROLLEY: usize = 1;
-const GANTRY: usize = 2;
+const HOIST: Mechanism = Mechanism::Hoist;
+const TROLLEY: Mechanism = Mechanism::Trolley;
+const GANTRY: Mechanism = Mechanism::Gantry;
 
 fn cab(x: f32, y: f32, l: f32) -> Rig {
     let mut cfg = Config::default_crane();
@@ -30,9 +30,9 @@ fn rig_with(cfg: Config) -> Rig {
 }
 
 /// Lever `axis` at demand `d` (through the lever's curve, as a hand would).
-fn lever(r: &mut Rig, axis: usize, d: f32) {
+fn lever(r: &mut Rig, axis: Mechanism, d: f32) {
     let cal = r.c.config().levers[axis];
-    r.hw.levers.set_demand(axis, lever_for(&cal, d));
+    r.hw.levers.set_demand(axis.index(), lever_for(&cal, d));
 }
 
 /// The host decoded every broadcast cycle and every state frame, in order.
@@ -76,10 +76,10 @@ fn estop_at_full_trolley_speed_with_a_swinging_load() {
     let mut r = cab(5.0, 50.0, 25.0);
     lever(&mut r, TROLLEY, 1.0);
     let v_max = r.c.limits().trolley.v_max;
-    assert!(r.run_until(20_000, |r| r.snap().model[1] > 0.98 * v_max).is_some());
+    assert!(r.run_until(20_000, |r| r.snap().model.xd() > 0.98 * v_max).is_some());
     // The start left the load swinging.
     r.run(2000);
-    let swing0 = r.snap().model[6].abs().max(r.snap().model[7].abs() / (9.81f32 / 25.0).sqrt());
+    let swing0 = r.snap().model.phi().abs().max(r.snap().model.phid().abs() / (9.81f32 / 25.0).sqrt());
     assert!(swing0 > 0.005, "no swing to speak of: {swing0}");
     let t_open = r.time();
     r.hw.inputs.estop_closed.set(false);
@@ -87,17 +87,17 @@ fn estop_at_full_trolley_speed_with_a_swinging_load() {
     assert!(r.run_until(10, |r| r.snap().mode == CtrlMode::EStop).is_some());
     assert!(r.snap().brakes.iter().all(|b| *b == Brake::Set));
     assert!(!r.hw.servo.enabled());
-    let x_open = r.snap().model[0];
+    let x_open = r.snap().model.x();
     let mut max_phi: f32 = 0.0;
-    let stopped = r.run_until(20_000, |r| r.snap().model[1].abs() < 1e-3);
-    assert!(stopped.is_some(), "trolley still moving: {}", r.snap().model[1]);
+    let stopped = r.run_until(20_000, |r| r.snap().model.xd().abs() < 1e-3);
+    assert!(stopped.is_some(), "trolley still moving: {}", r.snap().model.xd());
     r.run(5000);
     for _ in 0..5000 {
         r.step();
-        max_phi = max_phi.max(r.snap().model[6].abs());
+        max_phi = max_phi.max(r.snap().model.phi().abs());
     }
     // Braked stop from 1.35 m/s: a few metres, well inside the 4 m slowdown + end margins.
-    let dist = r.snap().model[0] - x_open;
+    let dist = r.snap().model.x() - x_open;
     assert!(dist > 0.0 && dist < 6.0, "stopping distance {dist}");
     // The load swings after the hard stop but stays a pendulum (no runaway).
     assert!(max_phi < 0.3, "{max_phi}");
@@ -117,33 +117,33 @@ fn lever_wire_break_mid_travel_stops_and_is_reported() {
     let mut r = cab(5.0, 50.0, 20.0);
     lever(&mut r, TROLLEY, 0.8);
     r.run(8000);
-    assert!(r.snap().model[1] > 0.5);
-    r.hw.levers.set_wiring(TROLLEY, Wiring::Break);
+    assert!(r.snap().model.xd() > 0.5);
+    r.hw.levers.set_wiring(TROLLEY.index(), Wiring::Break);
     let n = r.run_until(20, |r| r.snap().faults & fault::LEVER_TROLLEY != 0);
     let n = n.expect("wire break not detected");
     // fault_samples = 5 consecutive out-of-band samples.
     assert!((5..=6).contains(&n), "{n}");
     // Per-axis fault: that lever goes neutral and its drive ramps to a stop; no e-stop.
     assert_eq!(r.snap().levers[TROLLEY], 0.0);
-    let v0 = r.snap().model[1];
+    let v0 = r.snap().model.xd();
     let ramp = r.c.limits().trolley.ramp;
-    let n = r.run_until(20_000, |r| r.snap().model[1].abs() < 0.02).unwrap();
+    let n = r.run_until(20_000, |r| r.snap().model.xd().abs() < 0.02).unwrap();
     assert!((n as f32 * 1e-3 - v0 / ramp).abs() < 1.0, "{n} ticks from {v0} m/s");
     assert_ne!(r.snap().mode, CtrlMode::Fault);
     // The other axes stay in service.
-    let l0 = r.snap().model[4];
+    let l0 = r.snap().model.l();
     lever(&mut r, HOIST, 0.5);
     r.run(4000);
-    assert!(r.snap().model[4] < l0 - 0.5, "hoist out of service");
+    assert!(r.snap().model.l() < l0 - 0.5, "hoist out of service");
     lever(&mut r, HOIST, 0.0);
     r.run(3000);
     assert!(reported_fault(&r, fault::LEVER_TROLLEY));
     assert!(reported_alarm(&r, alarm::LEVER));
     assert_bus_continuous(&r);
     // A broken wire cannot be reset away.
-    r.hw.levers.set_position(TROLLEY, 0.0);
+    r.hw.levers.set_position(TROLLEY.index(), 0.0);
     assert!(!r.press_reset());
-    r.hw.levers.set_wiring(TROLLEY, Wiring::Ok);
+    r.hw.levers.set_wiring(TROLLEY.index(), Wiring::Ok);
     recover(&mut r);
 }
 
@@ -152,7 +152,7 @@ fn host_heartbeat_lost_and_regained() {
     let mut r = cab(5.0, 50.0, 20.0);
     lever(&mut r, TROLLEY, 1.0);
     r.run(6000);
-    let v0 = r.snap().model[1];
+    let v0 = r.snap().model.xd();
     assert!(v0 > 1.0);
     r.host.heartbeat = false;
     let timeout = u64::from(r.c.limits().heartbeat_timeout_ticks);
@@ -161,7 +161,7 @@ fn host_heartbeat_lost_and_regained() {
     assert!(n + 100 >= timeout && n <= timeout + 2, "{n}");
     // A controlled ramp to standstill, not an emergency stop.
     let ramp = r.c.limits().trolley.ramp;
-    let stop_ticks = r.run_until(10_000, |r| r.snap().model[1].abs() < 0.02).unwrap();
+    let stop_ticks = r.run_until(10_000, |r| r.snap().model.xd().abs() < 0.02).unwrap();
     let t_ramp = v0 / ramp;
     assert!((stop_ticks as f32 * 1e-3 - t_ramp).abs() < 1.0, "{stop_ticks} vs {t_ramp}");
     assert_eq!(r.snap().faults, 0);
@@ -174,7 +174,7 @@ fn host_heartbeat_lost_and_regained() {
     r.run(500);
     assert!(r.snap().host_ok);
     assert_eq!(r.snap().mode, CtrlMode::WaitLeversZero);
-    assert!(r.snap().model[1].abs() < 0.02);
+    assert!(r.snap().model.xd().abs() < 0.02);
     lever(&mut r, TROLLEY, 0.0);
     assert!(r.run_until(1000, |r| r.snap().mode == CtrlMode::Ready).is_some());
     assert_bus_continuous(&r);
@@ -193,19 +193,19 @@ fn wind_rising_above_the_limit_stops_the_gantry() {
     lever(&mut r, GANTRY, 1.0);
     r.run(8000);
     let v_g = r.c.limits().gantry.v_max;
-    assert!(r.snap().model[3] > 0.9 * v_g, "gantry below the limit runs: {}", r.snap().model[3]);
+    assert!(r.snap().model.yd() > 0.9 * v_g, "gantry below the limit runs: {}", r.snap().model.yd());
     assert!(!r.snap().wind_stop);
     r.host.instructor().wind_mean = limit + 4.0;
     assert!(r.run_until(2000, |r| r.snap().wind_stop).is_some());
-    assert!(r.run_until(10_000, |r| r.snap().model[3].abs() < 0.02).is_some());
+    assert!(r.run_until(10_000, |r| r.snap().model.yd().abs() < 0.02).is_some());
     r.run(2000);
-    assert!(r.snap().model[3].abs() < 0.02, "gantry moved in storm wind");
+    assert!(r.snap().model.yd().abs() < 0.02, "gantry moved in storm wind");
     assert!(reported_alarm(&r, alarm::WIND));
     // Trolley and hoist stay available (only gantry travel is stopped).
     lever(&mut r, GANTRY, 0.0);
     lever(&mut r, TROLLEY, 0.5);
     r.run(4000);
-    assert!(r.snap().model[1] > 0.2);
+    assert!(r.snap().model.xd() > 0.2);
     lever(&mut r, TROLLEY, 0.0);
     r.host.instructor().wind_mean = clear - 2.0;
     assert!(r.run_until(20_000, |r| !r.snap().wind_stop).is_some());
@@ -221,27 +221,33 @@ fn overload_lift_is_refused_and_lowering_allowed() {
     cfg.params.payload.container_mass = 55_000.0;
     let mut r = rig_with(cfg);
     lever(&mut r, HOIST, 1.0);
-    let l0 = r.snap().model[4];
+    let l0 = r.snap().model.l();
     r.run(5000);
     assert!(r.snap().overload);
     // Not lifted: the brake-release hold may creep by millimetres, never a lift.
-    assert!(r.snap().model[4] > l0 - 0.01, "lifted {} m", l0 - r.snap().model[4]);
+    assert!(r.snap().model.l() > l0 - 0.01, "lifted {} m", l0 - r.snap().model.l());
     assert!(reported_alarm(&r, alarm::OVERLOAD));
     lever(&mut r, HOIST, -0.5);
     r.run(5000);
-    assert!(r.snap().model[4] > l0 + 1.0, "lowering refused");
+    assert!(r.snap().model.l() > l0 + 1.0, "lowering refused");
     assert_eq!(r.snap().faults, 0);
     assert_bus_continuous(&r);
 }
 
 /// Drives axis `axis` (demand sign `dir`) into its end; checks the slowdown and the stop.
-fn end_run(x: f32, y: f32, l: f32, axis: usize, dir: f32) {
+fn end_run(x: f32, y: f32, l: f32, axis: Mechanism, dir: f32) {
     let mut r = cab(x, y, l);
     let lim = *r.c.limits();
-    let (ax, idx, sense) = match axis {
-        HOIST => (lim.hoist, 4, -1.0f32),
-        TROLLEY => (lim.trolley, 0, 1.0),
-        _ => (lim.gantry, 2, 1.0),
+    let (ax, sense) = match axis {
+        HOIST => (lim.hoist, -1.0f32),
+        TROLLEY => (lim.trolley, 1.0),
+        _ => (lim.gantry, 1.0),
+    };
+    // The axis's coordinate and its rate.
+    let coord = |s: &State<f32>| match axis {
+        HOIST => (s.l(), s.ld()),
+        TROLLEY => (s.x(), s.xd()),
+        _ => (s.y(), s.yd()),
     };
     lever(&mut r, axis, dir);
     let mut max_speed_in_zone: f32 = 0.0;
@@ -249,8 +255,8 @@ fn end_run(x: f32, y: f32, l: f32, axis: usize, dir: f32) {
     for _ in 0..120_000 {
         r.step();
         let s = r.snap();
-        let p = s.model[idx];
-        let v = (s.model[idx + 1] * sense).abs();
+        let (p, rate) = coord(&s.model);
+        let v = (rate * sense).abs();
         // Distance to the stop point in the direction of travel.
         let to_stop = if dir * sense > 0.0 { ax.stop_hi - p } else { p - ax.stop_lo };
         // After the ramp-down distance inside the zone, the slowdown speed holds.
@@ -262,10 +268,10 @@ fn end_run(x: f32, y: f32, l: f32, axis: usize, dir: f32) {
         beyond_stop = beyond_stop.max(-to_stop);
     }
     let s = r.snap();
-    assert!(s.model[idx + 1].abs() < 0.02, "axis {axis} still moving");
+    assert!(coord(&s.model).1.abs() < 0.02, "axis {axis:?} still moving");
     // Slowdown speed (a little over for the drive's slip) and a stop within 10 cm of the point.
-    assert!(max_speed_in_zone < ax.slowdown_speed * 1.15 + 0.02, "axis {axis}: {max_speed_in_zone}");
-    assert!(beyond_stop < 0.10, "axis {axis} overran its stop point by {beyond_stop}");
+    assert!(max_speed_in_zone < ax.slowdown_speed * 1.15 + 0.02, "axis {axis:?}: {max_speed_in_zone}");
+    assert!(beyond_stop < 0.10, "axis {axis:?} overran its stop point by {beyond_stop}");
     assert_eq!(s.faults & fault::FINAL_LIMIT, 0);
     assert!(reported_alarm(&r, alarm::SLOWDOWN));
     assert_bus_continuous(&r);
@@ -292,7 +298,7 @@ fn power_up_with_a_lever_off_zero_waits() {
     lever(&mut r, TROLLEY, 0.5);
     r.run(3000);
     assert_eq!(r.snap().mode, CtrlMode::WaitLeversZero);
-    assert_eq!(r.snap().model[1], 0.0);
+    assert_eq!(r.snap().model.xd(), 0.0);
     assert_eq!(r.snap().brakes[TROLLEY], Brake::Set);
     assert!(reported_alarm(&r, alarm::ZERO_INTERLOCK));
     assert!(!r.host.report.events.iter().any(|e| e.mode == CtrlMode::Ready));
@@ -300,7 +306,7 @@ fn power_up_with_a_lever_off_zero_waits() {
     assert!(r.run_until(1000, |r| r.snap().mode == CtrlMode::Ready).is_some());
     lever(&mut r, TROLLEY, 0.5);
     r.run(3000);
-    assert!(r.snap().model[1] > 0.3);
+    assert!(r.snap().model.xd() > 0.3);
     assert_bus_continuous(&r);
 }
 
@@ -335,7 +341,7 @@ fn storm_of_garbage_and_bad_crc_frames_is_rejected_and_reported() {
     let s = *r.snap();
     assert_eq!(s.faults, 0);
     assert_eq!(s.mode, CtrlMode::Running);
-    assert!(s.model[1] > 0.3, "motion continued");
+    assert!(s.model.xd() > 0.3, "motion continued");
     assert_eq!(s.counters.link.rx_rejected - rejected0, bad_crc, "every bad CRC rejected");
     assert!(s.counters.link.rx_ignored >= 4000);
     assert!(reported_alarm(&r, alarm::CAN_RX_REJECT));
@@ -464,7 +470,7 @@ fn trainee_leads_the_wind_deflection_in_the_windy_scenario() {
     let (mut acc, mut offsets) = (0.0f32, Vec::new());
     let (rig, sum) = cycle::run(&setup, |r| {
         let s = r.snap();
-        acc += s.payload[0] - s.model[0];
+        acc += s.payload[0] - s.model.x();
         if s.tick % 1000 == 999 {
             offsets.push(acc / 1000.0);
             acc = 0.0;

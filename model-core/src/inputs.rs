@@ -1,14 +1,7 @@
 //! What drives the model each step: one mode per mechanism, and the wind.
 
+use crate::axes::{Axes, Mechanism};
 use crate::real::Real;
-
-/// The three mechanisms (MODEL.md §3 numbering: 1 hoist, 2 trolley, 3 gantry).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mechanism {
-    Hoist,
-    Trolley,
-    Gantry,
-}
 
 /// A prescribed trajectory over one step, in the mechanism's own coordinate
 /// (x for the trolley, y for the gantry, rope length l for the hoist).
@@ -66,6 +59,14 @@ impl<T: Real> Inputs<T> {
     /// Every mechanism locked, no wind.
     pub fn locked() -> Self {
         Inputs { hoist: Mode::Locked, trolley: Mode::Locked, gantry: Mode::Locked, wind: [T::ZERO; 2] }
+    }
+    /// One mode per mechanism, and the wind.
+    pub fn new(modes: Axes<Mode<T>>, wind: [T; 2]) -> Self {
+        Inputs { hoist: modes.hoist, trolley: modes.trolley, gantry: modes.gantry, wind }
+    }
+    /// The modes as [`Axes`].
+    pub fn modes(&self) -> Axes<Mode<T>> {
+        Axes { hoist: self.hoist, trolley: self.trolley, gantry: self.gantry }
     }
     pub fn mode(&self, m: Mechanism) -> &Mode<T> {
         match m {

@@ -7,6 +7,7 @@
 // Guards are written `!(x < limit)` on purpose: NaN fails them.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod axes;
 pub mod coefficients;
 pub mod contact;
 pub mod dynamics;
@@ -20,10 +21,11 @@ pub mod state;
 pub mod vibration;
 pub mod wind;
 
+pub use axes::{Axes, Mechanism};
 pub use coefficients::Coefficients;
 pub use contact::{Contact, Layout, LayoutError, LoadError, Support, MAX_SUPPORTS};
 pub use faults::Faults;
-pub use inputs::{Inputs, Mechanism, Mode, Prescribed};
+pub use inputs::{Inputs, Mode, Prescribed};
 pub use model::{Effective, Model, Outputs, DT};
 pub use params::{ParamError, Params};
 pub use real::Real;

@@ -1,5 +1,6 @@
 //! The integrator: fixed-step classical RK4 over integer ticks, mode logic, guards.
 
+use crate::axes::Axes;
 use crate::coefficients::Coefficients;
 use crate::contact::{
     elastic_derivative, geometry, rope_tension, support_forces, zdx, Contact, ElasticEval, Ground, Layout,
@@ -29,20 +30,16 @@ pub enum Effective {
 pub struct Outputs<T: Real> {
     /// Rope tension [N].
     pub tension: T,
-    /// Motor torques, each in its motor's positive sense [N·m]: hoist, trolley, gantry.
-    pub torque_hoist: T,
-    pub torque_trolley: T,
-    pub torque_gantry: T,
-    /// Motor speeds [rpm]: hoist (positive hoisting), trolley, gantry.
-    pub rpm_hoist: T,
-    pub rpm_trolley: T,
-    pub rpm_gantry: T,
+    /// Motor torques, each in its motor's positive sense [N·m].
+    pub torque: Axes<T>,
+    /// Motor speeds [rpm] (hoist positive hoisting).
+    pub rpm: Axes<T>,
     /// Accelerations (ẍ, ÿ, l̈, φ̈, θ̈).
     pub acc: [T; 5],
     /// Wind force on the payload (X, Y) [N].
     pub wind_force: [T; 2],
-    /// Mode each mechanism was in: hoist, trolley, gantry.
-    pub modes: [Effective; 3],
+    /// Mode each mechanism was in.
+    pub modes: Axes<Effective>,
 }
 
 /// The crane model stepping at a fixed dt.
@@ -615,8 +612,7 @@ impl<T: Real> Model<T> {
             r1[i] = b;
             eff[i] = e;
         }
-        // Report in API order (hoist, trolley, gantry).
-        (r0, rm, r1, [eff[2], eff[0], eff[1]])
+        (r0, rm, r1, eff)
     }
 
     fn apply_prescribed(&self, inputs: &Inputs<T>, s: &mut State<T>, comp: &mut SVector<T, 10>) {
@@ -669,7 +665,7 @@ fn outputs<T: Real>(e: &Eval<T>, modes: [Effective; 3]) -> Outputs<T> {
     assemble(e.tension, e.torque, e.speed_rpm, acc, e.wind_force, modes)
 }
 
-/// Outputs from the drive-row order (trolley, gantry, hoist) into the API's fields.
+/// Outputs from the drive rows' state-vector order (trolley, gantry, hoist) into [`Axes`].
 fn assemble<T: Real>(
     tension: T,
     torque: [T; 3],
@@ -680,14 +676,10 @@ fn assemble<T: Real>(
 ) -> Outputs<T> {
     Outputs {
         tension,
-        torque_hoist: torque[2],
-        torque_trolley: torque[0],
-        torque_gantry: torque[1],
-        rpm_hoist: rpm[2],
-        rpm_trolley: rpm[0],
-        rpm_gantry: rpm[1],
+        torque: Axes::from_state_order(torque),
+        rpm: Axes::from_state_order(rpm),
         acc,
         wind_force,
-        modes,
+        modes: Axes::from_state_order(modes),
     }
 }

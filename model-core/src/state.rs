@@ -21,6 +21,13 @@ pub mod idx {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T: Real>(pub SVector<T, 10>);
 
+impl<T: Real> Default for State<T> {
+    /// Every state zero.
+    fn default() -> Self {
+        State(SVector::<T, 10>::from_element(T::ZERO))
+    }
+}
+
 impl<T: Real> State<T> {
     /// Everything still: trolley at `x`, gantry at `y`, rope length `l`, payload hanging.
     pub fn at_rest(x: T, y: T, l: T) -> Self {

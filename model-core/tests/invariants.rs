@@ -232,7 +232,7 @@ fn steady_hoist<T: Real>(tol_rpm: f64) {
     let out = m.evaluate(&inputs).unwrap();
     let load = p.hoist.load_factor() * p.payload.mass() * G;
     let expected = n0 - load / p.hoist.k;
-    let rpm = out.rpm_hoist.to_f64();
+    let rpm = out.rpm.hoist.to_f64();
     println!("hoist steady {rpm:.4} rpm, n0 − load/k = {expected:.4} rpm");
     assert!((rpm - expected).abs() < tol_rpm, "{rpm} vs {expected}");
 }
@@ -261,7 +261,7 @@ fn steady_gantry<T: Real>(tol_rpm: f64) {
     }
     let mut sum = 0.0;
     for _ in 0..20_000 {
-        sum += m.step(&inputs).unwrap().rpm_gantry.to_f64();
+        sum += m.step(&inputs).unwrap().rpm.gantry.to_f64();
     }
     let rpm = sum / 20_000.0;
     let c3 = p.gantry_resistance.coefficient();

@@ -133,7 +133,7 @@ fn braking_locks_below_the_lock_speed() {
     let mut locked_at = None;
     for k in 0..20_000 {
         let o = m.step(&brake).unwrap();
-        if o.modes[1] == model_core::Effective::Locked {
+        if o.modes.trolley == model_core::Effective::Locked {
             locked_at = Some(k);
             break;
         }

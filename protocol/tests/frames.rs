@@ -137,7 +137,7 @@ fn nan_encodes_as_neutral_and_is_reported() {
 
 #[test]
 fn resolutions_meet_the_requirements() {
-    // positions 1 mm, angles 1e-4 rad, speeds 1 mm/s, tension 100 N (issue 3).
+    // positions 1 mm, angles 1e-4 rad, speeds 1 mm/s, tension 100 N.
     let motion = ["TrolleyState", "GantryState", "HoistState", "SwingState", "PayloadPos"];
     let mut checked = 0;
     for m in MESSAGES.iter().filter(|m| motion.contains(&m.name)) {

@@ -15,7 +15,7 @@ mod board {
     use cortex_m_rt::entry;
     use defmt_rtt as _;
     use firmware::io::{Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
-    use firmware::{Config, Controller};
+    use firmware::{Axes, Config, Controller};
     use panic_probe as _;
     use stm32f4xx_hal::{
         adc::{
@@ -45,7 +45,7 @@ mod board {
     }
 
     impl LeverAdc for AdcDma {
-        fn sample(&mut self) -> [u16; 3] {
+        fn sample(&mut self) -> Axes<u16> {
             if let Some(buf) = self.spare.take() {
                 match self.transfer.next_transfer(buf) {
                     Ok((done, _)) => {
@@ -62,7 +62,7 @@ mod board {
             }
             self.transfer.start(|adc| adc.start_conversion());
             FEEDBACK_RAW.store(self.last[3], Ordering::Relaxed);
-            [self.last[0], self.last[1], self.last[2]]
+            Axes::new(self.last[0], self.last[1], self.last[2])
         }
     }
 

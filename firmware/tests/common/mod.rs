@@ -4,13 +4,13 @@
 use core::convert::Infallible;
 use embedded_can::ErrorKind;
 use firmware::io::{Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
-use firmware::{Config, Controller};
+use firmware::{Axes, Config, Controller, Mechanism};
 use protocol::{CanMessage, Frame, HostHeartbeat, InstructorCmd, TxCounter};
 use std::collections::VecDeque;
 
-pub struct Adc(pub [u16; 3]);
+pub struct Adc(pub Axes<u16>);
 impl LeverAdc for Adc {
-    fn sample(&mut self) -> [u16; 3] {
+    fn sample(&mut self) -> Axes<u16> {
         self.0
     }
 }
@@ -124,7 +124,7 @@ impl Board for Emu {
 
 pub fn io(zero: u16) -> Io<Emu> {
     Io {
-        adc: Adc([zero; 3]),
+        adc: Adc(Axes::splat(zero)),
         estop: Pin(true),
         reset: Pin(false),
         key: Pin(true),
@@ -155,7 +155,7 @@ pub struct Rig {
 
 impl Rig {
     pub fn new(cfg: Config) -> Rig {
-        let zero = cfg.levers[0].raw_zero;
+        let zero = cfg.levers.hoist.raw_zero;
         let c = Controller::new(cfg, io(zero)).expect("valid params");
         Rig {
             c,
@@ -169,8 +169,8 @@ impl Rig {
     pub fn default() -> Rig {
         Rig::new(Config::default_crane())
     }
-    /// Lever `axis` (0 hoist, 1 trolley, 2 gantry) at deflection `f` in −1…1.
-    pub fn lever(&mut self, axis: usize, f: f32) {
+    /// Lever `axis` at deflection `f` in −1…1.
+    pub fn lever(&mut self, axis: Mechanism, f: f32) {
         let cal = self.c.config().levers[axis];
         let raw = if f >= 0.0 {
             f32::from(cal.raw_zero) + f * f32::from(cal.raw_max - cal.raw_zero)
@@ -179,7 +179,7 @@ impl Rig {
         };
         self.c.io_mut().adc.0[axis] = raw.round() as u16;
     }
-    pub fn raw(&mut self, axis: usize, raw: u16) {
+    pub fn raw(&mut self, axis: Mechanism, raw: u16) {
         self.c.io_mut().adc.0[axis] = raw;
     }
     pub fn step(&mut self) {

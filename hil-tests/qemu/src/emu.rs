@@ -5,11 +5,11 @@
 use core::convert::Infallible;
 use firmware::io::{Board, CylinderFeedback, Io, LeverAdc, Watchdog};
 use firmware::levers::AxisConfig;
-use firmware::{Config, Controller};
+use firmware::{Axes, Config, Controller};
 
 /// Ticks of the scripted Controller run (the first 10 s of a crane move).
 pub const CONTROLLER_TICKS: u64 = 10_000;
-/// Cortex-M4F instructions a full Controller tick may take, worst case (issue 6's target);
+/// Cortex-M4F instructions a full Controller tick may take, worst case;
 /// the test asserts the mean and the worst tick against it.
 pub const TICK_BUDGET: u32 = 6_000;
 
@@ -68,11 +68,11 @@ pub fn set_tick(t: u64) {
 }
 
 /// Lever ADC following [`script_levers`].
-pub struct Adc(pub [AxisConfig; 3]);
+pub struct Adc(pub Axes<AxisConfig>);
 impl LeverAdc for Adc {
-    fn sample(&mut self) -> [u16; 3] {
-        let p = script_levers(tick());
-        [lever_counts(&self.0[0], p[0]), lever_counts(&self.0[1], p[1]), lever_counts(&self.0[2], p[2])]
+    fn sample(&mut self) -> Axes<u16> {
+        let p = Axes::from_array(script_levers(tick()));
+        self.0.zip(p).map(|(cal, p)| lever_counts(&cal, p))
     }
 }
 
@@ -261,7 +261,7 @@ pub fn controller_values(c: &Controller<Emu>) -> [f32; 12] {
 /// The printed line of the Controller run at a tick (shared by target and host).
 pub struct ControllerLine {
     pub tick: u64,
-    pub mode: firmware::safety::State,
+    pub mode: protocol::CtrlMode,
     pub bits: [u32; 12],
 }
 

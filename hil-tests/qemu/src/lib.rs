@@ -13,7 +13,7 @@ use model_core::{presets, Inputs, Model};
 pub const TICKS: u64 = 10_000;
 /// A state line is printed at every tick that is a multiple of this, tick 0 included.
 pub const PRINT_EVERY: u64 = 100;
-/// Cortex-M4F instructions one f32 RK4 step may take (issue 5; mean and worst case).
+/// Cortex-M4F instructions one f32 RK4 step may take (mean and worst case).
 pub const RK4_STEP_BUDGET: u32 = 2_000;
 
 /// The line the bins print for a state at `tick`: the tick and the ten f32 bit patterns.

@@ -80,7 +80,7 @@ impl Levers {
 pub struct Adc(pub Levers);
 
 impl firmware::io::LeverAdc for Adc {
-    fn sample(&mut self) -> [u16; 3] {
+    fn sample(&mut self) -> firmware::Axes<u16> {
         let mut s = self.0 .0.borrow_mut();
         let mut out = [0u16; 3];
         for (i, o) in out.iter_mut().enumerate() {
@@ -96,7 +96,7 @@ impl firmware::io::LeverAdc for Adc {
             // In range, so truncating v + ½ rounds (and is cheaper than a libm round).
             *o = (v.clamp(0.0, 4095.0) + 0.5) as u16;
         }
-        out
+        firmware::Axes::from_array(out)
     }
 }
 

@@ -62,7 +62,7 @@ pub const TICK_COST_US: u32 = 50;
 /// Builds the board for `cfg` (lever calibration and cylinder limits come from it).
 pub fn board(cfg: &Config, seed: u64) -> (Io<Emu>, Handles) {
     let lim = firmware::Limits::from_params(&cfg.params);
-    let levers = adc::Levers::new(cfg.levers, LEVER_NOISE_COUNTS, seed);
+    let levers = adc::Levers::new(cfg.levers.into_array(), LEVER_NOISE_COUNTS, seed);
     let inputs = pins::CabInputs::default();
     let lamp = pins::Line::new(false);
     let servo = servo::Servo::new(servo::ServoParams::for_limits(&lim.cylinder));

@@ -13,14 +13,11 @@ use model_core::{Inputs, Mode, Model, Params, State};
 
 /// The model inputs of the step the Controller just took, widened to f64.
 pub fn inputs_of(s: &Snapshot) -> Inputs<f64> {
-    let m = |i: usize| {
-        if s.brake_open[i] {
-            Mode::Motor { n0: f64::from(s.n0[i]) }
-        } else {
-            Mode::Braking
-        }
-    };
-    Inputs { hoist: m(0), trolley: m(1), gantry: m(2), wind: [f64::from(s.wind[0]), f64::from(s.wind[1])] }
+    let modes =
+        s.brake_open
+            .zip(s.n0)
+            .map(|(open, n0)| if open { Mode::Motor { n0: f64::from(n0) } } else { Mode::Braking });
+    Inputs::new(modes, [f64::from(s.wind[0]), f64::from(s.wind[1])])
 }
 
 /// Largest differences seen so far.
@@ -98,7 +95,7 @@ impl Shadow {
             }
         }
         let a = self.model.state().to_array();
-        let b = s.model.map(f64::from);
+        let b = s.model.to_array().map(f64::from);
         let d = &mut self.div;
         d.steps += 1;
         for i in [0, 2, 4] {

@@ -427,7 +427,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     let mut sum = CycleSummary::default();
     let mut ready_at: Option<f64> = None;
     let lim = *rig.c.limits();
-    let cal = setup.cfg.levers;
+    let cal = setup.cfg.levers.into_array();
     let max_ticks = (setup.max_time * 1000.0) as u64;
     let debug = std::env::var_os("SITL_DEBUG").is_some();
     // The loop is timed as a whole; only with `time_controller` is the tick timed apart.
@@ -478,9 +478,9 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
                         "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} err {:?}",
                         rig.time(),
                         ex.phase(),
-                        m[0],
-                        m[2],
-                        m[4],
+                        m.x(),
+                        m.y(),
+                        m.l(),
                         s.payload[0],
                         s.payload[1],
                         s.payload[2],
@@ -498,7 +498,8 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
             }
             _ => {}
         }
-        sum.max_swing = sum.max_swing.max((s.model[6] * s.model[6] + s.model[8] * s.model[8]).sqrt());
+        sum.max_swing =
+            sum.max_swing.max((s.model.phi() * s.model.phi() + s.model.theta() * s.model.theta()).sqrt());
         sum.tension_peak = sum.tension_peak.max(s.tension);
         each_tick(&rig);
         let done = match (&setup.levers, &expert) {

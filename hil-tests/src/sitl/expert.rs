@@ -120,7 +120,7 @@ impl Expert {
     /// (lock, unlock) buttons, after looking at the crane every `dt` seconds.
     pub fn decide(&mut self, s: &Snapshot, lim: &Limits, dt: f32) -> ([f32; 3], (bool, bool)) {
         let st = &s.model;
-        let (x, y, l) = (st[0], st[2], st[4]);
+        let (x, y, l) = (st.x(), st.y(), st.l());
         let p = s.payload;
         let v_h = s.hoist_speed_limit.max(0.1);
         let (v_tr, v_ga) = (lim.trolley.v_max, lim.gantry.v_max);
@@ -129,7 +129,7 @@ impl Expert {
         // the swing periods (6–9 s) so the swing is not taken for it; as an angle it scales
         // with the rope length while lowering.
         let a = (dt / 20.0).min(1.0);
-        for (o, d) in self.defl.iter_mut().zip([st[6], st[8]]) {
+        for (o, d) in self.defl.iter_mut().zip([st.phi(), st.theta()]) {
             *o += a * (d - *o);
         }
         self.offset = [l * self.defl[0].sin(), l * self.defl[0].cos() * self.defl[1].sin()];
@@ -167,7 +167,7 @@ impl Expert {
                 v[0] = profile(l - l_travel, v_h * 0.98, 0.35, 1.0);
                 v[1] = travel(e[0], v_tr, chase[0]);
                 v[2] = travel(e[1], v_ga, chase[1]);
-                let still = st[1].abs() < 0.03 && st[3].abs() < 0.03;
+                let still = st.xd().abs() < 0.03 && st.yd().abs() < 0.03;
                 // In gusts the load never settles fully: the longer it has been close, the
                 // more the expert accepts (up to 25 mm and 5 cm of swing, inside the ±30 mm).
                 if dist < 0.3 {
@@ -259,7 +259,7 @@ impl Expert {
         }
         self.phase = Phase::Return;
         let st = &s.model;
-        let (x, y, l) = (st[0], st[2], st[4]);
+        let (x, y, l) = (st.x(), st.y(), st.l());
         let v_h = s.hoist_speed_limit.max(0.1);
         let (v_tr, v_ga) = (lim.trolley.v_max, lim.gantry.v_max);
         let bottom = if s.spreader.locked { self.geo.bottom_loaded } else { self.geo.bottom_empty };
@@ -279,8 +279,8 @@ impl Expert {
         if high
             && e[0].abs() < 0.1
             && e[1].abs() < 0.1
-            && st[1].abs() < 0.02
-            && st[3].abs() < 0.02
+            && st.xd().abs() < 0.02
+            && st.yd().abs() < 0.02
             && swing < 0.1
         {
             self.phase = Phase::Done;

@@ -3,6 +3,7 @@
 
 use firmware::levers::AxisConfig;
 use firmware::{Limits, Snapshot};
+use model_core::State;
 
 /// One target: bring the spreader to rope length `l` above trolley position `x` and set it
 /// down there (no landing contact yet: "set down" = stopped just above it, swing settled).
@@ -80,10 +81,10 @@ pub struct SetDown {
 
 /// Amplitude of the spreader's horizontal oscillation about the trolley [m]:
 /// l·√(φ² + (φ̇/ω)² + θ² + (θ̇/ω)²), ω = √(g/l) (small angles, calm air).
-pub fn swing_amplitude(s: &[f32; 10], g: f32) -> f32 {
-    let l = s[4].max(0.1);
+pub fn swing_amplitude(s: &State<f32>, g: f32) -> f32 {
+    let l = s.l().max(0.1);
     let w = (g / l).sqrt();
-    let (p, pd, t, td) = (s[6], s[7] / w, s[8], s[9] / w);
+    let (p, pd, t, td) = (s.phi(), s.phid() / w, s.theta(), s.thetad() / w);
     l * (p * p + pd * pd + t * t + td * td).sqrt()
 }
 
@@ -159,7 +160,7 @@ impl Operator {
     pub fn decide(&mut self, s: &Snapshot, lim: &Limits, tick: u64) -> [f32; 3] {
         let g = &self.gains;
         let st = &s.model;
-        let (x, l, phi) = (st[0], st[4], st[6]);
+        let (x, l, phi) = (st.x(), st.l(), st.phi());
         let v_tr = lim.trolley.v_max;
         let v_h = s.hoist_speed_limit.max(0.1);
         let w = (lim.g / l.max(1.0)).sqrt();
@@ -188,13 +189,13 @@ impl Operator {
             let x_load = x + l * phi.sin();
             // The swing about the steady deflection.
             let mut about = *st;
-            about[6] -= self.defl;
+            about.0[model_core::state::idx::PHI] -= self.defl;
             let swing = swing_amplitude(&about, lim.g);
             let ok = (x_load - tg.x).abs() < g.pos_tol
                 && (l - tg.l).abs() < g.l_tol
                 && swing < g.swing_tol
-                && st[5].abs() < 0.02
-                && st[1].abs() < 0.05;
+                && st.ld().abs() < 0.02
+                && st.xd().abs() < 0.05;
             self.settled = if ok { self.settled + 1 } else { 0 };
             let timed_out = tick - since > u64::from(g.settle_timeout_ticks);
             if self.settled >= g.settle_ticks || timed_out {
