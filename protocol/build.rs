@@ -1,21 +1,228 @@
 //! Generates the Rust message types from `crane.dbc` (the single source of truth).
 //! The DBC is parsed with `can-dbc`; this file only maps signals to Rust code and
 //! refuses layouts the generated code cannot represent exactly.
+//!
+//! Three stages: [`parse`] checks the DBC and turns it into a [`BusSpec`], [`emit`]
+//! writes the code from that spec, and `main` fails the build with the message of
+//! the first layout it refuses.
 
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
-use can_dbc::{AttributeValue, ByteOrder, Dbc, MessageId, NumericValue, ValueType};
+use can_dbc::{AttributeValue, ByteOrder, Dbc, Message, MessageId, NumericValue, Signal, ValueType};
+
+/// Heads the generated file.
+const HEADER: &str = "// Generated from protocol/crane.dbc by protocol/build.rs. Do not edit:\n\
+                      // change the DBC or build.rs and rebuild.\n";
 
 fn main() {
-    let dbc_path = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("crane.dbc");
+    let dir = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    let dbc_path = PathBuf::from(dir).join("crane.dbc");
     println!("cargo:rerun-if-changed={}", dbc_path.display());
     println!("cargo:rerun-if-changed=build.rs");
     let text = std::fs::read_to_string(&dbc_path).expect("read crane.dbc");
     let dbc = Dbc::try_from(text.as_str()).unwrap_or_else(|e| panic!("crane.dbc: {e:?}"));
-    let code = generate(&dbc).unwrap_or_else(|e| panic!("crane.dbc: {e}"));
-    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("crane_gen.rs");
+    let spec = parse(&dbc).unwrap_or_else(|e| panic!("crane.dbc: {e}"));
+    let mut code = String::from(HEADER);
+    emit(&mut code, &spec).expect("formatting into a String cannot fail");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("crane_gen.rs");
     std::fs::write(out, code).expect("write generated code");
+}
+
+// ---------------------------------------------------------------------------
+// Spec: what the emitter needs, checked.
+
+/// The whole bus as the generated code sees it.
+struct BusSpec {
+    bitrate: i64,
+    messages: Vec<MessageSpec>,
+}
+
+/// One message, its DBC attributes resolved.
+struct MessageSpec {
+    name: String,
+    id: u16,
+    len: u64,
+    period_ms: i64,
+    e2e: bool,
+    from_host: bool,
+    doc: String,
+    signals: Vec<SignalSpec>,
+}
+
+/// One signal and the Rust type that carries it.
+struct SignalSpec {
+    dbc_name: String,
+    field: String,
+    doc: String,
+    start: u64,
+    size: u64,
+    signed: bool,
+    factor: f64,
+    offset: f64,
+    min: f64,
+    max: f64,
+    raw_min: i64,
+    raw_max: i64,
+    unit: String,
+    kind: Kind,
+    values: Vec<(i64, String)>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Float,
+    Bool,
+    Uint(u32), // Rust width
+    Enum,
+}
+
+impl SignalSpec {
+    fn rust_type(&self) -> String {
+        match self.kind {
+            Kind::Float => "f32".into(),
+            Kind::Bool => "bool".into(),
+            Kind::Uint(w) => format!("u{w}"),
+            Kind::Enum => self.dbc_name.clone(),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Parse: DBC → spec. Every error names the message or `message.signal`.
+
+fn parse(dbc: &Dbc) -> Result<BusSpec, String> {
+    let bitrate = dbc
+        .attribute_values_database
+        .iter()
+        .find(|a| a.name == "Baudrate")
+        .and_then(|a| attr_int(Some(&a.value)))
+        .ok_or("database attribute Baudrate missing")?;
+    let messages = dbc.messages.iter().map(|m| parse_message(dbc, m)).collect::<Result<_, _>>()?;
+    Ok(BusSpec { bitrate, messages })
+}
+
+fn parse_message(dbc: &Dbc, m: &Message) -> Result<MessageSpec, String> {
+    let MessageId::Standard(id) = m.id else {
+        return Err(format!("{}: only 11-bit IDs are allowed", m.name));
+    };
+    if id > 0x7FF || m.size > 8 {
+        return Err(format!("{}: id or DLC out of range for classic CAN", m.name));
+    }
+    let period_ms = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
+    if period_ms <= 0 {
+        return Err(format!("{}: GenMsgCycleTime must be > 0 (worst-case period)", m.name));
+    }
+    let e2e = attr_int(dbc.resolved_message_attribute(m.id, "E2EProtected")).unwrap_or(0) == 1;
+    let prefix = first_word(&m.name);
+    let mut signals = Vec::new();
+    let mut used: u64 = 0;
+    for s in &m.signals {
+        signals.push(parse_signal(dbc, m, s, &prefix, &mut used)?);
+    }
+    if signals.len() > 32 {
+        return Err(format!("{}: more than 32 signals", m.name));
+    }
+    if e2e {
+        let ok_crc = signals.iter().any(|s| s.field == "crc" && s.start == 0 && s.size == 8);
+        let ok_ctr = signals.iter().any(|s| s.field == "counter" && s.start == 8 && s.size == 4);
+        if !(ok_crc && ok_ctr) {
+            return Err(format!("{}: E2EProtected needs *Crc at 0|8 and *Counter at 8|4", m.name));
+        }
+    }
+    Ok(MessageSpec {
+        name: m.name.clone(),
+        id,
+        len: m.size,
+        period_ms,
+        e2e,
+        from_host: m.transmitter.as_deref() == Some("HOST"),
+        doc: dbc.message_comment(m.id).unwrap_or("").to_string(),
+        signals,
+    })
+}
+
+/// `used` holds the frame's bits taken by earlier signals.
+fn parse_signal(
+    dbc: &Dbc,
+    m: &Message,
+    s: &Signal,
+    prefix: &str,
+    used: &mut u64,
+) -> Result<SignalSpec, String> {
+    let err = |what: &str| format!("{}.{}: {what}", m.name, s.name);
+    if s.byte_order != ByteOrder::LittleEndian {
+        return Err(err("only little-endian signals"));
+    }
+    if s.size == 0 || s.start_bit + s.size > m.size * 8 || s.size > 32 {
+        return Err(err("signal outside the frame or > 32 bit"));
+    }
+    let bits = ((1u128 << s.size) - 1) as u64;
+    if *used & (bits << s.start_bit) != 0 {
+        return Err(err("overlaps another signal"));
+    }
+    *used |= bits << s.start_bit;
+    let sn = snake(&s.name);
+    let field = sn.strip_prefix(&format!("{prefix}_")).unwrap_or(&sn).to_string();
+    let signed = s.value_type == ValueType::Signed;
+    let values: Vec<(i64, String)> = dbc
+        .value_descriptions_for_signal(m.id, &s.name)
+        .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
+        .unwrap_or_default();
+    let integer = s.factor == 1.0 && s.offset == 0.0 && !signed;
+    let kind = if !values.is_empty() {
+        if !integer || s.size > 8 {
+            return Err(err("enums must be raw u8"));
+        }
+        Kind::Enum
+    } else if integer && s.size == 1 {
+        Kind::Bool
+    } else if integer {
+        Kind::Uint(if s.size <= 8 {
+            8
+        } else if s.size <= 16 {
+            16
+        } else {
+            32
+        })
+    } else {
+        // f32 carries 24 bits exactly; wider raw values would lose steps.
+        if s.size > 24 {
+            return Err(err("scaled signals must be <= 24 bit"));
+        }
+        Kind::Float
+    };
+    let (bit_lo, bit_hi) = if signed {
+        (-(1i64 << (s.size - 1)), (1i64 << (s.size - 1)) - 1)
+    } else {
+        (0, ((1u64 << s.size) - 1) as i64)
+    };
+    let (min, max) = (num(&s.min), num(&s.max));
+    let (raw_min, raw_max) = if min == 0.0 && max == 0.0 {
+        (bit_lo, bit_hi)
+    } else {
+        // The DBC range is the contract; the tolerance absorbs decimal rounding.
+        let lo = ((min - s.offset) / s.factor - 1e-6).ceil() as i64;
+        let hi = ((max - s.offset) / s.factor + 1e-6).floor() as i64;
+        (lo.max(bit_lo), hi.min(bit_hi))
+    };
+    Ok(SignalSpec {
+        dbc_name: s.name.clone(),
+        field,
+        doc: dbc.signal_comment(m.id, &s.name).unwrap_or("").to_string(),
+        start: s.start_bit,
+        size: s.size,
+        signed,
+        factor: s.factor,
+        offset: s.offset,
+        min,
+        max,
+        raw_min,
+        raw_max,
+        unit: s.unit.clone(),
+        kind,
+        values,
+    })
 }
 
 fn num(v: &NumericValue) -> f64 {
@@ -63,41 +270,202 @@ fn first_word(name: &str) -> String {
     snake(name).split('_').next().unwrap_or("").to_string()
 }
 
-#[derive(Clone, Copy, PartialEq)]
-enum Kind {
-    Float,
-    Bool,
-    Uint(u32), // Rust width
-    Enum,
-}
+// ---------------------------------------------------------------------------
+// Emit: spec → Rust. Writing into a String cannot fail; `fmt::Result` only lets `?` carry it.
 
-struct Sig {
-    dbc_name: String,
-    field: String,
-    doc: String,
-    start: u64,
-    size: u64,
-    signed: bool,
-    factor: f64,
-    offset: f64,
-    min: f64,
-    max: f64,
-    raw_min: i64,
-    raw_max: i64,
-    unit: String,
-    kind: Kind,
-    values: Vec<(i64, String)>,
-}
-
-impl Sig {
-    fn rust_type(&self) -> String {
-        match self.kind {
-            Kind::Float => "f32".into(),
-            Kind::Bool => "bool".into(),
-            Kind::Uint(w) => format!("u{w}"),
-            Kind::Enum => self.dbc_name.clone(),
+fn emit(o: &mut String, bus: &BusSpec) -> fmt::Result {
+    writeln!(o, "/// Bus bit rate from the DBC's `Baudrate` attribute.")?;
+    writeln!(o, "pub const BITRATE: u32 = {};", bus.bitrate)?;
+    for m in &bus.messages {
+        for s in m.signals.iter().filter(|s| s.kind == Kind::Enum) {
+            emit_enum(o, s)?;
         }
+        emit_signal_table(o, m)?;
+        emit_struct(o, m)?;
+        emit_impl(o, m)?;
     }
+    emit_msg_enum(o, &bus.messages)?;
+    emit_message_table(o, &bus.messages)
+}
+
+/// An enum from a signal's value table.
+fn emit_enum(o: &mut String, s: &SignalSpec) -> fmt::Result {
+    writeln!(o, "/// Values of signal `{}` (DBC value table).", s.dbc_name)?;
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]")?;
+    writeln!(o, "#[repr(u8)]\npub enum {} {{", s.dbc_name)?;
+    for (i, (v, n)) in s.values.iter().enumerate() {
+        if i == 0 {
+            writeln!(o, "    #[default]")?;
+        }
+        writeln!(o, "    /// DBC value {v} `{n}`.\n    {n} = {v},")?;
+    }
+    writeln!(o, "}}\nimpl {} {{", s.dbc_name)?;
+    writeln!(o, "    /// Maps a raw value; `None` for values the DBC does not define.")?;
+    writeln!(o, "    pub const fn from_raw(raw: u8) -> Option<Self> {{\n        match raw {{")?;
+    for (v, n) in &s.values {
+        writeln!(o, "            {v} => Some(Self::{n}),")?;
+    }
+    writeln!(o, "            _ => None,\n        }}\n    }}")?;
+    writeln!(o, "    /// The DBC's name of this value.")?;
+    writeln!(o, "    pub const fn name(self) -> &'static str {{\n        match self {{")?;
+    for (_, n) in &s.values {
+        writeln!(o, "            Self::{n} => {n:?},")?;
+    }
+    writeln!(o, "        }}\n    }}\n}}")
+}
+
+fn emit_signal_table(o: &mut String, m: &MessageSpec) -> fmt::Result {
+    let up = upper(&m.name);
+    writeln!(o, "/// Signal layouts of `{}`, in DBC order.", m.name)?;
+    writeln!(o, "pub static {up}_SIGNALS: [SignalInfo; {}] = [", m.signals.len())?;
+    for s in &m.signals {
+        writeln!(
+            o,
+            "    SignalInfo {{ name: {:?}, field: {:?}, start: {}, size: {}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, unit: {:?} }},",
+            s.dbc_name, s.field, s.start, s.size, s.signed, lit(s.factor), lit(s.offset), lit(s.min), lit(s.max), s.unit
+        )?;
+    }
+    writeln!(o, "];")
+}
+
+fn emit_struct(o: &mut String, m: &MessageSpec) -> fmt::Result {
+    let name = &m.name;
+    writeln!(o, "/// `{name}` (ID 0x{:03X}, {} bytes, every {} ms).", m.id, m.len, m.period_ms)?;
+    if !m.doc.is_empty() {
+        writeln!(o, "///\n#[doc = {:?}]", m.doc)?;
+    }
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]\npub struct {name} {{")?;
+    for s in &m.signals {
+        let mut d = format!("`{}`", s.dbc_name);
+        if !s.unit.is_empty() {
+            write!(d, " [{}]", s.unit)?;
+        }
+        if s.kind == Kind::Float {
+            write!(d, ", resolution {}, range {}..={}", s.factor, s.min, s.max)?;
+        }
+        if !s.doc.is_empty() {
+            write!(d, ": {}", s.doc)?;
+        }
+        writeln!(o, "    #[doc = {d:?}]\n    pub {}: {},", s.field, s.rust_type())?;
+    }
+    writeln!(o, "}}")
+}
+
+/// `CanMessage`: the DBC constants, encode, decode and the signal visitor.
+fn emit_impl(o: &mut String, m: &MessageSpec) -> fmt::Result {
+    let name = &m.name;
+    let up = upper(name);
+    writeln!(o, "impl CanMessage for {name} {{")?;
+    writeln!(o, "    const NAME: &'static str = {name:?};")?;
+    writeln!(o, "    const ID: u16 = 0x{:03X};", m.id)?;
+    writeln!(o, "    const LEN: u8 = {};", m.len)?;
+    writeln!(o, "    const PERIOD_MS: u32 = {};", m.period_ms)?;
+    writeln!(o, "    const E2E: bool = {};", m.e2e)?;
+    writeln!(o, "    const FROM_HOST: bool = {};", m.from_host)?;
+    writeln!(o, "    const SIGNALS: &'static [SignalInfo] = &{up}_SIGNALS;")?;
+
+    writeln!(o, "    fn encode_checked(&self) -> (Frame, Clamped) {{")?;
+    writeln!(o, "        let mut data = [0u8; 8];\n        let mut clamped = 0u32;")?;
+    for (i, s) in m.signals.iter().enumerate() {
+        let f = &s.field;
+        let raw = match s.kind {
+            Kind::Float => {
+                let zero = ((-s.offset / s.factor).round() as i64).clamp(s.raw_min, s.raw_max);
+                format!(
+                    "let (r, c) = phys_to_raw(self.{f}, {}, {}, {}, {}, {zero});",
+                    lit(s.factor),
+                    lit(s.offset),
+                    s.raw_min,
+                    s.raw_max
+                )
+            }
+            Kind::Bool => format!("let (r, c) = (u32::from(self.{f}), false);"),
+            Kind::Uint(_) => format!("let (r, c) = int_to_raw(u32::from(self.{f}), {});", s.raw_max),
+            Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u32, {});", s.raw_max),
+        };
+        writeln!(o, "        {{\n            {raw}")?;
+        writeln!(o, "            set_bits(&mut data, {}, {}, r);", s.start, s.size)?;
+        writeln!(o, "            if c {{ clamped |= 1 << {i}; }}\n        }}")?;
+    }
+    writeln!(o, "        (Frame {{ id: Self::ID, len: Self::LEN, data }}, Clamped(clamped))\n    }}")?;
+
+    writeln!(o, "    fn decode(frame: &Frame) -> Result<Self, DecodeError> {{")?;
+    writeln!(o, "        let data = check_frame(frame, Self::ID, Self::LEN)?;")?;
+    writeln!(o, "        Ok(Self {{")?;
+    for s in &m.signals {
+        let get = if s.signed {
+            format!("get_signed(data, {}, {})", s.start, s.size)
+        } else {
+            format!("get_bits(data, {}, {})", s.start, s.size)
+        };
+        let expr = match s.kind {
+            Kind::Float if s.signed => format!("raw_to_phys({get}, {}, {})", lit(s.factor), lit(s.offset)),
+            Kind::Float => format!("raw_to_phys({get} as i32, {}, {})", lit(s.factor), lit(s.offset)),
+            Kind::Bool => format!("{get} != 0"),
+            Kind::Uint(w) => format!("{get} as u{w}"),
+            Kind::Enum => format!(
+                "match {}::from_raw({get} as u8) {{ Some(v) => v, None => return Err(DecodeError::InvalidValue {{ id: Self::ID, signal: {:?} }}) }}",
+                s.dbc_name, s.dbc_name
+            ),
+        };
+        writeln!(o, "            {}: {expr},", s.field)?;
+    }
+    writeln!(o, "        }})\n    }}")?;
+
+    writeln!(o, "    fn for_each_signal(&self, mut f: impl FnMut(&'static SignalInfo, SignalValue)) {{")?;
+    for (i, s) in m.signals.iter().enumerate() {
+        let v = match s.kind {
+            Kind::Float => format!("SignalValue::Float(self.{})", s.field),
+            Kind::Bool => format!("SignalValue::Bool(self.{})", s.field),
+            Kind::Uint(_) => format!("SignalValue::Uint(u32::from(self.{}))", s.field),
+            Kind::Enum => {
+                format!("SignalValue::Enum {{ raw: self.{0} as u8, name: self.{0}.name() }}", s.field)
+            }
+        };
+        writeln!(o, "        f(&{up}_SIGNALS[{i}], {v});")?;
+    }
+    writeln!(o, "    }}\n}}")
+}
+
+/// `Msg`, the enum over all messages, and `decode_any`.
+fn emit_msg_enum(o: &mut String, msgs: &[MessageSpec]) -> fmt::Result {
+    writeln!(o, "/// Any message of the DBC.")?;
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq)]\npub enum Msg {{")?;
+    for m in msgs {
+        writeln!(o, "    #[allow(missing_docs)]\n    {0}({0}),", m.name)?;
+    }
+    writeln!(o, "}}\nimpl Msg {{")?;
+    writeln!(o, "    /// Message name as in the DBC.\n    pub fn name(&self) -> &'static str {{\n        match self {{")?;
+    for m in msgs {
+        writeln!(o, "            Self::{0}(_) => {0}::NAME,", m.name)?;
+    }
+    writeln!(o, "        }}\n    }}")?;
+    writeln!(o, "    /// Encodes the contained message (see [`CanMessage::encode_checked`]).\n    pub fn encode_checked(&self) -> (Frame, Clamped) {{\n        match self {{")?;
+    for m in msgs {
+        writeln!(o, "            Self::{}(m) => m.encode_checked(),", m.name)?;
+    }
+    writeln!(o, "        }}\n    }}")?;
+    writeln!(o, "    /// Encodes the contained message.\n    pub fn encode(&self) -> Frame {{\n        self.encode_checked().0\n    }}")?;
+    writeln!(o, "    /// Visits every signal with its DBC layout and value.\n    pub fn for_each_signal(&self, f: impl FnMut(&'static SignalInfo, SignalValue)) {{\n        match self {{")?;
+    for m in msgs {
+        writeln!(o, "            Self::{}(m) => m.for_each_signal(f),", m.name)?;
+    }
+    writeln!(o, "        }}\n    }}\n}}")?;
+    writeln!(o, "/// Decodes any frame of the DBC by its ID.")?;
+    writeln!(o, "pub fn decode_any(frame: &Frame) -> Result<Msg, DecodeError> {{\n    match frame.id {{")?;
+    for m in msgs {
+        writeln!(o, "        {0}::ID => {0}::decode(frame).map(Msg::{0}),", m.name)?;
+    }
+    writeln!(o, "        id => Err(DecodeError::UnknownId(id)),\n    }}\n}}")
+}
+
+fn emit_message_table(o: &mut String, msgs: &[MessageSpec]) -> fmt::Result {
+    writeln!(o, "/// Every message of the DBC, in DBC order.")?;
+    writeln!(o, "pub static MESSAGES: [MessageInfo; {}] = [", msgs.len())?;
+    for m in msgs {
+        writeln!(o, "    {}::INFO,", m.name)?;
+    }
+    writeln!(o, "];")
 }
 
 fn lit(x: f64) -> String {
@@ -107,305 +475,4 @@ fn lit(x: f64) -> String {
     } else {
         format!("{s}.0")
     }
-}
-
-fn generate(dbc: &Dbc) -> Result<String, String> {
-    let mut o = String::new();
-    let bitrate = dbc
-        .attribute_values_database
-        .iter()
-        .find(|a| a.name == "Baudrate")
-        .and_then(|a| attr_int(Some(&a.value)))
-        .ok_or("database attribute Baudrate missing")?;
-    writeln!(o, "/// Bus bit rate from the DBC's `Baudrate` attribute.").unwrap();
-    writeln!(o, "pub const BITRATE: u32 = {bitrate};").unwrap();
-
-    let mut msgs = Vec::new();
-    for m in &dbc.messages {
-        let MessageId::Standard(id) = m.id else {
-            return Err(format!("{}: only 11-bit IDs are allowed", m.name));
-        };
-        if id > 0x7FF || m.size > 8 {
-            return Err(format!("{}: id or DLC out of range for classic CAN", m.name));
-        }
-        let cycle = attr_int(dbc.resolved_message_attribute(m.id, "GenMsgCycleTime")).unwrap_or(0);
-        if cycle <= 0 {
-            return Err(format!("{}: GenMsgCycleTime must be > 0 (worst-case period)", m.name));
-        }
-        let e2e = attr_int(dbc.resolved_message_attribute(m.id, "E2EProtected")).unwrap_or(0) == 1;
-        let prefix = first_word(&m.name);
-        let mut sigs = Vec::new();
-        let mut used: u64 = 0;
-        for s in &m.signals {
-            if s.byte_order != ByteOrder::LittleEndian {
-                return Err(format!("{}.{}: only little-endian signals", m.name, s.name));
-            }
-            if s.size == 0 || s.start_bit + s.size > m.size * 8 || s.size > 32 {
-                return Err(format!("{}.{}: signal outside the frame or > 32 bit", m.name, s.name));
-            }
-            let bits = ((1u128 << s.size) - 1) as u64;
-            if used & (bits << s.start_bit) != 0 {
-                return Err(format!("{}.{}: overlaps another signal", m.name, s.name));
-            }
-            used |= bits << s.start_bit;
-            let sn = snake(&s.name);
-            let field = sn.strip_prefix(&format!("{prefix}_")).unwrap_or(&sn).to_string();
-            let signed = s.value_type == ValueType::Signed;
-            let values: Vec<(i64, String)> = dbc
-                .value_descriptions_for_signal(m.id, &s.name)
-                .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
-                .unwrap_or_default();
-            let integer = s.factor == 1.0 && s.offset == 0.0 && !signed;
-            let kind = if !values.is_empty() {
-                if !integer || s.size > 8 {
-                    return Err(format!("{}.{}: enums must be raw u8", m.name, s.name));
-                }
-                Kind::Enum
-            } else if integer && s.size == 1 {
-                Kind::Bool
-            } else if integer {
-                Kind::Uint(if s.size <= 8 {
-                    8
-                } else if s.size <= 16 {
-                    16
-                } else {
-                    32
-                })
-            } else {
-                // f32 carries 24 bits exactly; wider raw values would lose steps.
-                if s.size > 24 {
-                    return Err(format!("{}.{}: scaled signals must be <= 24 bit", m.name, s.name));
-                }
-                Kind::Float
-            };
-            let (bit_lo, bit_hi) = if signed {
-                (-(1i64 << (s.size - 1)), (1i64 << (s.size - 1)) - 1)
-            } else {
-                (0, ((1u64 << s.size) - 1) as i64)
-            };
-            let (min, max) = (num(&s.min), num(&s.max));
-            let (raw_min, raw_max) = if min == 0.0 && max == 0.0 {
-                (bit_lo, bit_hi)
-            } else {
-                // The DBC range is the contract; the tolerance absorbs decimal rounding.
-                let lo = ((min - s.offset) / s.factor - 1e-6).ceil() as i64;
-                let hi = ((max - s.offset) / s.factor + 1e-6).floor() as i64;
-                (lo.max(bit_lo), hi.min(bit_hi))
-            };
-            let doc = dbc.signal_comment(m.id, &s.name).unwrap_or("").to_string();
-            sigs.push(Sig {
-                dbc_name: s.name.clone(),
-                field,
-                doc,
-                start: s.start_bit,
-                size: s.size,
-                signed,
-                factor: s.factor,
-                offset: s.offset,
-                min,
-                max,
-                raw_min,
-                raw_max,
-                unit: s.unit.clone(),
-                kind,
-                values,
-            });
-        }
-        if sigs.len() > 32 {
-            return Err(format!("{}: more than 32 signals", m.name));
-        }
-        if e2e {
-            let ok_crc = sigs.iter().any(|s| s.field == "crc" && s.start == 0 && s.size == 8);
-            let ok_ctr = sigs.iter().any(|s| s.field == "counter" && s.start == 8 && s.size == 4);
-            if !(ok_crc && ok_ctr) {
-                return Err(format!("{}: E2EProtected needs *Crc at 0|8 and *Counter at 8|4", m.name));
-            }
-        }
-        let from_host = m.transmitter.as_deref() == Some("HOST");
-        let doc = dbc.message_comment(m.id).unwrap_or("").to_string();
-        msgs.push((m, id, cycle, e2e, from_host, sigs, doc));
-    }
-
-    for (m, id, cycle, e2e, from_host, sigs, doc) in &msgs {
-        let name = &m.name;
-        // Enums from value tables.
-        for s in sigs.iter().filter(|s| s.kind == Kind::Enum) {
-            writeln!(o, "/// Values of signal `{}` (DBC value table).", s.dbc_name).unwrap();
-            writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]").unwrap();
-            writeln!(o, "#[repr(u8)]\npub enum {} {{", s.dbc_name).unwrap();
-            for (i, (v, n)) in s.values.iter().enumerate() {
-                if i == 0 {
-                    writeln!(o, "    #[default]").unwrap();
-                }
-                writeln!(o, "    /// DBC value {v} `{n}`.\n    {n} = {v},").unwrap();
-            }
-            writeln!(o, "}}\nimpl {} {{", s.dbc_name).unwrap();
-            writeln!(o, "    /// Maps a raw value; `None` for values the DBC does not define.").unwrap();
-            writeln!(o, "    pub const fn from_raw(raw: u8) -> Option<Self> {{\n        match raw {{")
-                .unwrap();
-            for (v, n) in &s.values {
-                writeln!(o, "            {v} => Some(Self::{n}),").unwrap();
-            }
-            writeln!(o, "            _ => None,\n        }}\n    }}").unwrap();
-            writeln!(o, "    /// The DBC's name of this value.").unwrap();
-            writeln!(o, "    pub const fn name(self) -> &'static str {{\n        match self {{").unwrap();
-            for (_, n) in &s.values {
-                writeln!(o, "            Self::{n} => {n:?},").unwrap();
-            }
-            writeln!(o, "        }}\n    }}\n}}").unwrap();
-        }
-
-        // Signal metadata.
-        let up = upper(name);
-        writeln!(o, "/// Signal layouts of `{name}`, in DBC order.").unwrap();
-        writeln!(o, "pub static {up}_SIGNALS: [SignalInfo; {}] = [", sigs.len()).unwrap();
-        for s in sigs {
-            writeln!(
-                o,
-                "    SignalInfo {{ name: {:?}, field: {:?}, start: {}, size: {}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, unit: {:?} }},",
-                s.dbc_name, s.field, s.start, s.size, s.signed, lit(s.factor), lit(s.offset), lit(s.min), lit(s.max), s.unit
-            )
-            .unwrap();
-        }
-        writeln!(o, "];").unwrap();
-
-        // Struct.
-        writeln!(o, "/// `{name}` (ID 0x{id:03X}, {} bytes, every {cycle} ms).", m.size).unwrap();
-        if !doc.is_empty() {
-            writeln!(o, "///\n#[doc = {doc:?}]").unwrap();
-        }
-        writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]\npub struct {name} {{").unwrap();
-        for s in sigs {
-            let mut d = format!("`{}`", s.dbc_name);
-            if !s.unit.is_empty() {
-                write!(d, " [{}]", s.unit).unwrap();
-            }
-            if s.kind == Kind::Float {
-                write!(d, ", resolution {}, range {}..={}", s.factor, s.min, s.max).unwrap();
-            }
-            if !s.doc.is_empty() {
-                write!(d, ": {}", s.doc).unwrap();
-            }
-            writeln!(o, "    #[doc = {d:?}]\n    pub {}: {},", s.field, s.rust_type()).unwrap();
-        }
-        writeln!(o, "}}").unwrap();
-
-        // Encode / decode.
-        writeln!(o, "impl CanMessage for {name} {{").unwrap();
-        writeln!(o, "    const NAME: &'static str = {name:?};").unwrap();
-        writeln!(o, "    const ID: u16 = 0x{id:03X};").unwrap();
-        writeln!(o, "    const LEN: u8 = {};", m.size).unwrap();
-        writeln!(o, "    const PERIOD_MS: u32 = {cycle};").unwrap();
-        writeln!(o, "    const E2E: bool = {e2e};").unwrap();
-        writeln!(o, "    const FROM_HOST: bool = {from_host};").unwrap();
-        writeln!(o, "    const SIGNALS: &'static [SignalInfo] = &{up}_SIGNALS;").unwrap();
-        writeln!(o, "    fn encode_checked(&self) -> (Frame, Clamped) {{").unwrap();
-        writeln!(o, "        let mut data = [0u8; 8];\n        let mut clamped = 0u32;").unwrap();
-        for (i, s) in sigs.iter().enumerate() {
-            let f = &s.field;
-            let raw = match s.kind {
-                Kind::Float => {
-                    let zero = ((-s.offset / s.factor).round() as i64).clamp(s.raw_min, s.raw_max);
-                    format!(
-                        "let (r, c) = phys_to_raw(self.{f}, {}, {}, {}, {}, {zero});",
-                        lit(s.factor),
-                        lit(s.offset),
-                        s.raw_min,
-                        s.raw_max
-                    )
-                }
-                Kind::Bool => format!("let (r, c) = (u32::from(self.{f}), false);"),
-                Kind::Uint(_) => format!("let (r, c) = int_to_raw(u32::from(self.{f}), {});", s.raw_max),
-                Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u32, {});", s.raw_max),
-            };
-            writeln!(o, "        {{\n            {raw}").unwrap();
-            writeln!(o, "            set_bits(&mut data, {}, {}, r);", s.start, s.size).unwrap();
-            writeln!(o, "            if c {{ clamped |= 1 << {i}; }}\n        }}").unwrap();
-        }
-        writeln!(o, "        (Frame {{ id: Self::ID, len: Self::LEN, data }}, Clamped(clamped))\n    }}")
-            .unwrap();
-        writeln!(o, "    fn decode(frame: &Frame) -> Result<Self, DecodeError> {{").unwrap();
-        writeln!(o, "        let data = check_frame(frame, Self::ID, Self::LEN)?;").unwrap();
-        writeln!(o, "        Ok(Self {{").unwrap();
-        for s in sigs {
-            let get = if s.signed {
-                format!("get_signed(data, {}, {})", s.start, s.size)
-            } else {
-                format!("get_bits(data, {}, {})", s.start, s.size)
-            };
-            let expr = match s.kind {
-                Kind::Float if s.signed => format!(
-                    "raw_to_phys({get}, {}, {})",
-                    lit(s.factor),
-                    lit(s.offset)
-                ),
-                Kind::Float => format!(
-                    "raw_to_phys({get} as i32, {}, {})",
-                    lit(s.factor),
-                    lit(s.offset)
-                ),
-                Kind::Bool => format!("{get} != 0"),
-                Kind::Uint(w) => format!("{get} as u{w}"),
-                Kind::Enum => format!(
-                    "match {}::from_raw({get} as u8) {{ Some(v) => v, None => return Err(DecodeError::InvalidValue {{ id: Self::ID, signal: {:?} }}) }}",
-                    s.dbc_name, s.dbc_name
-                ),
-            };
-            writeln!(o, "            {}: {expr},", s.field).unwrap();
-        }
-        writeln!(o, "        }})\n    }}").unwrap();
-        writeln!(o, "    fn for_each_signal(&self, mut f: impl FnMut(&'static SignalInfo, SignalValue)) {{")
-            .unwrap();
-        for (i, s) in sigs.iter().enumerate() {
-            let v = match s.kind {
-                Kind::Float => format!("SignalValue::Float(self.{})", s.field),
-                Kind::Bool => format!("SignalValue::Bool(self.{})", s.field),
-                Kind::Uint(_) => format!("SignalValue::Uint(u32::from(self.{}))", s.field),
-                Kind::Enum => {
-                    format!("SignalValue::Enum {{ raw: self.{0} as u8, name: self.{0}.name() }}", s.field)
-                }
-            };
-            writeln!(o, "        f(&{up}_SIGNALS[{i}], {v});").unwrap();
-        }
-        writeln!(o, "    }}\n}}").unwrap();
-    }
-
-    // The enum over all messages.
-    writeln!(o, "/// Any message of the DBC.").unwrap();
-    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq)]\npub enum Msg {{").unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "    #[allow(missing_docs)]\n    {0}({0}),", m.name).unwrap();
-    }
-    writeln!(o, "}}\nimpl Msg {{").unwrap();
-    writeln!(o, "    /// Message name as in the DBC.\n    pub fn name(&self) -> &'static str {{\n        match self {{").unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "            Self::{0}(_) => {0}::NAME,", m.name).unwrap();
-    }
-    writeln!(o, "        }}\n    }}").unwrap();
-    writeln!(o, "    /// Encodes the contained message (see [`CanMessage::encode_checked`]).\n    pub fn encode_checked(&self) -> (Frame, Clamped) {{\n        match self {{").unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "            Self::{}(m) => m.encode_checked(),", m.name).unwrap();
-    }
-    writeln!(o, "        }}\n    }}").unwrap();
-    writeln!(o, "    /// Encodes the contained message.\n    pub fn encode(&self) -> Frame {{\n        self.encode_checked().0\n    }}").unwrap();
-    writeln!(o, "    /// Visits every signal with its DBC layout and value.\n    pub fn for_each_signal(&self, f: impl FnMut(&'static SignalInfo, SignalValue)) {{\n        match self {{").unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "            Self::{}(m) => m.for_each_signal(f),", m.name).unwrap();
-    }
-    writeln!(o, "        }}\n    }}\n}}").unwrap();
-    writeln!(o, "/// Decodes any frame of the DBC by its ID.").unwrap();
-    writeln!(o, "pub fn decode_any(frame: &Frame) -> Result<Msg, DecodeError> {{\n    match frame.id {{")
-        .unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "        {0}::ID => {0}::decode(frame).map(Msg::{0}),", m.name).unwrap();
-    }
-    writeln!(o, "        id => Err(DecodeError::UnknownId(id)),\n    }}\n}}").unwrap();
-
-    writeln!(o, "/// Every message of the DBC, in DBC order.").unwrap();
-    writeln!(o, "pub static MESSAGES: [MessageInfo; {}] = [", msgs.len()).unwrap();
-    for (m, ..) in &msgs {
-        writeln!(o, "    {}::INFO,", m.name).unwrap();
-    }
-    writeln!(o, "];").unwrap();
-    Ok(o)
 }
