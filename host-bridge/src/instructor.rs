@@ -26,6 +26,9 @@ pub struct Settings {
     pub counter: u8,
 }
 
+/// Largest accepted state file (a saved one is about 200 bytes).
+pub const MAX_STATE_BYTES: u64 = 64 * 1024;
+
 /// Names of the injectable faults, in bit order.
 pub const FAULT_NAMES: [(&str, u16); 12] = [
     ("lever-hoist-break", inject::LEVER_HOIST_BREAK),
@@ -59,19 +62,38 @@ pub fn parse_faults(names: &[String]) -> Result<u16, String> {
 }
 
 impl Settings {
-    /// Loads the state file; a missing file means defaults, a corrupt one is an error.
+    /// Loads the state file; a missing file means defaults. Anything but a regular file
+    /// of at most [`MAX_STATE_BYTES`] holding the settings as JSON is an error naming
+    /// `file:line:column`.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        match std::fs::read_to_string(path) {
-            Ok(s) => serde_json::from_str(&s).map_err(|e| format!("{}: {e}", path.display())),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
-            Err(e) => Err(format!("{}: {e}", path.display())),
+        let f = match crate::files::open_input(path, "a JSON state file") {
+            Ok(f) => f,
+            Err(_) if !path.exists() && path.symlink_metadata().is_err() => return Ok(Self::default()),
+            Err(e) => return Err(e),
+        };
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut std::io::Read::take(f, MAX_STATE_BYTES + 1), &mut text)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        if text.len() as u64 > MAX_STATE_BYTES {
+            return Err(format!(
+                "{}: longer than {MAX_STATE_BYTES} bytes; expected a JSON state file",
+                path.display()
+            ));
         }
+        serde_json::from_str(&text).map_err(|e| {
+            format!(
+                "{}:{}:{}: {e}; expected the JSON written by `send`",
+                path.display(),
+                e.line(),
+                e.column()
+            )
+        })
     }
 
-    /// Saves the state file.
+    /// Saves the state file (complete or not at all).
     pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
         let s = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+        crate::files::write_atomic(path, s.as_bytes())
     }
 
     /// Checks value ranges before they hit the bus (encode would saturate silently-ish).
@@ -94,6 +116,9 @@ impl Settings {
         range("wind speed [m/s]", self.wind_mean, lo, hi)?;
         let (lo, hi) = sig("gust");
         range("gust intensity", self.gust, lo, hi)?;
+        if !self.wind_dir.is_finite() {
+            return Err(format!("wind direction {} is not finite", self.wind_dir));
+        }
         Ok(())
     }
 
@@ -123,7 +148,7 @@ impl Settings {
         for _ in 0..repeat.max(1) {
             out.push(tx.encode(&msg));
         }
-        self.counter = (self.counter + out.len() as u8) & 0x0F;
+        self.counter = ((usize::from(self.counter) + out.len()) & 0x0F) as u8;
         out
     }
 }
