@@ -4,9 +4,12 @@
 use protocol::*;
 use serde::Serialize;
 
+use crate::range;
+
 /// Magic of the visual datagram.
 pub const MAGIC: [u8; 4] = *b"CRNS";
-/// Layout version of the visual datagram; bump on any change of [`VisualState::to_bytes`].
+/// Layout version of the visual datagram; bump when a field moves or changes meaning (a
+/// reserved field gaining a meaning keeps the version: readers ignore reserved bytes).
 pub const VERSION: u16 = 1;
 /// Size in bytes of a version-1 datagram.
 pub const DATAGRAM_LEN: usize = 112;
@@ -29,6 +32,23 @@ pub mod flags {
     pub const LOCKED: u8 = 1 << 6;
     /// Collision reported.
     pub const COLLISION: u8 = 1 << 7;
+}
+
+/// The frames behind [`VisualState::out_of_range`]: bit i is set while the values taken from
+/// `RANGE_SOURCES[i]` were outside their DBC range (and were clamped to it).
+pub const RANGE_SOURCES: [u16; 8] = [
+    TrolleyState::ID,
+    GantryState::ID,
+    HoistState::ID,
+    SwingState::ID,
+    PayloadPos::ID,
+    CylinderState::ID,
+    LeverEcho::ID,
+    CtrlStatus::ID,
+];
+
+fn is_zero(v: &u16) -> bool {
+    *v == 0
 }
 
 /// What the visual PC receives: one snapshot of the crane per state cycle.
@@ -92,6 +112,10 @@ pub struct VisualState {
     pub mode: u8,
     /// CPU load [%], rounded.
     pub cpu_load: u8,
+    /// Bits per [`RANGE_SOURCES`]: that frame's values were outside their DBC range and are
+    /// clamped to it here. Left out of the JSON object while zero.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub out_of_range: u16,
 }
 
 impl VisualState {
@@ -113,6 +137,7 @@ impl VisualState {
         b[106..108].copy_from_slice(&self.alarms.to_le_bytes());
         b[108] = self.mode;
         b[109] = self.cpu_load;
+        b[110..112].copy_from_slice(&self.out_of_range.to_le_bytes());
         b
     }
 
@@ -164,6 +189,7 @@ impl VisualState {
             alarms: u16::from_le_bytes([b[106], b[107]]),
             mode: b[108],
             cpu_load: b[109],
+            out_of_range: u16::from_le_bytes([b[110], b[111]]),
         })
     }
 
@@ -211,6 +237,8 @@ pub struct Stats {
     pub wrong_length: u64,
     /// Values the DBC does not define.
     pub invalid_value: u64,
+    /// Decoded values outside their DBC range (the frame is used, the value clamped).
+    pub out_of_range: u64,
     /// Host → cab frames from another sender with a bad CRC.
     pub bad_crc: u64,
     /// Host → cab frames with repeated or skipped counters.
@@ -292,7 +320,9 @@ impl Mirror {
     }
 
     /// Feeds one frame received at `time`. Returns the decoded message (or why it was not
-    /// used) and a snapshot when one is complete (or superseded by a newer cycle).
+    /// used) and a snapshot when one is complete (or superseded by a newer cycle). The
+    /// message is as decoded; its values outside their DBC range (see [`crate::range`]) are
+    /// counted and go into the snapshot clamped, with the frame's [`RANGE_SOURCES`] bit set.
     pub fn on_frame(&mut self, time: f64, frame: &Frame) -> (Result<Msg, FrameIssue>, Option<VisualState>) {
         self.stats.frames += 1;
         // Protected host frames are checked before decoding: a corrupted payload may hold
@@ -337,7 +367,16 @@ impl Mirror {
             }
         }
         self.state.time = time;
-        self.apply(&msg);
+        let bad = range::violations(&msg).len();
+        self.stats.out_of_range += bad as u64;
+        if let Some(i) = RANGE_SOURCES.iter().position(|&id| id == frame.id) {
+            if bad > 0 {
+                self.state.out_of_range |= 1 << i;
+            } else {
+                self.state.out_of_range &= !(1 << i);
+            }
+        }
+        self.apply(&if bad > 0 { range::clamp(&msg) } else { msg });
         if self.seen == (1 << CYCLE_FRAMES.len()) - 1 {
             out = Some(self.emit(true));
         }
@@ -542,5 +581,40 @@ mod tests {
         hb.data[0] ^= 0xFF;
         assert!(matches!(m.on_frame(0.0, &hb).0, Err(FrameIssue::E2e(0x010, RxError::BadCrc))));
         assert_eq!((m.stats.unknown_id, m.stats.wrong_length, m.stats.bad_crc), (1, 1, 1));
+    }
+
+    #[test]
+    fn out_of_range_values_reach_the_visual_pc_clamped_and_flagged() {
+        let mut m = Mirror::new();
+        let mut frames = cycle_frames(0, 0.0);
+        let lever = frames.len() - 1;
+        frames[lever].data[0] = 0xF8; // LeverEcho.hoist raw 2040 = 2.04, DBC range -1..1
+        frames[lever].data[1] = (frames[lever].data[1] & 0xF0) | 0x07;
+        let mut snaps = Vec::new();
+        for f in &frames {
+            let (r, s) = m.on_frame(0.0, f);
+            if f.id == LeverEcho::ID {
+                let Ok(Msg::LeverEcho(wire)) = r else { panic!("{r:?}") };
+                assert!((wire.hoist - 2.04).abs() < 1e-3, "the caller sees the value as decoded");
+            }
+            snaps.extend(s);
+        }
+        let s = snaps[0];
+        assert_eq!(s.lever_hoist, 1.0, "clamped to the top of the DBC range");
+        assert_eq!(s.out_of_range, 1 << 6, "LeverEcho is RANGE_SOURCES[6]");
+        assert_eq!(RANGE_SOURCES[6], LeverEcho::ID);
+        assert_eq!(m.stats.out_of_range, 1);
+        assert_eq!(&s.to_bytes()[110..112], &[0x40, 0]);
+        assert_eq!(VisualState::from_bytes(&s.to_bytes()).unwrap().out_of_range, 1 << 6);
+        assert!(s.to_json().contains("\"out_of_range\":64"), "{}", s.to_json());
+
+        // The next good LeverEcho clears the bit; a good snapshot's JSON has no such field.
+        let mut snaps = Vec::new();
+        for f in cycle_frames(1, 0.01) {
+            snaps.extend(m.on_frame(0.01, &f).1);
+        }
+        assert_eq!(snaps[0].out_of_range, 0);
+        assert!(!snaps[0].to_json().contains("out_of_range"));
+        assert_eq!(&snaps[0].to_bytes()[110..112], &[0, 0]);
     }
 }
