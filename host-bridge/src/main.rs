@@ -1,5 +1,6 @@
 //! `host-bridge`: SocketCAN ↔ visual PC, recording, replay, instructor commands, plots.
 
+use std::collections::HashSet;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
 use std::net::UdpSocket;
@@ -11,8 +12,9 @@ use clap::{Parser, Subcommand};
 use host_bridge::bridge::{cycle_frames, Mirror, VisualState};
 use host_bridge::can::Can;
 use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
+use host_bridge::files::{open_input, Output};
 use host_bridge::instructor::{parse_faults, Settings};
-use host_bridge::{plot, scores, table};
+use host_bridge::{plot, range, scores, table};
 use protocol::{CanMessage, HostHeartbeat, HostState, Msg, TxCounter};
 
 #[derive(Parser)]
@@ -38,20 +40,29 @@ enum Cmd {
         /// Send JSON lines instead of the binary datagram.
         #[arg(long)]
         json: bool,
-        /// Stop after this many seconds (default: run until killed).
-        #[arg(long)]
+        /// Stop after this many seconds, > 0 (default: run until killed).
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
     },
     /// Play a recording to the visual PC with its original timing.
+    ///
+    /// A log with malformed lines or bad timestamps (decreasing, relative mixed with epoch)
+    /// is refused before anything is sent. Frames that do not decode and values outside the
+    /// DBC range are reported as FILE:LINE:COLUMN on stderr (exit status 2); out-of-range
+    /// values reach the visual PC clamped, with their `out_of_range` bit set.
     Replay {
         /// candump -L log file.
         file: PathBuf,
         /// Visual PC address.
         #[arg(long)]
         visual: String,
-        /// Time scale: 2 = twice as fast; 0 = as fast as possible.
-        #[arg(long, default_value_t = 1.0)]
+        /// Time scale, 0.01 to 1000: 2 = twice as fast; 0 = as fast as possible.
+        #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = parse_speed)]
         speed: f64,
+        /// A pause between two frames longer than this (in log seconds, up to 86400) is
+        /// reported and skipped, not waited for.
+        #[arg(long, default_value_t = 10.0, allow_hyphen_values = true, value_parser = parse_max_gap)]
+        max_gap: f64,
         /// Send JSON lines instead of the binary datagram.
         #[arg(long)]
         json: bool,
@@ -65,8 +76,8 @@ enum Cmd {
         /// Settings and counter state file.
         #[arg(long, default_value = "/tmp/host-bridge-instructor.json")]
         state: PathBuf,
-        /// Frames to send (100 ms apart), so one lost frame does not lose the command.
-        #[arg(long, default_value_t = 3)]
+        /// Frames to send (100 ms apart, 1 to 100), so one lost frame does not lose the command.
+        #[arg(long, default_value_t = 3, value_parser = parse_repeat)]
         repeat: usize,
     },
     /// Print a readable table of a recording.
@@ -89,10 +100,13 @@ enum Cmd {
         file: PathBuf,
     },
     /// Plot swing angles and rates, rope tension and cylinder stroke from a recording.
+    ///
+    /// A log with malformed lines or bad timestamps is refused (nothing written); frames that
+    /// do not decode are reported as FILE:LINE:COLUMN on stderr (exit status 2).
     Plot {
         /// candump -L log file.
         file: PathBuf,
-        /// Output PNG.
+        /// Output PNG (written complete or not at all; not the input).
         #[arg(long, default_value = "swing.png")]
         out: PathBuf,
     },
@@ -100,8 +114,8 @@ enum Cmd {
     DemoLog {
         /// Output candump -L log.
         out: PathBuf,
-        /// Length in seconds.
-        #[arg(long, default_value_t = 20.0)]
+        /// Length in seconds, > 0 and at most 3600.
+        #[arg(long, default_value_t = 20.0, allow_hyphen_values = true, value_parser = parse_seconds)]
         seconds: f64,
     },
 }
@@ -109,14 +123,17 @@ enum Cmd {
 #[derive(Subcommand)]
 enum SendCmd {
     /// Mean wind speed and direction.
+    #[command(allow_negative_numbers = true)]
     Wind {
         /// Mean wind speed [m/s].
         speed: f32,
-        /// Direction the wind blows towards [deg], counter-clockwise from the trolley axis.
-        #[arg(default_value_t = 0.0)]
+        /// Direction the wind blows towards [deg], counter-clockwise from the trolley axis,
+        /// -360 to 360.
+        #[arg(default_value_t = 0.0, value_parser = parse_dir)]
         dir_deg: f32,
     },
     /// Gust intensity (sigma / mean, 0..1).
+    #[command(allow_negative_numbers = true)]
     Gusts {
         /// Intensity.
         intensity: f32,
@@ -136,6 +153,7 @@ enum SendCmd {
         names: Vec<String>,
     },
     /// Select a scenario.
+    #[command(allow_negative_numbers = true)]
     Scenario {
         /// Scenario number.
         number: u8,
@@ -144,13 +162,108 @@ enum SendCmd {
     Show,
 }
 
+/// Largest `--speed`.
+const MAX_SPEED: f64 = 1000.0;
+/// Smallest `--speed` other than 0.
+const MIN_SPEED: f64 = 0.01;
+/// Largest `--max-gap` [s] (a day).
+const MAX_GAP: f64 = 86_400.0;
+/// Largest `demo-log --seconds`.
+const MAX_DEMO_SECONDS: f64 = 3600.0;
+/// Problems printed by `replay` and `plot` before they only count (`decode` lists all).
+const MAX_SHOWN: usize = 20;
+
+fn number(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{s} is not finite"))
+    }
+}
+
+fn parse_speed(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v == 0.0 || (MIN_SPEED..=MAX_SPEED).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("expected 0 (as fast as possible) or {MIN_SPEED} to {MAX_SPEED}"))
+    }
+}
+
+fn parse_max_gap(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v > 0.0 && v <= MAX_GAP {
+        Ok(v)
+    } else {
+        Err(format!("expected seconds > 0 and at most {MAX_GAP}"))
+    }
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v > 0.0 && v <= MAX_DEMO_SECONDS {
+        Ok(v)
+    } else {
+        Err(format!("expected seconds > 0 and at most {MAX_DEMO_SECONDS}"))
+    }
+}
+
+fn parse_duration(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err("expected seconds > 0".into())
+    }
+}
+
+fn parse_repeat(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n @ 1..=100) => Ok(n),
+        _ => Err("expected a whole number from 1 to 100".into()),
+    }
+}
+
+fn parse_dir(s: &str) -> Result<f32, String> {
+    let v = number(s)?;
+    if (-360.0..=360.0).contains(&v) {
+        Ok(v as f32)
+    } else {
+        Err("expected degrees from -360 to 360".into())
+    }
+}
+
+/// Why a command failed: bad input (exit status 2) or the system (exit status 1).
+enum Fail {
+    Input(String),
+    System(String),
+}
+
+impl From<String> for Fail {
+    fn from(s: String) -> Self {
+        Self::System(s)
+    }
+}
+
+/// Marks an error as caused by the input.
+trait Bad<T> {
+    fn bad(self) -> Result<T, Fail>;
+}
+
+impl<T> Bad<T> for Result<T, String> {
+    fn bad(self) -> Result<T, Fail> {
+        self.map_err(Fail::Input)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Run { can, visual, record, json, duration } => {
             run(&can, &visual, record.as_deref(), json, duration)
         }
-        Cmd::Replay { file, visual, speed, json } => replay(&file, &visual, speed, json),
+        Cmd::Replay { file, visual, speed, max_gap, json } => replay(&file, &visual, speed, max_gap, json),
         Cmd::Send { iface, what, state, repeat } => send(&iface, what, &state, repeat),
         Cmd::Decode { file } => decode(&file),
         Cmd::Scores { file } => scores_cmd(&file),
@@ -159,25 +272,72 @@ fn main() -> ExitCode {
     };
     match r {
         Ok(code) => code,
-        Err(e) => {
+        Err(Fail::Input(e)) => {
+            eprintln!("host-bridge: {e}");
+            ExitCode::from(2)
+        }
+        Err(Fail::System(e)) => {
             eprintln!("host-bridge: {e}");
             ExitCode::FAILURE
         }
     }
 }
 
-/// Entries with line numbers, and the malformed lines.
+/// Entries with line numbers, and the problems of the bad lines.
 type Loaded = (Vec<(usize, LogEntry)>, Vec<LineError>);
 
-fn load_log(file: &Path) -> Result<Loaded, String> {
-    let f = File::open(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let (numbered, errors) = read_log(BufReader::new(f));
-    Ok((numbered, errors))
+fn load_log(file: &Path) -> Result<Loaded, Fail> {
+    let f = open_input(file, "a candump -L log file").bad()?;
+    Ok(read_log(BufReader::new(f)))
 }
 
-fn udp(visual: &str) -> Result<UdpSocket, String> {
+/// Prints problems as `FILE:LINE:COLUMN: what`, the first `limit` of them, then how many
+/// more there were.
+struct Report<'a> {
+    file: &'a Path,
+    limit: usize,
+    total: usize,
+}
+
+impl<'a> Report<'a> {
+    fn new(file: &'a Path, limit: usize) -> Self {
+        Self { file, limit, total: 0 }
+    }
+
+    fn add(&mut self, e: &LineError) {
+        if self.total < self.limit {
+            eprintln!("{}:{}:{}: {}", self.file.display(), e.line, e.col, e.msg);
+        }
+        self.total += 1;
+    }
+
+    fn finish(&self) {
+        if self.total > self.limit {
+            eprintln!(
+                "{}: {} more problems not shown (`host-bridge decode` lists all)",
+                self.file.display(),
+                self.total - self.limit
+            );
+        }
+    }
+}
+
+/// Refuses a log with malformed lines or bad timestamps: its timing cannot be trusted.
+fn refuse_bad_lines(file: &Path, errs: &[LineError], what: &str) -> Result<(), Fail> {
+    if errs.is_empty() {
+        return Ok(());
+    }
+    let mut r = Report::new(file, MAX_SHOWN);
+    errs.iter().for_each(|e| r.add(e));
+    r.finish();
+    Err(Fail::Input(format!("{}: {} bad lines; {what}", file.display(), errs.len())))
+}
+
+fn udp(visual: &str) -> Result<UdpSocket, Fail> {
     let sock = UdpSocket::bind("0.0.0.0:0").map_err(|e| format!("UDP bind: {e}"))?;
-    sock.connect(visual).map_err(|e| format!("visual address {visual:?}: {e}"))?;
+    sock.connect(visual)
+        .map_err(|e| format!("--visual {visual:?}: {e}; expected an address like 127.0.0.1:5005"))
+        .bad()?;
     Ok(sock)
 }
 
@@ -192,11 +352,19 @@ fn run(
     record: Option<&Path>,
     json: bool,
     duration: Option<f64>,
-) -> Result<ExitCode, String> {
-    let can = Can::open(iface)?;
+) -> Result<ExitCode, Fail> {
+    let can = Can::open(iface).bad()?;
     let out = udp(visual)?;
+    // Written as it goes (flushed every heartbeat), so a killed bridge keeps its recording.
     let mut rec = match record {
-        Some(p) => Some(BufWriter::new(File::create(p).map_err(|e| format!("{}: {e}", p.display()))?)),
+        Some(p) => {
+            if let Ok(m) = std::fs::metadata(p) {
+                if !m.is_file() {
+                    return Err(Fail::Input(format!("--record {}: not a regular file", p.display())));
+                }
+            }
+            Some(BufWriter::new(File::create(p).map_err(|e| format!("--record {}: {e}", p.display())).bad()?))
+        }
         None => None,
     };
     let epoch =
@@ -210,6 +378,8 @@ fn run(
     let mut next_report = Instant::now() + Duration::from_secs(5);
     let mut other_bad = 0u64;
     let mut moves: Vec<scores::MoveRow> = Vec::new();
+    // Each out-of-range signal is named once; the stats line counts them all.
+    let mut range_named: HashSet<(&'static str, &'static str)> = HashSet::new();
     eprintln!("host-bridge: bridging {iface} -> {visual} ({})", if json { "JSON" } else { "binary v1" });
     loop {
         if duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
@@ -241,11 +411,20 @@ fn run(
                 let (r, snap) = mirror.on_frame(t, &f);
                 match r {
                     Err(issue) => eprintln!("host-bridge: {iface}: {issue}"),
-                    Ok(Msg::MoveScore(score)) => {
-                        moves.push(scores::MoveRow { line: 0, time: t, score });
-                        print_move(&moves);
+                    Ok(msg) => {
+                        for (info, v) in range::violations(&msg) {
+                            if range_named.insert((msg.name(), info.field)) {
+                                eprintln!(
+                                    "host-bridge: {iface}: {} (clamped for the visual PC; further ones counted in stats)",
+                                    range::describe(&msg, info, v)
+                                );
+                            }
+                        }
+                        if let Msg::MoveScore(score) = msg {
+                            moves.push(scores::MoveRow { line: 0, time: t, score });
+                            print_move(&moves);
+                        }
                     }
-                    Ok(_) => {}
                 }
                 if let Some(s) = snap {
                     send_visual(&out, &s, json);
@@ -280,44 +459,58 @@ fn print_move(moves: &[scores::MoveRow]) {
     let _ = out.flush();
 }
 
-fn replay(file: &Path, visual: &str, speed: f64, json: bool) -> Result<ExitCode, String> {
-    if !(speed >= 0.0 && speed.is_finite()) {
-        return Err(format!("--speed {speed} must be >= 0"));
-    }
+fn replay(file: &Path, visual: &str, speed: f64, max_gap: f64, json: bool) -> Result<ExitCode, Fail> {
     let (entries, errs) = load_log(file)?;
-    for e in &errs {
-        eprintln!("{}:{}: {}", file.display(), e.line, e.msg);
-    }
+    refuse_bad_lines(file, &errs, "nothing sent")?;
     let out = udp(visual)?;
     let mut mirror = Mirror::new();
+    let mut problems = Report::new(file, MAX_SHOWN);
     let start = Instant::now();
     let t0 = entries.first().map_or(0.0, |e| e.1.time);
+    // Log time left out of the schedule: the pauses longer than --max-gap.
+    let mut skipped = 0.0;
+    let mut prev: Option<(usize, f64)> = None;
     for (line, e) in &entries {
+        if let Some((pl, pt)) = prev {
+            let gap = e.time - pt;
+            if gap > max_gap {
+                eprintln!(
+                    "{}:{line}:1: gap of {gap:.3} s after line {pl} is longer than --max-gap {max_gap} s; skipped",
+                    file.display()
+                );
+                skipped += gap;
+            }
+        }
+        prev = Some((*line, e.time));
         if speed > 0.0 {
-            let due = Duration::from_secs_f64(((e.time - t0) / speed).max(0.0));
+            // The log was checked (finite, non-decreasing, below MAX_TIME) and speed is
+            // bounded, so this is a finite number of seconds; a rounding error below zero is 0.
+            let secs = ((e.time - t0 - skipped) / speed).max(0.0);
+            let due = Duration::try_from_secs_f64(secs)
+                .map_err(|err| format!("{}:{line}: schedule time {secs} s: {err}", file.display()))?;
             if let Some(w) = due.checked_sub(start.elapsed()) {
                 std::thread::sleep(w);
             }
         }
         let (r, snap) = mirror.on_frame(e.time, &e.frame);
-        if let Err(issue) = r {
-            eprintln!("{}:{line}: {issue}", file.display());
-        }
+        table::frame_problems(*line, e, &r).iter().for_each(|p| problems.add(p));
         if let Some(s) = snap {
             send_visual(&out, &s, json);
         }
     }
+    problems.finish();
     eprintln!(
-        "replay: {} datagrams; stats {:?}; {} malformed lines",
+        "replay: {} datagrams; stats {:?}; {} problems{}",
         mirror.stats.datagrams,
         mirror.stats,
-        errs.len()
+        problems.total,
+        if skipped > 0.0 { format!("; {skipped:.3} s of gaps skipped") } else { String::new() }
     );
-    Ok(if errs.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if problems.total == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
-fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitCode, String> {
-    let mut s = Settings::load(state)?;
+fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitCode, Fail> {
+    let mut s = Settings::load(state).bad()?;
     let mut reset = false;
     match what {
         SendCmd::Wind { speed, dir_deg } => {
@@ -327,12 +520,12 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
         SendCmd::Gusts { intensity } => s.gust = intensity,
         SendCmd::Reset => reset = true,
         SendCmd::Freeze { state } => s.freeze = state == "on",
-        SendCmd::Fault { names } => s.faults = parse_faults(&names)?,
+        SendCmd::Fault { names } => s.faults = parse_faults(&names).bad()?,
         SendCmd::Scenario { number } => s.scenario = number,
         SendCmd::Show => {}
     }
-    s.validate()?;
-    let can = Can::open(iface)?;
+    s.validate().bad()?;
+    let can = Can::open(iface).bad()?;
     let frames = s.frames(reset, repeat);
     for (i, f) in frames.iter().enumerate() {
         if i > 0 {
@@ -345,57 +538,78 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
     Ok(ExitCode::SUCCESS)
 }
 
-fn decode(file: &Path) -> Result<ExitCode, String> {
+fn decode(file: &Path) -> Result<ExitCode, Fail> {
     let (entries, errs) = load_log(file)?;
     let d = table::decode_log(&entries, &errs);
     // A closed pipe (e.g. `| head`) ends the output; it is not an error worth a panic.
     let _ = std::io::stdout().lock().write_all(d.table.as_bytes());
-    for p in &d.problems {
-        eprintln!("{}:{}", file.display(), p.trim_start_matches("line "));
-    }
+    let mut r = Report::new(file, usize::MAX);
+    d.problems.iter().for_each(|p| r.add(p));
     Ok(if d.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
-fn scores_cmd(file: &Path) -> Result<ExitCode, String> {
+fn scores_cmd(file: &Path) -> Result<ExitCode, Fail> {
     let (entries, errs) = load_log(file)?;
     let s = scores::collect(&entries, &errs);
     let _ = std::io::stdout().lock().write_all(scores::table(&s.rows).as_bytes());
-    for (line, what) in &s.problems {
-        eprintln!("{}:{line}: {what}", file.display());
-    }
+    let mut r = Report::new(file, usize::MAX);
+    s.problems.iter().for_each(|p| r.add(p));
     if s.rows.is_empty() {
         eprintln!("{}: no MoveScore frames", file.display());
     }
     Ok(if s.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
-fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, String> {
+fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
     let (entries, errs) = load_log(file)?;
-    for e in &errs {
-        eprintln!("{}:{}: {}", file.display(), e.line, e.msg);
+    refuse_bad_lines(file, &errs, "nothing plotted")?;
+    let target = Output::new(out, &[file]).map_err(|e| format!("--out {e}")).bad()?;
+    let mut mirror = Mirror::new();
+    let mut problems = Report::new(file, MAX_SHOWN);
+    for (line, e) in &entries {
+        let (r, _) = mirror.on_frame(e.time, &e.frame);
+        table::frame_problems(*line, e, &r).iter().for_each(|p| problems.add(p));
     }
+    problems.finish();
     let e: Vec<LogEntry> = entries.into_iter().map(|x| x.1).collect();
     let s = plot::series(&e);
     if s.phi.is_empty() && s.tension.is_empty() && s.cyl_cmd.is_empty() {
-        return Err(format!("{}: no SwingState, HoistState or CylinderState frames to plot", file.display()));
+        return Err(Fail::Input(format!(
+            "{}: no SwingState, HoistState or CylinderState frames to plot",
+            file.display()
+        )));
     }
-    plot::plot(&s, out)?;
+    plot::plot(&s, target.path())?;
+    target.commit()?;
     eprintln!("plot: wrote {} ({} swing samples)", out.display(), s.phi.len());
-    Ok(if errs.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    if problems.total > 0 {
+        eprintln!(
+            "plot: {} problems in {} (frames that do not decode are not plotted)",
+            problems.total,
+            file.display()
+        );
+    }
+    Ok(if problems.total == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
-fn demo_log(out: &Path, seconds: f64) -> Result<ExitCode, String> {
-    let mut w = BufWriter::new(File::create(out).map_err(|e| format!("{}: {e}", out.display()))?);
+fn demo_log(out: &Path, seconds: f64) -> Result<ExitCode, Fail> {
+    let target = Output::new(out, &[]).bad()?;
+    let file =
+        File::options().write(true).open(target.path()).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut w = BufWriter::new(file);
     let period = f64::from(protocol::SwingState::PERIOD_MS) / 1000.0;
-    let n = (seconds / period).max(0.0) as u32;
+    // seconds is at most MAX_DEMO_SECONDS: a bounded number of cycles.
+    let n = (seconds / period) as u32;
     for k in 0..n {
         let t = f64::from(k) * period;
         for (i, f) in cycle_frames(k as u8, t as f32).iter().enumerate() {
             // Frames of one cycle 120 µs apart, as on a 500 kbit/s bus.
             writeln!(w, "{}", format_line(1000.0 + t + i as f64 * 0.00012, "can0", f))
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| format!("{}: {e}", out.display()))?;
         }
     }
-    w.flush().map_err(|e| e.to_string())?;
+    w.flush().map_err(|e| format!("{}: {e}", out.display()))?;
+    drop(w);
+    target.commit()?;
     Ok(ExitCode::SUCCESS)
 }

@@ -10,7 +10,7 @@
 
 use std::fmt::Write as _;
 
-use protocol::{CanMessage, MoveKind, MoveScore};
+use protocol::{CanMessage, DecodeError, MoveKind, MoveScore};
 
 use crate::candump::{LineError, LogEntry};
 
@@ -217,14 +217,14 @@ pub fn table(rows: &[MoveRow]) -> String {
 pub struct Scores {
     /// Decoded `MoveScore` frames in log order.
     pub rows: Vec<MoveRow>,
-    /// Malformed lines and `MoveScore` frames that did not decode, as `(line, what)`, by line.
-    pub problems: Vec<(usize, String)>,
+    /// Malformed lines, bad timestamps and `MoveScore` frames that did not decode, by line.
+    pub problems: Vec<LineError>,
 }
 
 /// Collects the `MoveScore` frames of a parsed log. Other frames are skipped (`decode`
 /// checks those); malformed lines and undecodable `MoveScore` frames are problems.
 pub fn collect(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> Scores {
-    let mut problems: Vec<(usize, String)> = parse_errors.iter().map(|e| (e.line, e.msg.clone())).collect();
+    let mut problems = parse_errors.to_vec();
     let mut rows = Vec::new();
     for (line, e) in entries {
         if e.frame.id != MoveScore::ID {
@@ -232,10 +232,14 @@ pub fn collect(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> Sco
         }
         match MoveScore::decode(&e.frame) {
             Ok(score) => rows.push(MoveRow { line: *line, time: e.time, score }),
-            Err(err) => problems.push((*line, format!("MoveScore: {err}"))),
+            Err(err) => {
+                let col =
+                    if matches!(err, DecodeError::WrongLength { .. }) { e.data_col() } else { e.frame_col };
+                problems.push(LineError { line: *line, col, msg: format!("MoveScore: {err}") })
+            }
         }
     }
-    problems.sort_by_key(|p| p.0);
+    problems.sort_by_key(|p| p.line);
     Scores { rows, problems }
 }
 

@@ -2,10 +2,30 @@
 
 use std::fmt::Write as _;
 
-use protocol::SignalValue;
+use protocol::{DecodeError, Msg, SignalValue};
 
-use crate::bridge::Mirror;
+use crate::bridge::{FrameIssue, Mirror};
 use crate::candump::{LineError, LogEntry};
+use crate::range;
+
+/// Marks a value outside its DBC range in the table.
+pub const RANGE_MARK: &str = "!range";
+
+/// The problems of one frame as the mirror saw it: why it was not used, or each value
+/// outside its DBC range. The column is the frame's ID for ID problems, else its data.
+pub fn frame_problems(line: usize, e: &LogEntry, r: &Result<Msg, FrameIssue>) -> Vec<LineError> {
+    let at = |col: usize, msg: String| LineError { line, col, msg };
+    match r {
+        Ok(msg) => range::violations(msg)
+            .into_iter()
+            .map(|(i, v)| at(e.data_col(), range::describe(msg, i, v)))
+            .collect(),
+        Err(issue @ FrameIssue::Decode(DecodeError::UnknownId(_) | DecodeError::WrongId { .. })) => {
+            vec![at(e.frame_col, issue.to_string())]
+        }
+        Err(issue) => vec![at(e.data_col(), issue.to_string())],
+    }
+}
 
 /// Formats one signal value with its unit.
 pub fn fmt_value(v: SignalValue, unit: &str) -> String {
@@ -26,8 +46,9 @@ pub fn fmt_value(v: SignalValue, unit: &str) -> String {
 pub struct Decoded {
     /// Table, one row per frame.
     pub table: String,
-    /// Problems: malformed lines and frames that did not decode, as `line N: …`.
-    pub problems: Vec<String>,
+    /// Problems, by line: malformed lines, bad timestamps, frames that did not decode and
+    /// values outside their DBC range.
+    pub problems: Vec<LineError>,
     /// Counters of the mirror that saw every frame.
     pub mirror: Mirror,
 }
@@ -35,16 +56,18 @@ pub struct Decoded {
 /// Decodes parsed entries (with their line numbers) plus the parse errors of the bad lines.
 pub fn decode_log(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> Decoded {
     let mut table = String::new();
-    let mut problems: Vec<(usize, String)> = parse_errors.iter().map(|e| (e.line, e.msg.clone())).collect();
+    let mut problems = parse_errors.to_vec();
     let mut mirror = Mirror::new();
     let _ = writeln!(table, "{:>12}  {:>5}  {:<14} signals", "time [s]", "ID", "message");
     for (line, e) in entries {
         let (r, _) = mirror.on_frame(e.time, &e.frame);
+        problems.extend(frame_problems(*line, e, &r));
         match r {
             Ok(msg) => {
                 let mut sigs = Vec::new();
                 msg.for_each_signal(|info, v| {
-                    sigs.push(format!("{}={}", info.field, fmt_value(v, info.unit)))
+                    let mark = if range::outside(info, v) { format!(" {RANGE_MARK}") } else { String::new() };
+                    sigs.push(format!("{}={}{mark}", info.field, fmt_value(v, info.unit)))
                 });
                 let _ = writeln!(
                     table,
@@ -57,17 +80,21 @@ pub fn decode_log(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> 
             }
             Err(issue) => {
                 let _ = writeln!(table, "{:>12.6}  0x{:03X}  {:<14} {issue}", e.time, e.frame.id, "ERROR");
-                problems.push((*line, issue.to_string()));
             }
         }
     }
-    problems.sort_by_key(|p| p.0);
+    problems.sort_by_key(|p| p.line);
     let s = mirror.stats;
-    let _ = writeln!(
+    let _ = write!(
         table,
         "-- {} frames, {} decoded, {} unknown ID, {} wrong length, {} invalid value, {} bad CRC, {} bad counter, {} malformed lines",
         s.frames, s.decoded, s.unknown_id, s.wrong_length, s.invalid_value, s.bad_crc, s.bad_counter, parse_errors.len()
     );
+    // Only when there are some: a good log's summary stays as it was.
+    if s.out_of_range > 0 {
+        let _ = write!(table, ", {} values out of DBC range ({RANGE_MARK})", s.out_of_range);
+    }
+    table.push('\n');
     if let Some(score) = mirror.last_score {
         let _ = writeln!(
             table,
@@ -75,5 +102,5 @@ pub fn decode_log(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> 
             score.cycle_time, score.max_swing, score.residual_swing, score.landing_speed, score.align_error, score.attempts, score.collisions
         );
     }
-    Decoded { table, problems: problems.into_iter().map(|(l, m)| format!("line {l}: {m}")).collect(), mirror }
+    Decoded { table, problems, mirror }
 }

@@ -70,14 +70,15 @@ fn decode_reports_every_bad_line_with_file_and_line_number() {
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "bad input must give a non-zero exit\n{out}\n{err}");
     let f = p.display().to_string();
-    for (line, what) in [
-        (2, "is not \"(seconds)\""),
-        (3, "unknown CAN ID 0x555"),
-        (4, "length 3, DBC says 8"),
-        (5, "BadCrc"),
-        (6, "odd number"),
+    // FILE:LINE:COLUMN, the column at the field in question (ID for ID problems, else data).
+    for (line, col, what) in [
+        (2, 1, "is not \"(seconds)\""),
+        (3, 17, "unknown CAN ID 0x555"),
+        (4, 21, "length 3, DBC says 8"),
+        (5, 21, "BadCrc"),
+        (6, 17, "odd number"),
     ] {
-        let needle = format!("{f}:{line}: ");
+        let needle = format!("{f}:{line}:{col}: ");
         let hit = err.lines().find(|l| l.starts_with(&needle));
         assert!(hit.is_some_and(|l| l.contains(what)), "missing {needle}…{what} in:\n{err}");
     }

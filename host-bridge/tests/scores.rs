@@ -140,9 +140,10 @@ fn cli_prints_the_table_and_reports_bad_lines() {
     let line_of = |needle: &str| text.lines().position(|l| l.contains(needle)).unwrap() + 1;
     let f = bad.display();
     let garbage = line_of("not a candump");
-    assert!(err.contains(&format!("{f}:{garbage}: timestamp")), "{err}");
+    assert!(err.contains(&format!("{f}:{garbage}:1: timestamp")), "{err}");
+    // Column 24: the data of "(1000.100000) can0 130#…".
     assert!(
-        err.contains(&format!("{f}:{}: MoveScore: ID 0x130: length 5, DBC says 8", garbage + 1)),
+        err.contains(&format!("{f}:{}:24: MoveScore: ID 0x130: length 5, DBC says 8", garbage + 1)),
         "{err}"
     );
     // The good moves are still in the table.
