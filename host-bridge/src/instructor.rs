@@ -81,8 +81,11 @@ impl Settings {
             ));
         }
         serde_json::from_str(&text).map_err(|e| {
+            // The place goes in front, as for logs; serde's message ends with it.
+            let m = e.to_string();
+            let what = m.rsplit_once(" at line ").map_or(m.as_str(), |(w, _)| w);
             format!(
-                "{}:{}:{}: {e}; expected the JSON written by `send`",
+                "{}:{}:{}: {what}; expected the JSON written by `send`",
                 path.display(),
                 e.line(),
                 e.column()

@@ -314,12 +314,17 @@ impl<'a> Report<'a> {
     fn finish(&self) {
         if self.total > self.limit {
             eprintln!(
-                "{}: {} more problems not shown (`host-bridge decode` lists all)",
+                "{}: {} more not shown (`host-bridge decode` lists all)",
                 self.file.display(),
-                self.total - self.limit
+                count(self.total - self.limit, "problem")
             );
         }
     }
+}
+
+/// `1 problem`, `2 problems`.
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 /// Refuses a log with malformed lines or bad timestamps: its timing cannot be trusted.
@@ -330,7 +335,7 @@ fn refuse_bad_lines(file: &Path, errs: &[LineError], what: &str) -> Result<(), F
     let mut r = Report::new(file, MAX_SHOWN);
     errs.iter().for_each(|e| r.add(e));
     r.finish();
-    Err(Fail::Input(format!("{}: {} bad lines; {what}", file.display(), errs.len())))
+    Err(Fail::Input(format!("{}: {}; {what}", file.display(), count(errs.len(), "bad line"))))
 }
 
 fn udp(visual: &str) -> Result<UdpSocket, Fail> {
@@ -500,10 +505,10 @@ fn replay(file: &Path, visual: &str, speed: f64, max_gap: f64, json: bool) -> Re
     }
     problems.finish();
     eprintln!(
-        "replay: {} datagrams; stats {:?}; {} problems{}",
+        "replay: {} datagrams; stats {:?}; {}{}",
         mirror.stats.datagrams,
         mirror.stats,
-        problems.total,
+        count(problems.total, "problem"),
         if skipped > 0.0 { format!("; {skipped:.3} s of gaps skipped") } else { String::new() }
     );
     Ok(if problems.total == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
@@ -584,8 +589,8 @@ fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
     eprintln!("plot: wrote {} ({} swing samples)", out.display(), s.phi.len());
     if problems.total > 0 {
         eprintln!(
-            "plot: {} problems in {} (frames that do not decode are not plotted)",
-            problems.total,
+            "plot: {} in {} (frames that do not decode are not plotted)",
+            count(problems.total, "problem"),
             file.display()
         );
     }
