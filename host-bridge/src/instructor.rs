@@ -85,7 +85,7 @@ impl Settings {
             let m = e.to_string();
             let what = m.rsplit_once(" at line ").map_or(m.as_str(), |(w, _)| w);
             format!(
-                "{}:{}:{}: {what}; expected the JSON written by `send`",
+                "{}:{}:{}: {what}; expected the JSON written by 'send'",
                 path.display(),
                 e.line(),
                 e.column()

@@ -81,6 +81,10 @@ enum Cmd {
         repeat: usize,
     },
     /// Print a readable table of a recording.
+    ///
+    /// Values outside their DBC range are marked "!range". Every problem (malformed line,
+    /// bad timestamp, frame that does not decode, value out of range) is listed as
+    /// FILE:LINE:COLUMN on stderr (exit status 2).
     Decode {
         /// candump -L log file.
         file: PathBuf,
@@ -93,7 +97,7 @@ enum Cmd {
     /// touchdown was above 0.5 m/s, alignment error at lock/unlock, attempts (touchdowns),
     /// collisions. ">=" marks a value the cab saturated at the top of its DBC range (the
     /// alignment error of a move without a target is sent that way). Malformed lines and
-    /// MoveScore frames that do not decode are reported as FILE:LINE on stderr (exit status 2);
+    /// MoveScore frames that do not decode are reported as FILE:LINE:COLUMN on stderr (exit status 2);
     /// other frames are skipped (`decode` checks them).
     Scores {
         /// candump -L log file.

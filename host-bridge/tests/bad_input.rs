@@ -388,7 +388,7 @@ fn send_takes_negative_numbers_as_values_and_range_checks_them() {
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains(&format!(
-            "{}:1:15: expected value; expected the JSON written by `send`",
+            "{}:1:15: expected value; expected the JSON written by 'send'",
             state.display()
         )),
         "{err}"
