@@ -1,7 +1,7 @@
 //! Property tests over arbitrary and mutated input: the candump line parser, the log reader,
 //! frame decode through the mirror (with its E2E guards) and the decode table. None may
 //! panic; every rejected line or frame is reported at a place that exists in the input.
-//! About 4 000 cases in all, a few seconds in the optimised test profile.
+//! About 4 000 cases in all, well under a second in the optimised test profile.
 
 use host_bridge::bridge::{Mirror, VisualState, RANGE_SOURCES};
 use host_bridge::candump::{format_line, parse_line, read_log, LogEntry, MAX_LINE};
@@ -141,6 +141,44 @@ proptest! {
         );
         prop_assert!(m.on_frame(0.0, &good).0.is_ok(), "the intact frame is accepted");
         prop_assert_eq!(m.stats.bad_crc, 1);
+    }
+}
+
+proptest! {
+    #![proptest_config(config(300))]
+
+    /// The mirror's E2E guard: in-sequence frames pass, a gap of k lost frames is reported as
+    /// k missed, a repeat as repeated, and the sequence resumes after either.
+    #[test]
+    fn host_frame_counter_gaps_and_repeats_are_reported_exactly(steps in prop::collection::vec(0u8..16, 1..30)) {
+        let mut tx = TxCounter::new();
+        let mut m = Mirror::new();
+        prop_assert!(m.on_frame(0.0, &tx.encode(&HostHeartbeat::default())).0.is_ok());
+        let mut last = tx.encode(&HostHeartbeat::default());
+        prop_assert!(m.on_frame(0.0, &last).0.is_ok());
+        for &lost in &steps {
+            let r = if lost == 15 {
+                m.on_frame(0.0, &last).0 // the same frame again
+            } else {
+                for _ in 0..lost {
+                    tx.encode(&HostHeartbeat::default());
+                }
+                last = tx.encode(&HostHeartbeat::default());
+                m.on_frame(0.0, &last).0
+            };
+            let want = match lost {
+                0 => None,
+                15 => Some(RxError::RepeatedCounter),
+                k => Some(RxError::SkippedCounter { missed: k }),
+            };
+            match (r, want) {
+                (Ok(_), None) => {}
+                (Err(host_bridge::bridge::FrameIssue::E2e(_, e)), Some(w)) => prop_assert_eq!(e, w),
+                (r, w) => prop_assert!(false, "lost {lost}: got {r:?}, want {w:?}"),
+            }
+        }
+        let bad = steps.iter().filter(|&&k| k != 0).count() as u64;
+        prop_assert_eq!(m.stats.bad_counter, bad);
     }
 }
 
