@@ -464,7 +464,7 @@ impl<T: Real> Model<T> {
         mut anchor: [T; 2],
         rates: [T; 2],
         rows: [[Row<T>; 3]; 3],
-        modes: [Effective; 3],
+        modes: Axes<Effective>,
         locked: [bool; 3],
     ) -> Result<Outputs<T>, Faults> {
         let c = &self.coeffs;
@@ -566,7 +566,7 @@ impl<T: Real> Model<T> {
         inputs: &Inputs<T>,
         s: &mut State<T>,
         locked: &mut [bool; 3],
-    ) -> ([Row<T>; 3], [Row<T>; 3], [Row<T>; 3], [Effective; 3]) {
+    ) -> ([Row<T>; 3], [Row<T>; 3], [Row<T>; 3], Axes<Effective>) {
         // Array order (trolley, gantry, hoist) as the drive rows.
         let modes = [&inputs.trolley, &inputs.gantry, &inputs.hoist];
         let vel_idx = [idx::XD, idx::YD, idx::LD];
@@ -612,7 +612,7 @@ impl<T: Real> Model<T> {
             r1[i] = b;
             eff[i] = e;
         }
-        (r0, rm, r1, eff)
+        (r0, rm, r1, Axes::from_state_order(eff))
     }
 
     fn apply_prescribed(&self, inputs: &Inputs<T>, s: &mut State<T>, comp: &mut SVector<T, 10>) {
@@ -655,12 +655,12 @@ fn with_drive_velocities<T: Real>(mut z: SVector<T, 12>, s: &State<T>) -> SVecto
 }
 
 /// Outputs of the elastic model; φ̈, θ̈ are the difference of the geometric rates over the step.
-fn elastic_outputs<T: Real>(e: &ElasticEval<T>, modes: [Effective; 3], ang: [T; 2]) -> Outputs<T> {
+fn elastic_outputs<T: Real>(e: &ElasticEval<T>, modes: Axes<Effective>, ang: [T; 2]) -> Outputs<T> {
     let acc = [e.dz[zdx::XD], e.dz[zdx::YD], e.dz[zdx::LD], ang[0], ang[1]];
     assemble(e.tension, e.torque, e.speed_rpm, acc, e.wind_force, modes)
 }
 
-fn outputs<T: Real>(e: &Eval<T>, modes: [Effective; 3]) -> Outputs<T> {
+fn outputs<T: Real>(e: &Eval<T>, modes: Axes<Effective>) -> Outputs<T> {
     let acc = [e.ds[idx::XD], e.ds[idx::YD], e.ds[idx::LD], e.ds[idx::PHID], e.ds[idx::THETAD]];
     assemble(e.tension, e.torque, e.speed_rpm, acc, e.wind_force, modes)
 }
@@ -672,7 +672,7 @@ fn assemble<T: Real>(
     rpm: [T; 3],
     acc: [T; 5],
     wind_force: [T; 2],
-    modes: [Effective; 3],
+    modes: Axes<Effective>,
 ) -> Outputs<T> {
     Outputs {
         tension,
@@ -680,6 +680,6 @@ fn assemble<T: Real>(
         rpm: Axes::from_state_order(rpm),
         acc,
         wind_force,
-        modes: Axes::from_state_order(modes),
+        modes,
     }
 }
