@@ -22,13 +22,14 @@ use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAd
 use crate::levers::Levers;
 use crate::limits::{Axis, Limits};
 use crate::link::{Link, RX_PER_TICK};
-use crate::safety::{self, Safety};
+use crate::safety::{self, Safety, Window};
 use crate::schedule::{
     self, QUIET_PHASE, SCORE_DIVIDER, SCORE_PHASE, TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
 };
 use crate::scoring::{MoveScore, ScoreSample, Scorer};
 use crate::snapshot::{Counters, CylinderSnapshot, InputSnapshot, Snapshot};
 use crate::spreader::{Spreader, Status as SpreaderStatus};
+use crate::zero_interlock::{Causes, ZeroInterlock};
 use crate::zones::{self, Zone, SENSE};
 use embedded_can::nb::Can;
 use embedded_hal::pwm::SetDutyCycle;
@@ -63,6 +64,7 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     levers: Levers,
     drives: Axes<Drive>,
     safety: Safety,
+    zero: ZeroInterlock,
     overload: Overload,
     wind_guard: WindGuard,
     cylinder: Cylinder,
@@ -77,7 +79,7 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     snap: Snapshot,
     beyond_final: Axes<bool>,
     last_start_us: Option<u32>,
-    consecutive_overruns: u32,
+    overruns_recent: Window,
     window_max_us: u32,
     counters: Counters,
 }
@@ -135,6 +137,10 @@ struct Supervision {
     levers_zero: bool,
     emergency: bool,
     permitted: bool,
+    /// The axes the zero interlock lets follow their levers.
+    armed: Axes<bool>,
+    /// A reset was accepted this tick.
+    reset: bool,
 }
 
 /// [`Controller::demands`]: per-axis targets and the drives' model modes.
@@ -201,6 +207,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             drives: Axes::new(Axis { v_max: lim.hoist_v_empty, ..lim.hoist }, lim.trolley, lim.gantry)
                 .map(drive),
             safety: Safety::new(lim.estop_debounce_ticks, lim.input_debounce_ticks),
+            zero: ZeroInterlock::new(lim.rearm_zero_ticks),
             overload: Overload::new(tension / lim.g - lim.spreader_mass),
             wind_guard: WindGuard::default(),
             cylinder: Cylinder::new(lim.cylinder),
@@ -219,7 +226,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             snap: Snapshot::default(),
             beyond_final: Axes::splat(false),
             last_start_us: None,
-            consecutive_overruns: 0,
+            overruns_recent: Window::new(lim.overrun_window_ticks),
             window_max_us: 0,
             counters: Counters::default(),
         };
@@ -238,7 +245,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let sensed = self.read_inputs(host.inject);
         let lever = self.read_levers(sensed.pins.raw);
         let sensors = self.sense(host.inject);
-        let sup = self.supervise(&sensed.pins, host.permit);
+        let sup = self.supervise(&sensed.pins, host.permit, &lever, &sensors);
         let demands = self.demands(&sensors, &lever, &sup, host.frozen);
         let step = self.step_model(now, host.frozen, demands.modes);
         let training = self.train(now, &sensed.pins);
@@ -338,25 +345,46 @@ impl<B: Board, C: Cue> Controller<B, C> {
         Sensors { state, tension, overload, wind_mean, wind_stop }
     }
 
-    /// The safety state machine; an accepted reset clears the lever and model faults.
-    fn supervise(&mut self, pins: &InputSnapshot, host_permit: bool) -> Supervision {
-        let levers_zero = self.levers.all_at_zero();
+    /// The safety state machine; an accepted reset clears the lever and model faults. Then the
+    /// zero interlock: every automatic stop of an axis holds it until its lever is back at zero.
+    fn supervise(
+        &mut self,
+        pins: &InputSnapshot,
+        host_permit: bool,
+        lever: &LeverState,
+        s: &Sensors,
+    ) -> Supervision {
+        let neutral = self.levers.neutral();
+        // Every healthy lever at zero for the debounce time.
+        let settled = self.zero.observe(neutral);
+        let levers_zero = settled.zip(lever.faults).all(|(z, f)| *z || *f);
         let state = self.safety.update(&safety::Inputs {
             estop_closed: pins.estop_closed,
             reset_button: pins.reset,
             reset_remote: self.link.take_reset(),
             key: pins.key,
             levers_zero,
+            levers_neutral: neutral.all(|n| *n),
             host_ok: host_permit,
             all_stopped: self.drives.iter().all(|d| d.is_stopped()),
         });
-        if self.safety.reset_accepted() {
+        let reset = self.safety.reset_accepted();
+        if reset {
             self.levers.reset();
             self.model.clear_faults();
         }
         let emergency = self.safety.emergency();
         let permitted = self.safety.motion_permitted(self.safety.key() && host_permit);
-        Supervision { state, levers_zero, emergency, permitted }
+        let causes = Causes {
+            all: !permitted,
+            axis: Axes {
+                hoist: lever.faults.hoist || (s.overload && lever.demand.hoist > 0.0),
+                trolley: lever.faults.trolley,
+                gantry: lever.faults.gantry || s.wind_stop,
+            },
+        };
+        let armed = self.zero.arm(&causes);
+        Supervision { state, levers_zero, emergency, permitted, armed, reset }
     }
 
     /// Speed targets after every limit, and each drive's model mode. While frozen the drives
@@ -373,7 +401,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let pos = Axes::new(st.l(), st.x(), st.y());
         let speed = Axes::new(-st.ld(), st.xd(), st.yd());
         let hold = Axes::new(self.lim.hoist_load_factor * s.tension / self.lim.hoist.k.max(1e-3), 0.0, 0.0);
-        let mut v = lever.demand.zip(v_lim).map(|(l, lim)| if sup.permitted { l * lim } else { 0.0 });
+        let follow = sup.armed.map(|a| a && sup.permitted);
+        let mut v = lever.demand.zip(v_lim).zip(follow).map(|((l, lim), f)| if f { l * lim } else { 0.0 });
         if s.overload {
             v.hoist = v.hoist.min(0.0);
         }
@@ -391,6 +420,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
             slowdown: false,
             hoist_limit,
         };
+        // Overload brakes hoisting up at once, not by the ramp.
+        if s.overload && self.drives.hoist.v_ref() > 0.0 && !frozen {
+            self.drives.hoist.brake_now();
+        }
+        let emergency = sup.emergency;
         for m in Mechanism::ALL {
             let drive = &mut self.drives[m];
             let r = zones::limit(drive.axis(), pos[m], v[m], SENSE[m]);
@@ -401,13 +435,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
             d.slowdown |= r.zone == Zone::Slowdown;
             d.targets[m] = r.target;
             d.zones[m] = r.zone;
-            d.modes[m] = if !frozen || sup.emergency {
-                let cmd = Command {
-                    target: r.target,
-                    speed: speed[m],
-                    hold_rpm: hold[m],
-                    emergency: sup.emergency,
-                };
+            d.modes[m] = if !frozen || emergency {
+                let cmd = Command { target: r.target, speed: speed[m], hold_rpm: hold[m], emergency };
                 drive.update(&cmd)
             } else {
                 match drive.brake() {
@@ -508,6 +537,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             estop_open: !sensed.pins.estop_closed,
             shutdown: sup.emergency,
             hold_neutral: !running || !host.permit || host.frozen,
+            reset: sup.reset,
         });
         if cyl.faults != 0 {
             self.safety.latch(cyl.faults);
@@ -541,7 +571,12 @@ impl<B: Board, C: Cue> Controller<B, C> {
         flag(&mut alarms, s.overload, alarm::OVERLOAD);
         flag(&mut alarms, s.wind_stop, alarm::WIND);
         flag(&mut alarms, self.cfg.require_host && !host.ok, alarm::HOST_LOST);
-        flag(&mut alarms, sup.state == CtrlMode::WaitLeversZero, alarm::ZERO_INTERLOCK);
+        let running = matches!(sup.state, CtrlMode::Ready | CtrlMode::Running);
+        flag(
+            &mut alarms,
+            sup.state == CtrlMode::WaitLeversZero || (running && self.zero.waiting()),
+            alarm::ZERO_INTERLOCK,
+        );
         flag(&mut alarms, d.slowdown, alarm::SLOWDOWN);
         flag(&mut alarms, lever.faults.any(|f| *f), alarm::LEVER);
         flag(&mut alarms, self.link.recent_drop(now), alarm::CAN_TX_DROP);
@@ -624,8 +659,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         self.flush_tx();
     }
 
-    /// Timing: an overrunning tick does not feed the watchdog; overruns in a row latch the
-    /// timing fault.
+    /// Timing: an overrunning tick does not feed the watchdog; overruns in a window latch the
+    /// timing fault (alternating with good ticks too).
     fn end(&mut self, start: &TickStart, inj: u16) {
         let now = start.now;
         let dur = self.io.clock.now_us().wrapping_sub(start.t0_us);
@@ -640,13 +675,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
         if overrun {
             self.counters.overruns = self.counters.overruns.saturating_add(1);
             self.counters.watchdog_skipped = self.counters.watchdog_skipped.saturating_add(1);
-            self.consecutive_overruns = self.consecutive_overruns.saturating_add(1);
-            if self.consecutive_overruns >= self.lim.overrun_fault_count {
-                self.safety.latch(fault::TIMING);
-            }
         } else {
-            self.consecutive_overruns = 0;
             self.io.watchdog.feed();
+        }
+        if self.overruns_recent.push(overrun) >= self.lim.overrun_fault_count {
+            self.safety.latch(fault::TIMING);
         }
         self.snap.faults = self.safety.faults();
         self.snap.counters = self.counters;

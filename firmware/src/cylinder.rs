@@ -105,6 +105,8 @@ pub struct CylInputs {
     pub shutdown: bool,
     /// Go to neutral and hold there enabled (host lost, frozen, not running).
     pub hold_neutral: bool,
+    /// A reset was accepted: an enable cut by the e-stop may come back.
+    pub reset: bool,
 }
 
 /// Outputs of one tick.
@@ -126,12 +128,21 @@ pub struct Cylinder {
     mode: CylMode,
     homed: bool,
     follow_run: u32,
+    /// The e-stop loop opened since the last reset: the enable stays cut.
+    estop_cut: bool,
 }
 
 impl Cylinder {
     /// Disabled, not homed.
     pub fn new(lim: CylinderLimits) -> Self {
-        Cylinder { lim, cmd: Limiter::default(), mode: CylMode::Disabled, homed: false, follow_run: 0 }
+        Cylinder {
+            lim,
+            cmd: Limiter::default(),
+            mode: CylMode::Disabled,
+            homed: false,
+            follow_run: 0,
+            estop_cut: false,
+        }
     }
 
     /// One tick.
@@ -159,7 +170,11 @@ impl Cylinder {
             self.follow_run = 0;
         }
 
-        if i.estop_open || (enabled && (!i.ready || !fb_ok)) {
+        if i.reset {
+            self.estop_cut = false;
+        }
+        self.estop_cut |= i.estop_open;
+        if self.estop_cut || (enabled && (!i.ready || !fb_ok)) {
             // Enable cut at once; the command follows the cylinder as it settles.
             self.disable(fb);
             return CylOutputs { cmd: self.cmd.pos, enable: false, faults };
@@ -266,6 +281,7 @@ mod tests {
             estop_open: false,
             shutdown: false,
             hold_neutral: false,
+            reset: false,
         }
     }
 
@@ -385,9 +401,19 @@ mod tests {
         // Stays disabled while the loop is open, command keeps following.
         let o = c.step(&CylInputs { estop_open: true, ..inputs(0.04, 0.02) });
         assert!(!o.enable && o.cmd == 0.02);
-        // Loop closed, no shutdown: re-homes from where it is.
-        let o = c.step(&inputs(0.0, 0.02));
+        // Loop closed again: the enable stays cut until a reset, whatever the bounce.
+        for _ in 0..100 {
+            let o = c.step(&inputs(0.0, 0.02));
+            assert!(!o.enable && c.mode() == CylMode::Disabled);
+        }
+        // Reset: re-homes from where it is.
+        let o = c.step(&CylInputs { reset: true, ..inputs(0.0, 0.02) });
         assert!(o.enable && c.mode() == CylMode::Homing && !c.homed());
+        // A reset while the loop is open does not bring the enable back.
+        let o = c.step(&CylInputs { estop_open: true, reset: true, ..inputs(0.0, 0.02) });
+        assert!(!o.enable);
+        let o = c.step(&inputs(0.0, 0.02));
+        assert!(!o.enable);
     }
 
     #[test]

@@ -66,10 +66,7 @@ impl Drive {
         let speed = if c.speed.is_finite() { c.speed } else { 0.0 };
         let demand = target.abs() > NO_DEMAND;
         if c.emergency {
-            self.brake = Brake::Set;
-            self.v_ref = 0.0;
-            self.n0 = 0.0;
-            self.timer = 0;
+            self.brake_now();
             return Mode::Braking;
         }
         match self.brake {
@@ -112,6 +109,14 @@ impl Drive {
             Brake::Open => Mode::Motor { n0: self.n0 },
             Brake::Set | Brake::Releasing => Mode::Braking,
         }
+    }
+
+    /// Drops the brake now, whatever the speed, with the reference at zero.
+    pub fn brake_now(&mut self) {
+        self.brake = Brake::Set;
+        self.v_ref = 0.0;
+        self.n0 = 0.0;
+        self.timer = 0;
     }
 
     /// The ramped speed reference [m/s].

@@ -240,6 +240,11 @@ impl Levers {
     pub fn all_at_zero(&self) -> bool {
         self.axes.iter().all(|a| a.fault().is_some() || a.at_zero())
     }
+    /// Each lever's signal in band and in neutral, faulted or not: where the lever
+    /// physically is, for the reset and the zero interlock.
+    pub fn neutral(&self) -> Axes<bool> {
+        self.axes.each_ref().map(|a| a.signal_neutral())
+    }
     /// Latched faults per axis.
     pub fn faults(&self) -> Axes<bool> {
         self.axes.each_ref().map(|a| a.fault().is_some())

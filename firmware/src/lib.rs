@@ -12,6 +12,7 @@
 //! | [`limits`] | the one table of ratings and limits, derived from model-core's parameters |
 //! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
 //! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
+//! | [`zero_interlock`] | per axis: after an automatic stop, motion only from the lever back at zero |
 //! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
 //! | [`interlocks`] | overload and wind supervision |
 //! | [`safety`] | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset |
@@ -47,6 +48,7 @@ pub mod schedule;
 pub mod scoring;
 pub mod snapshot;
 pub mod spreader;
+pub mod zero_interlock;
 pub mod zones;
 
 pub use config::Config;

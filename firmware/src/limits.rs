@@ -73,14 +73,19 @@ pub struct Limits {
     pub brake_release_ticks: u32,
     /// Time at standstill with no demand before the brake is set [ticks].
     pub brake_set_ticks: u32,
-    /// E-stop input debounce [ticks].
+    /// E-stop input debounce [ticks]: the loop latches the e-stop when it reads open in this
+    /// many of the last twice as many samples (a chattering loop latches too).
     pub estop_debounce_ticks: u32,
     /// Reset and key input debounce [ticks].
     pub input_debounce_ticks: u32,
     /// Host heartbeat timeout [ticks].
     pub heartbeat_timeout_ticks: u32,
-    /// Consecutive overrunning ticks that latch the timing fault.
+    /// Overrunning ticks within [`Limits::overrun_window_ticks`] that latch the timing fault.
     pub overrun_fault_count: u32,
+    /// Window over which overruns are counted [ticks].
+    pub overrun_window_ticks: u32,
+    /// Ticks a lever must read zero before its axis re-arms after an automatic stop.
+    pub rearm_zero_ticks: u32,
     /// Cylinder limits.
     pub cylinder: CylinderLimits,
 }
@@ -156,6 +161,8 @@ impl Limits {
             input_debounce_ticks: 20,
             heartbeat_timeout_ticks: 300,
             overrun_fault_count: 3,
+            overrun_window_ticks: 10,
+            rearm_zero_ticks: 20,
             cylinder: CylinderLimits {
                 stroke: 0.050,
                 full_stroke: 0.060,

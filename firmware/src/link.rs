@@ -52,6 +52,9 @@ pub struct Link {
     cmd_guard: RxGuard,
     last_hb: Option<u64>,
     host_ok: bool,
+    /// After a host loss the first heartbeat only re-syncs the counter: the host counts as
+    /// back once a second one advances it (a replayed or stuck frame never does).
+    hb_resynced: bool,
     timeout: u64,
     instructor: Option<InstructorCmd>,
     reset_prev: bool,
@@ -81,6 +84,7 @@ impl Link {
             cmd_guard: RxGuard::for_msg::<InstructorCmd>(),
             last_hb: None,
             host_ok: false,
+            hb_resynced: false,
             timeout: u64::from(timeout_ticks),
             instructor: None,
             reset_prev: false,
@@ -109,8 +113,12 @@ impl Link {
                 }
                 if accept(&mut self.hb, f) && protocol::HostHeartbeat::decode(f).is_ok() {
                     c.rx_ok = c.rx_ok.saturating_add(1);
-                    self.last_hb = Some(now);
-                    self.host_ok = true;
+                    if self.hb_resynced {
+                        self.hb_resynced = false;
+                    } else {
+                        self.last_hb = Some(now);
+                        self.host_ok = true;
+                    }
                 } else {
                     c.rx_rejected = c.rx_rejected.saturating_add(1);
                     self.last_reject = Some(now);
@@ -140,8 +148,9 @@ impl Link {
         if self.host_ok && !fresh {
             self.host_ok = false;
             self.counters.host_losses = self.counters.host_losses.saturating_add(1);
-            // The host may come back with any counter value.
+            // The host may come back with any counter value, but must advance it.
             self.hb.resync();
+            self.hb_resynced = true;
             self.cmd_guard.resync();
             self.reset_prev = false;
         }

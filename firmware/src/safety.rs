@@ -50,6 +50,38 @@ impl Debounce {
     }
 }
 
+/// Counts the true samples among the last `len` (at most 32): an intermittent signal is
+/// caught where a debounce, restarted by every good sample, never fires.
+#[derive(Clone, Copy, Debug)]
+pub struct Window {
+    bits: u32,
+    /// The bit of the sample that leaves the window next.
+    last: u32,
+    count: u32,
+}
+
+impl Window {
+    /// A window of `len` samples (clamped to 1..=32), all false.
+    pub fn new(len: u32) -> Self {
+        Window { bits: 0, last: 1 << (len.clamp(1, 32) - 1), count: 0 }
+    }
+    /// One sample; returns how many of the last `len` were true.
+    pub fn push(&mut self, v: bool) -> u32 {
+        // A running count: the M4F has no popcount instruction.
+        if self.bits & self.last != 0 {
+            self.count = self.count.saturating_sub(1);
+        }
+        self.bits = (self.bits & !self.last) << 1 | u32::from(v);
+        self.count += u32::from(v);
+        self.count
+    }
+    /// Forgets every sample.
+    pub fn clear(&mut self) {
+        self.bits = 0;
+        self.count = 0;
+    }
+}
+
 /// What the state machine sees each tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Inputs {
@@ -61,8 +93,10 @@ pub struct Inputs {
     pub reset_remote: bool,
     /// Key switch on (raw).
     pub key: bool,
-    /// Every lever in neutral and healthy.
+    /// Every healthy lever in neutral (the zero interlock).
     pub levers_zero: bool,
+    /// Every lever's signal in band and in neutral, faulted or not (a reset needs it).
+    pub levers_neutral: bool,
     /// Host heartbeat present (or not required).
     pub host_ok: bool,
     /// Every drive has its brake set.
@@ -78,6 +112,8 @@ pub struct Safety {
     state: CtrlMode,
     faults: u16,
     estop: Debounce,
+    estop_open: Window,
+    estop_latch: u32,
     reset: Debounce,
     key: Debounce,
     reset_prev: bool,
@@ -93,6 +129,8 @@ impl Safety {
             state: CtrlMode::PowerOn,
             faults: 0,
             estop: Debounce::new(false, estop_debounce),
+            estop_open: Window::new(2 * estop_debounce),
+            estop_latch: estop_debounce.max(1),
             reset: Debounce::new(false, input_debounce),
             key: Debounce::new(false, input_debounce),
             reset_prev: false,
@@ -110,17 +148,19 @@ impl Safety {
     /// One tick; returns the new state.
     pub fn update(&mut self, i: &Inputs) -> CtrlMode {
         let estop_closed = self.estop.update(i.estop_closed);
+        let open_samples = self.estop_open.push(!i.estop_closed);
         let key = self.key.update(i.key);
         let button = self.reset.update(i.reset_button);
         let reset_edge = (button && !self.reset_prev) || i.reset_remote;
         self.reset_prev = button;
         self.reset_accepted = false;
-        if !estop_closed {
+        if !estop_closed || open_samples >= self.estop_latch {
             self.faults |= fault::ESTOP;
         }
         if reset_edge {
-            // Reset only with the e-stop loop closed and every lever in neutral.
-            if estop_closed && i.levers_zero {
+            // Reset only with the e-stop loop closed (no open sample in the window) and every
+            // lever physically in neutral.
+            if estop_closed && open_samples == 0 && i.levers_neutral {
                 self.faults = 0;
                 self.reset_accepted = true;
                 if matches!(self.state, CtrlMode::EStop | CtrlMode::Fault) {
@@ -144,8 +184,9 @@ impl Safety {
                 CtrlMode::Ready if !permitted => CtrlMode::WaitLeversZero,
                 CtrlMode::Ready if !i.levers_zero => CtrlMode::Running,
                 CtrlMode::Ready => CtrlMode::Ready,
-                // Not permitted any more: the drives ramp to a stop, then re-arm the interlock.
-                CtrlMode::Running if !permitted && i.all_stopped => CtrlMode::WaitLeversZero,
+                // Not permitted any more: the interlock re-arms at once (the drives ramp to a
+                // stop meanwhile), so motion resumes only from levers at zero.
+                CtrlMode::Running if !permitted => CtrlMode::WaitLeversZero,
                 CtrlMode::Running if i.levers_zero && i.all_stopped => CtrlMode::Ready,
                 CtrlMode::Running => CtrlMode::Running,
                 // Safe states are left only by a reset (handled above).
@@ -214,6 +255,7 @@ mod tests {
             reset_remote: false,
             key: true,
             levers_zero: true,
+            levers_neutral: true,
             host_ok: true,
             all_stopped: true,
         }
@@ -267,7 +309,7 @@ mod tests {
         // Loop closed again: still latched.
         assert_eq!(run(&mut s, &healthy(), 100), CtrlMode::EStop);
         // Reset with a lever off zero: refused.
-        let bad_reset = Inputs { reset_remote: true, levers_zero: false, ..healthy() };
+        let bad_reset = Inputs { reset_remote: true, levers_zero: false, levers_neutral: false, ..healthy() };
         assert_eq!(run(&mut s, &bad_reset, 1), CtrlMode::EStop);
         assert_eq!(s.resets_refused(), 1);
         // Reset pressed (debounced 20 ticks) with levers at zero.
@@ -299,21 +341,69 @@ mod tests {
     }
 
     #[test]
-    fn host_loss_or_key_off_stops_then_rearms_the_interlock() {
+    fn host_loss_or_key_off_rearms_the_interlock_at_once() {
         let mut s = booted();
         let moving = Inputs { levers_zero: false, all_stopped: false, ..healthy() };
         assert_eq!(run(&mut s, &moving, 1), CtrlMode::Running);
+        assert!(s.motion_permitted(true));
         let lost = Inputs { host_ok: false, ..moving };
-        // Still moving: stays Running (drives ramp down) but motion no longer permitted.
-        assert_eq!(run(&mut s, &lost, 100), CtrlMode::Running);
-        assert!(!s.motion_permitted(false));
-        let stopped = Inputs { all_stopped: true, ..lost };
-        assert_eq!(run(&mut s, &stopped, 1), CtrlMode::WaitLeversZero);
-        // Host back but lever still deflected: waits for zero.
-        assert_eq!(run(&mut s, &Inputs { host_ok: true, ..stopped }, 100), CtrlMode::WaitLeversZero);
-        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
-        // Key off (debounced) from Ready.
-        assert_eq!(run(&mut s, &Inputs { key: false, ..healthy() }, 20), CtrlMode::WaitLeversZero);
+        // Still moving, but the interlock re-arms the moment permission goes.
+        assert_eq!(run(&mut s, &lost, 1), CtrlMode::WaitLeversZero);
+        assert!(!s.motion_permitted(true), "no motion in WaitLeversZero, whatever the host");
+        // Host back, drives still running down, lever still deflected: waits for zero.
+        assert_eq!(run(&mut s, &moving, 100), CtrlMode::WaitLeversZero);
+        assert_eq!(run(&mut s, &Inputs { all_stopped: false, ..healthy() }, 1), CtrlMode::Ready);
+        // Key off (debounced) from Running.
+        assert_eq!(run(&mut s, &moving, 1), CtrlMode::Running);
+        let key_off = Inputs { key: false, ..moving };
+        assert_eq!(run(&mut s, &key_off, 19), CtrlMode::Running);
+        assert_eq!(run(&mut s, &key_off, 1), CtrlMode::WaitLeversZero);
+        assert_eq!(run(&mut s, &moving, 100), CtrlMode::WaitLeversZero, "key back, lever held");
+    }
+
+    #[test]
+    fn a_chattering_estop_loop_latches() {
+        let mut s = booted();
+        // Open 4 of every 5 samples: never 5 in a row, 8 of every 10.
+        for k in 0..100 {
+            s.update(&Inputs { estop_closed: k % 5 == 4, ..healthy() });
+        }
+        assert_eq!(s.state(), CtrlMode::EStop);
+        assert_ne!(s.faults() & fault::ESTOP, 0);
+        // A bounce of 4 samples in 10 does not.
+        let mut s = booted();
+        for k in 0..100 {
+            s.update(&Inputs { estop_closed: k % 10 >= 4, ..healthy() });
+        }
+        assert_eq!(s.state(), CtrlMode::Ready);
+    }
+
+    #[test]
+    fn reset_needs_every_lever_physically_in_neutral() {
+        let mut s = booted();
+        run(&mut s, &Inputs { estop_closed: false, ..healthy() }, 10);
+        // Right after the loop closes: refused (open samples still in the window).
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), CtrlMode::EStop);
+        run(&mut s, &healthy(), 20);
+        // A faulted lever held off zero counts as "at zero" for the interlock, not for reset.
+        let faulted_off_zero = Inputs { levers_neutral: false, ..healthy() };
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..faulted_off_zero }, 1), CtrlMode::EStop);
+        assert_eq!(s.resets_refused(), 2);
+        assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), CtrlMode::Ready);
+    }
+
+    #[test]
+    fn window_counts_the_last_samples() {
+        let mut w = Window::new(3);
+        assert_eq!(w.push(true), 1);
+        assert_eq!(w.push(false), 1);
+        assert_eq!(w.push(true), 2);
+        assert_eq!(w.push(true), 2, "the first sample left the window");
+        w.clear();
+        assert_eq!(w.push(false), 0);
+        assert_eq!(Window::new(40).push(true), 1);
+        let mut full = Window::new(32);
+        assert_eq!((0..40).map(|_| full.push(true)).last(), Some(32));
     }
 
     #[test]

@@ -261,6 +261,13 @@ fn overload_inhibits_hoisting_up_but_not_lowering() {
     r.run(2000);
     assert_eq!(r.c.snapshot().targets[HOIST], 0.0);
     assert!(r.c.snapshot().model.ld().abs() < 1e-3, "no hoisting up");
+    assert_ne!(r.c.snapshot().alarms & alarm::ZERO_INTERLOCK, 0, "hoist waits for its lever at zero");
+    // Straight to lowering: the stopped hoist first needs its lever at zero.
+    r.lever(HOIST, -1.0);
+    r.run(1000);
+    assert!(r.c.snapshot().model.ld().abs() < 1e-3, "no lowering before the lever was at zero");
+    r.lever(HOIST, 0.0);
+    r.run(100);
     r.lever(HOIST, -1.0);
     r.run(3000);
     assert!(r.c.snapshot().model.ld() > 0.5, "lowering allowed: l̇ = {}", r.c.snapshot().model.ld());
@@ -291,10 +298,17 @@ fn wind_above_the_limit_stops_the_gantry_only() {
     let k = r.run_until(8000, |s| s.brakes[GANTRY] == Brake::Set).expect("gantry stops");
     assert!(k > 3000, "ramped, not braked: {k}");
     assert!(r.c.snapshot().model.xd() > 1.0, "trolley keeps going");
-    // Wind drops below the clear level: gantry may run again.
+    // Wind drops below the clear level, the lever still held: the gantry stays stopped.
     r.instructor().wind_mean = 15.0;
     r.run(3000);
     assert!(!r.c.snapshot().wind_stop);
+    assert_eq!(r.c.snapshot().model.yd(), 0.0, "no restart by itself");
+    assert_ne!(r.c.snapshot().alarms & alarm::ZERO_INTERLOCK, 0);
+    // Lever back to zero, then forward: it runs again.
+    r.lever(GANTRY, 0.0);
+    r.run(100);
+    r.lever(GANTRY, 1.0);
+    r.run(3000);
     assert!(r.c.snapshot().model.yd() > 0.3);
 }
 

@@ -40,6 +40,7 @@ impl Seat {
             estop_open: false,
             shutdown: false,
             hold_neutral: false,
+            reset: false,
         });
         (o.cmd, self.cyl.vel())
     }
