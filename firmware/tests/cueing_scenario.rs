@@ -126,17 +126,23 @@ fn latched_fault_at_full_speed_with_wind_and_lift_off_ends_at_neutral_disabled()
     // disables, while the crane brakes with the box swinging.
     r.instructor().fault_inject = inject::CYL_END_SWITCH;
     let mut was_enabled = true;
+    let mut decel_ticks = 0u32;
     for _ in 0..8000 {
         w.step(&mut r);
         let c = r.c.snapshot().cylinder;
-        if r.c.snapshot().faults != 0 && c.enable {
-            assert!(c.vel.abs() <= l.v_max);
+        if r.c.snapshot().faults != 0 && c.enable && c.mode == CylMode::ToNeutral {
+            // After the deceleration from cue speed (at most v_max / a_max), the neutral speed.
+            if c.vel.abs() > l.v_neutral + 1e-6 {
+                decel_ticks += 1;
+            }
         }
         if was_enabled && !c.enable {
             assert!(c.cmd.abs() <= l.neutral_band, "disabled at neutral only: {}", c.cmd);
         }
         was_enabled = c.enable;
     }
+    let decel_max = ((l.v_max - l.v_neutral) / (l.a_max * firmware::TICK_S)).ceil() as u32 + 1;
+    assert!(decel_ticks <= decel_max, "above 20 mm/s for {decel_ticks} ticks of the return (deceleration: {decel_max})");
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::Fault);
     assert_ne!(s.faults & fault::CYL_END_SWITCH, 0, "latched");

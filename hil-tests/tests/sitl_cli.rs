@@ -143,9 +143,24 @@ fn shift_repeats_the_same_run_and_reports_each_cpu_time() {
     assert!(stdout.contains("over 2 runs"), "{stdout}");
     // The Controller's own time, from the runs timed apart: a real, smaller figure.
     let line = stdout.lines().find(|l| l.contains("the Controller's ticks alone")).expect("Controller line");
-    let min: f64 =
-        line.split("max ").nth(1).and_then(|r| r.split(' ').next()).and_then(|v| v.parse().ok()).unwrap();
-    assert!(min > 0.0, "{line}");
+    // "min / median / max A / B / C s": three figures, ordered, the smallest above zero.
+    let figures: Vec<f64> = line
+        .split("min / median / max ")
+        .nth(1)
+        .and_then(|r| r.split(" s").next())
+        .map(|r| r.split(" / ").filter_map(|v| v.trim().parse().ok()).collect())
+        .unwrap_or_default();
+    assert_eq!(figures.len(), 3, "{line}");
+    assert!(figures[0] > 0.0 && figures[0] <= figures[1] && figures[1] <= figures[2], "{line}");
+    // The Controller alone takes less than the whole loop.
+    let whole = stdout.lines().find(|l| l.contains("host CPU of the shift")).expect("loop line");
+    let whole_min: f64 = whole
+        .split("min / median / max ")
+        .nth(1)
+        .and_then(|r| r.split(" / ").next())
+        .and_then(|v| v.trim().parse().ok())
+        .expect("loop minimum");
+    assert!(figures[0] < whole_min, "{line} vs {whole}");
     let (ok, _, stderr) = sitl(&["shift", "--minutes", "0"]);
     assert!(!ok && stderr.contains("0 min is outside"), "{stderr}");
 }

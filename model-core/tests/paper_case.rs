@@ -29,6 +29,8 @@ fn f32_matches_reference() {
         "f32 max diff: x {:.3e} m, phi {:.3e} rad, theta {:.3e} rad, T {:.3e} N",
         d[1], d[7], d[9], d[11]
     );
-    assert!(d[7] <= 2e-5 && d[9] <= 2e-5, "angles {:e} {:e}", d[7], d[9]);
+    // 1e-6 rad: plain f32 summation of the states (no Kahan compensation) drifts 1.8e-5 rad
+    // over the case, so this bound fails if the compensation goes.
+    assert!(d[7] <= 1e-6 && d[9] <= 1e-6, "angles {:e} {:e}", d[7], d[9]);
     assert!(d[1] <= 1e-3, "x {:e}", d[1]);
 }

@@ -39,8 +39,12 @@ proptest! {
     ) {
         let mut m = Model::new(Params::default_crane(), s).unwrap();
         let inputs = Inputs { hoist: h, trolley: t, gantry: g, wind: [wx, wy] };
-        for _ in 0..50 {
-            match m.step(&inputs) {
+        for k in 0..50 {
+            let r = m.step(&inputs);
+            // Inside the envelope the first step is always taken: a model that rejects every
+            // step must not pass.
+            prop_assert!(k > 0 || r.is_ok(), "first step rejected: {:?}", r.err());
+            match r {
                 Ok(o) => {
                     prop_assert!(m.state().is_finite());
                     prop_assert!(o.tension.is_finite());

@@ -3,8 +3,9 @@
 //! `expected/model.txt`, and the instruction budget of one RK4 step.
 //!
 //! Skips (printing `SKIPPED`) when `qemu-system-arm` is not installed, unless
-//! `HIL_QEMU_REQUIRED=1` (CI sets it), then it fails. `HIL_QEMU_BLESS=1` rewrites the
-//! expected file from this run instead of comparing (the bit and budget checks still run).
+//! `HIL_QEMU_REQUIRED=1` (CI sets it), then it fails. The test never writes an expected file:
+//! each run's output goes to `target/qemu-out/`, and `scripts/bless-qemu.sh` shows the diff
+//! and copies it over.
 
 use hil_tests_qemu::{paper_case_model, state_line, StateLine, PRINT_EVERY, RK4_STEP_BUDGET, TICKS};
 use std::io::Read;
@@ -146,27 +147,28 @@ fn qemu_or_skip() -> bool {
     false
 }
 
-/// Builds and runs `bin`, prints its output, blesses `expected/<bin>.txt` if asked.
+/// Builds and runs `bin`, prints its output and keeps it in `target/qemu-out/<bin>.txt`
+/// (`scripts/bless-qemu.sh` shows the diff and copies it over `expected/`; the test itself
+/// never writes an expected file).
 fn run_bin(bin: &str) -> (PathBuf, bool, String, PathBuf) {
     let elf = build_target_bin(bin);
     let (ok, out) = run_qemu(&elf);
     print!("{out}");
+    let out_dir = workspace_root().join("target/qemu-out");
+    std::fs::create_dir_all(&out_dir).expect("create target/qemu-out");
+    std::fs::write(out_dir.join(format!("{bin}.txt")), &out).expect("write the run's output");
     let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("expected/{bin}.txt"));
-    if std::env::var("HIL_QEMU_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&expected_path, &out).expect("write the expected file");
-        println!("blessed {}", expected_path.display());
-    }
     (elf, ok, out, expected_path)
 }
 
 fn check_expected(expected_path: &Path, out: &str) {
     let expected = std::fs::read_to_string(expected_path).unwrap_or_else(|e| {
-        panic!("{}: {e} (bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)", expected_path.display())
+        panic!("{}: {e} (bless it: bash scripts/bless-qemu.sh)", expected_path.display())
     });
     if expected != out {
         let first = expected.lines().zip(out.lines()).position(|(a, b)| a != b);
         panic!(
-            "output differs from {} (first differing line {:?}; if the change is intended, bless it: HIL_QEMU_BLESS=1 cargo test -p hil-tests-qemu)",
+            "output differs from {} (first differing line {:?}; if the change is intended, review and bless it: bash scripts/bless-qemu.sh)",
             expected_path.display(),
             first.map(|i| i + 1)
         );
