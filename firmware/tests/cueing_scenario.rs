@@ -142,7 +142,10 @@ fn latched_fault_at_full_speed_with_wind_and_lift_off_ends_at_neutral_disabled()
         was_enabled = c.enable;
     }
     let decel_max = ((l.v_max - l.v_neutral) / (l.a_max * firmware::TICK_S)).ceil() as u32 + 1;
-    assert!(decel_ticks <= decel_max, "above 20 mm/s for {decel_ticks} ticks of the return (deceleration: {decel_max})");
+    assert!(
+        decel_ticks <= decel_max,
+        "above 20 mm/s for {decel_ticks} ticks of the return (deceleration: {decel_max})"
+    );
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::Fault);
     assert_ne!(s.faults & fault::CYL_END_SWITCH, 0, "latched");

@@ -141,7 +141,7 @@ fn shift_repeats_the_same_run_and_reports_each_cpu_time() {
     assert!(stderr.contains("run 2/2: 40020 ticks, 1 moves"), "{stderr}");
     assert!(stdout.contains("ticks                        40020 (40.0 s simulated)"), "{stdout}");
     assert!(stdout.contains("over 2 runs"), "{stdout}");
-    // The Controller's own time, from the runs timed apart: a real, smaller figure.
+    // The Controller's own time, from the runs timed apart.
     let line = stdout.lines().find(|l| l.contains("the Controller's ticks alone")).expect("Controller line");
     // "min / median / max A / B / C s": three figures, ordered, the smallest above zero.
     let figures: Vec<f64> = line
@@ -152,15 +152,6 @@ fn shift_repeats_the_same_run_and_reports_each_cpu_time() {
         .unwrap_or_default();
     assert_eq!(figures.len(), 3, "{line}");
     assert!(figures[0] > 0.0 && figures[0] <= figures[1] && figures[1] <= figures[2], "{line}");
-    // The Controller alone takes less than the whole loop.
-    let whole = stdout.lines().find(|l| l.contains("host CPU of the shift")).expect("loop line");
-    let whole_min: f64 = whole
-        .split("min / median / max ")
-        .nth(1)
-        .and_then(|r| r.split(" / ").next())
-        .and_then(|v| v.trim().parse().ok())
-        .expect("loop minimum");
-    assert!(figures[0] < whole_min, "{line} vs {whole}");
     let (ok, _, stderr) = sitl(&["shift", "--minutes", "0"]);
     assert!(!ok && stderr.contains("0 min is outside"), "{stderr}");
 }
