@@ -278,9 +278,9 @@ impl<B: Board, C: Cue> Controller<B, C> {
                     None => self.counters.link.rx_ignored = self.counters.link.rx_ignored.saturating_add(1),
                 },
                 Err(nb::Error::WouldBlock) => break,
+                // An overrun lost frames, not the bus: count it and read on.
                 Err(nb::Error::Other(_)) => {
                     self.link.counters.rx_errors = self.link.counters.rx_errors.saturating_add(1);
-                    break;
                 }
             }
         }

@@ -48,8 +48,8 @@ pub struct LinkCounters {
 #[derive(Clone, Debug)]
 pub struct Link {
     tx: Deque<Frame, TX_QUEUE>,
-    hb: RxGuard,
-    cmd_guard: RxGuard,
+    hb: HostRx,
+    cmd_guard: HostRx,
     last_hb: Option<u64>,
     host_ok: bool,
     /// After a host loss the first heartbeat only re-syncs the counter: the host counts as
@@ -80,8 +80,8 @@ impl Link {
     pub fn new(timeout_ticks: u32) -> Self {
         Link {
             tx: Deque::new(),
-            hb: RxGuard::for_msg::<protocol::HostHeartbeat>(),
-            cmd_guard: RxGuard::for_msg::<InstructorCmd>(),
+            hb: HostRx::new(RxGuard::for_msg::<protocol::HostHeartbeat>()),
+            cmd_guard: HostRx::new(RxGuard::for_msg::<InstructorCmd>()),
             last_hb: None,
             host_ok: false,
             hb_resynced: false,
@@ -111,7 +111,7 @@ impl Link {
                     c.rx_injected_loss = c.rx_injected_loss.saturating_add(1);
                     return;
                 }
-                if accept(&mut self.hb, f) && protocol::HostHeartbeat::decode(f).is_ok() {
+                if self.hb.accept(f) && protocol::HostHeartbeat::decode(f).is_ok() {
                     c.rx_ok = c.rx_ok.saturating_add(1);
                     if self.hb_resynced {
                         self.hb_resynced = false;
@@ -125,7 +125,7 @@ impl Link {
                 }
             }
             InstructorCmd::ID => match InstructorCmd::decode(f) {
-                Ok(cmd) if accept(&mut self.cmd_guard, f) => {
+                Ok(cmd) if self.cmd_guard.accept(f) => {
                     c.rx_ok = c.rx_ok.saturating_add(1);
                     if cmd.reset && !self.reset_prev {
                         self.reset_edge = true;
@@ -334,8 +334,40 @@ pub struct StateCycle {
     pub levers: LeverEcho,
 }
 
-/// A guard's verdict as accept/reject: a frame after a counter gap is accepted (it is valid
-/// and newer; the gap is counted in the guard's stats), repeats and bad CRCs are not.
-fn accept(g: &mut RxGuard, f: &Frame) -> bool {
-    matches!(g.check(f), Ok(()) | Err(RxError::SkippedCounter { .. }))
+/// Most frames a host counter may skip (lost on the bus) and still count as advancing.
+pub const MAX_COUNTER_SKIP: u8 = 3;
+
+/// A host → cab frame stream: the guard's CRC and length checks, and a counter that must
+/// advance from the last accepted frame by 1 ..= 1 + [`MAX_COUNTER_SKIP`]. Repeats and
+/// replays of older frames (alternating counters too) are rejected.
+#[derive(Clone, Debug)]
+struct HostRx {
+    guard: RxGuard,
+    last: Option<u8>,
+}
+
+impl HostRx {
+    fn new(guard: RxGuard) -> Self {
+        HostRx { guard, last: None }
+    }
+    fn accept(&mut self, f: &Frame) -> bool {
+        if !matches!(
+            self.guard.check(f),
+            Ok(()) | Err(RxError::SkippedCounter { .. } | RxError::RepeatedCounter)
+        ) {
+            return false;
+        }
+        let ctr = protocol::frame_counter(f);
+        let fresh =
+            self.last.is_none_or(|l| (1..=1 + MAX_COUNTER_SKIP).contains(&(ctr.wrapping_sub(l) & 0x0F)));
+        if fresh {
+            self.last = Some(ctr);
+        }
+        fresh
+    }
+    /// The next frame may carry any counter.
+    fn resync(&mut self) {
+        self.guard.resync();
+        self.last = None;
+    }
 }

@@ -66,6 +66,8 @@ pub struct Bus {
     pub tx: Vec<Frame>,
     /// Mailboxes full: transmit refuses.
     pub busy: bool,
+    /// The next receive reports a FIFO overrun (then the frames follow).
+    pub overrun: bool,
 }
 impl embedded_can::nb::Can for Bus {
     type Frame = Frame;
@@ -78,6 +80,9 @@ impl embedded_can::nb::Can for Bus {
         Ok(None)
     }
     fn receive(&mut self) -> nb::Result<Frame, ErrorKind> {
+        if std::mem::take(&mut self.overrun) {
+            return Err(nb::Error::Other(ErrorKind::Overrun));
+        }
         self.rx.pop_front().ok_or(nb::Error::WouldBlock)
     }
 }
