@@ -130,7 +130,12 @@ pub struct Cylinder {
     follow_run: u32,
     /// The e-stop loop opened since the last reset: the enable stays cut.
     estop_cut: bool,
+    /// Servo ready was seen (its loss is then a fault).
+    was_ready: bool,
 }
+
+/// Feedback within this of the full stroke reads as a rail, not a position [m].
+pub const RAIL_MARGIN: f32 = 0.001;
 
 impl Cylinder {
     /// Disabled, not homed.
@@ -142,6 +147,7 @@ impl Cylinder {
             homed: false,
             follow_run: 0,
             estop_cut: false,
+            was_ready: false,
         }
     }
 
@@ -170,11 +176,25 @@ impl Cylinder {
             self.follow_run = 0;
         }
 
+        // Ready lost after it was seen is a servo fault, enabled or not.
+        if self.was_ready && !i.ready {
+            faults |= fault::SERVO;
+        }
+        self.was_ready = i.ready;
+        // A feedback at a rail (a broken wire reads 0 V) or beyond the stroke is not a
+        // position: the seat is not enabled on it.
+        let plausible = fb_ok && i.feedback.abs() < l.full_stroke - RAIL_MARGIN;
+        if !enabled && i.ready && !plausible {
+            faults |= fault::SERVO;
+        }
         if i.reset {
             self.estop_cut = false;
         }
         self.estop_cut |= i.estop_open;
-        if self.estop_cut || (enabled && (!i.ready || !fb_ok)) {
+        // A following error (a jam) disables at once with the command on the feedback, so
+        // nothing jumps when the jam releases.
+        let following = faults & fault::CYL_FOLLOWING != 0;
+        if self.estop_cut || following || (enabled && (!i.ready || !fb_ok)) {
             // Enable cut at once; the command follows the cylinder as it settles.
             self.disable(fb);
             return CylOutputs { cmd: self.cmd.pos, enable: false, faults };
@@ -199,7 +219,11 @@ impl Cylinder {
                     CylMode::Homing
                 }
             }
-            CylMode::Active if shutdown || i.hold_neutral => CylMode::ToNeutral,
+            CylMode::Active if shutdown || i.hold_neutral => {
+                // The return starts this tick: a stalled command would be a velocity step.
+                self.neutral_step();
+                CylMode::ToNeutral
+            }
             CylMode::Active => {
                 self.cmd.step(target, l.v_max, l.a_max);
                 CylMode::Active
@@ -216,7 +240,11 @@ impl Cylinder {
                 }
             }
         };
-        self.cmd.pos = self.cmd.pos.limit(-l.stroke, l.stroke);
+        // Homing and the return start from wherever the seat is (up to the full stroke) and
+        // only move towards neutral; the cue's stroke bounds active service.
+        if self.mode == CylMode::Active {
+            self.cmd.pos = self.cmd.pos.limit(-l.stroke, l.stroke);
+        }
         CylOutputs { cmd: self.cmd.pos, enable: self.mode != CylMode::Disabled, faults }
     }
 
@@ -299,6 +327,121 @@ mod tests {
     fn active(c: &mut Cylinder) {
         run(c, inputs(0.0, f32::NAN), 10, &mut []);
         assert_eq!(c.mode(), CylMode::Active);
+    }
+
+    /// Steps `i` for `n` ticks with the feedback given by `fb(k, cmd)`; asserts the command
+    /// stays within its limits every tick (stroke, velocity, acceleration of the 1 ms command).
+    fn run_checked(
+        c: &mut Cylinder,
+        i: CylInputs,
+        n: usize,
+        mut fb: impl FnMut(usize, f32) -> f32,
+    ) -> (f32, f32) {
+        let l = lim();
+        let (mut p0, mut v0) = (c.cmd(), c.vel());
+        let mut was_enabled = c.mode() != CylMode::Disabled;
+        let (mut vmax, mut amax) = (0.0f32, 0.0f32);
+        for k in 0..n {
+            let o = c.step(&CylInputs { feedback: fb(k, c.cmd()), ..i });
+            assert!(o.cmd.abs() <= l.full_stroke, "stroke {}", o.cmd);
+            // Rates of the command while the servo follows it (from the tick after enable).
+            if o.enable && was_enabled {
+                let v = (o.cmd - p0) / TICK_S;
+                vmax = vmax.max(v.abs());
+                amax = amax.max(((v - v0) / TICK_S).abs());
+                v0 = v;
+            } else {
+                v0 = 0.0;
+            }
+            was_enabled = o.enable;
+            p0 = o.cmd;
+        }
+        (vmax, amax)
+    }
+
+    #[test]
+    fn a_jam_disables_at_once_and_the_release_does_not_jump() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        run(&mut c, inputs(0.04, f32::NAN), 300, &mut []);
+        // Jammed at 10 mm while the cue asks for 40 mm.
+        let mut disabled_at = None;
+        for k in 0..200 {
+            let o = c.step(&inputs(0.04, 0.010));
+            if o.faults & fault::CYL_FOLLOWING != 0 {
+                assert!(!o.enable, "disabled in the tick the following error trips");
+                disabled_at = Some(k);
+                break;
+            }
+        }
+        let k = disabled_at.expect("following error");
+        assert!(k <= l.following_ticks as usize, "{k}");
+        assert_eq!(c.cmd(), 0.010, "the command follows the jammed seat");
+        // Jam released (shutdown latched by the safety state until a reset): nothing moves.
+        let o = c.step(&CylInputs { shutdown: true, ..inputs(0.04, 0.010) });
+        assert!(!o.enable && o.cmd == 0.010);
+    }
+
+    #[test]
+    fn homing_from_beyond_the_stroke_starts_where_the_seat_is_and_never_steps() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        // Powered up at 55 mm, beyond the 50 mm cue stroke.
+        let (vmax, amax) = run_checked(&mut c, inputs(0.0, f32::NAN), 1, |_, _| 0.055);
+        assert!(c.mode() == CylMode::Homing && c.cmd() == 0.055, "{:?} {}", c.mode(), c.cmd());
+        let (v2, a2) = run_checked(&mut c, inputs(0.0, f32::NAN), 5000, |_, cmd| cmd);
+        assert_eq!(c.mode(), CylMode::Active);
+        let (vmax, amax) = (vmax.max(v2), amax.max(a2));
+        assert!(vmax <= l.v_neutral * 1.001, "homing at {vmax} m/s");
+        assert!(amax <= l.a_max * 1.001, "homing at {amax} m/s²");
+    }
+
+    #[test]
+    fn a_feedback_at_a_rail_is_not_enabled_on() {
+        let l = lim();
+        for rail in [-l.full_stroke, l.full_stroke] {
+            let mut c = Cylinder::new(l);
+            let o = c.step(&inputs(0.0, rail));
+            assert!(!o.enable, "enabled on a rail reading");
+            assert_ne!(o.faults & fault::SERVO, 0);
+        }
+    }
+
+    #[test]
+    fn servo_ready_lost_while_off_is_a_fault() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        // Ready, then held off by a shutdown (a latched fault elsewhere).
+        c.step(&CylInputs { shutdown: true, ..inputs(0.0, 0.0) });
+        let o = c.step(&CylInputs { shutdown: true, ready: false, ..inputs(0.0, 0.0) });
+        assert_ne!(o.faults & fault::SERVO, 0, "ready lost while disabled");
+        // Not ready at power-up is no fault: the drive is still booting.
+        let mut c = Cylinder::new(l);
+        let o = c.step(&CylInputs { ready: false, ..inputs(0.0, 0.0) });
+        assert_eq!(o.faults, 0);
+    }
+
+    #[test]
+    fn freeze_while_cueing_returns_within_the_acceleration_limit() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
+        active(&mut c);
+        // Cue at full speed through the middle of the stroke, then hold neutral.
+        let mut k = 0;
+        while c.vel() < l.v_max * 0.99 && k < 1000 {
+            c.step(&inputs(0.05, c.cmd()));
+            k += 1;
+        }
+        let (_, a1) = run_checked(&mut c, inputs(0.05, f32::NAN), 1, |_, cmd| cmd);
+        let (_, a2) = run_checked(
+            &mut c,
+            CylInputs { hold_neutral: true, ..inputs(0.05, f32::NAN) },
+            2000,
+            |_, cmd| cmd,
+        );
+        assert!(a1.max(a2) <= l.a_max * 1.01, "{} m/s² at the change to neutral", a1.max(a2));
+        assert!(c.cmd().abs() <= l.neutral_band);
     }
 
     #[test]
