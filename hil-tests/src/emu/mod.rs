@@ -56,8 +56,6 @@ pub struct Handles {
 
 /// Lever ADC noise σ [counts]: a few LSB, well inside the 5 % deadband (~90 counts).
 pub const LEVER_NOISE_COUNTS: f32 = 2.0;
-/// Emulated tick execution time [µs] (deterministic; the host's real time is measured apart).
-pub const TICK_COST_US: u32 = 50;
 
 /// Builds the board for `cfg` (lever calibration and cylinder limits come from it).
 pub fn board(cfg: &Config, seed: u64) -> (Io<Emu>, Handles) {
@@ -67,8 +65,9 @@ pub fn board(cfg: &Config, seed: u64) -> (Io<Emu>, Handles) {
     let lamp = pins::Line::new(false);
     let servo = servo::Servo::new(servo::ServoParams::for_limits(&lim.cylinder));
     let bus = bus::Bus::new(seed);
-    let clock = clock::ClockHandle::default();
-    clock.set_tick_cost(TICK_COST_US);
+    // The tick's cost comes from the clock's instruction model, its CAN work counted on the bus.
+    let clock = clock::ClockHandle::new(seed);
+    clock.attach_bus(bus.clone());
     let watchdog = watchdog::WatchdogHandle::default();
     let io = Io {
         adc: adc::Adc(levers.clone()),

@@ -3,7 +3,7 @@
 use std::cell::Cell;
 use std::rc::Rc;
 
-/// Reload period of the emulated IWDG [ticks]; a real one would reset the MCU after this
+/// Reload period of the emulated IWDG [ms]; a real one would reset the MCU after this
 /// long without a feed, which the emulation records instead.
 pub const TIMEOUT_TICKS: u64 = 10;
 
@@ -26,8 +26,8 @@ impl WatchdogHandle {
     pub fn feeds(&self) -> u64 {
         self.0.feeds.get()
     }
-    /// Advances one tick (call after every Controller tick); returns true when the
-    /// watchdog would have bitten in this tick.
+    /// Advances one millisecond of real time (the harness calls it for every millisecond
+    /// boundary a tick's interval crosses); true when the watchdog would have bitten.
     pub fn tick(&self) -> bool {
         let t = self.0.ticks.get() + 1;
         self.0.ticks.set(t);

@@ -5,6 +5,9 @@ use firmware::{Config, Controller, Snapshot};
 use model_core::ParamError;
 use protocol::{fault, CtrlMode, Frame};
 
+/// The tick timer's period [µs].
+pub const TICK_US: u64 = 1000;
+
 /// The whole emulated cab.
 pub struct Rig {
     /// The real Controller.
@@ -20,6 +23,14 @@ pub struct Rig {
     tx: Vec<Frame>,
     rx: Vec<(u64, Frame)>,
     controller_cycles: Option<u64>,
+    /// Real start of the next tick [µs].
+    t_us: u64,
+    /// The tick timer's deadline that tick serves [µs].
+    deadline_us: u64,
+    /// Next millisecond the host acts at.
+    host_ms: u64,
+    /// Timer deadlines that passed while a tick was still running (their ticks are lost).
+    pub lost_ticks: u64,
 }
 
 impl Rig {
@@ -36,32 +47,40 @@ impl Rig {
             tx: Vec::new(),
             rx: Vec::new(),
             controller_cycles: None,
+            t_us: 0,
+            deadline_us: 0,
+            host_ms: 0,
+            lost_ticks: 0,
         })
     }
 
-    /// Simulated time [µs] of the next tick's start.
+    /// Simulated time [µs] of the next tick's start (the tick count's time until a tick
+    /// overran the timer).
     pub fn now_us(&self) -> u64 {
-        self.c.ticks() * 1000
+        self.t_us
     }
     /// Simulated time [s] of the next tick's start.
     pub fn time(&self) -> f64 {
-        self.c.ticks() as f64 * 1e-3
+        self.t_us as f64 * 1e-6
     }
     /// The Controller's state after the last tick.
     pub fn snap(&self) -> &Snapshot {
         self.c.snapshot()
     }
 
-    /// One tick: host frames out, the Controller's tick, the wire, the servo, the watchdog.
+    /// One tick: host frames out, the Controller's tick (its cost from the clock model),
+    /// then the wire, the servo and the watchdog up to the next tick's start. The 1 kHz
+    /// timer pends one interrupt: a tick running past its deadline delays the next one to
+    /// its end, and further deadlines passed meanwhile are lost.
     pub fn step(&mut self) {
-        let now = self.now_us();
+        let start = self.t_us;
         self.tx.clear();
-        self.host.due(now / 1000, &mut self.tx);
         self.tx.append(&mut self.inject_frames);
         for f in &self.tx {
-            self.hw.bus.host_send(now, *f);
+            self.hw.bus.host_send(start, *f);
         }
-        self.hw.clock.set(now as u32);
+        self.hw.clock.set(start);
+        self.hw.bus.set_cab_time(start + self.hw.clock.base_us());
         match self.controller_cycles.as_mut() {
             Some(total) => {
                 let t0 = crate::cpu::cycles();
@@ -70,15 +89,37 @@ impl Rig {
             }
             None => self.c.tick(),
         }
+        let end = start + self.hw.clock.tick_cost_us();
+        let next_deadline = self.deadline_us + TICK_US;
+        let next = if end <= next_deadline {
+            self.deadline_us = next_deadline;
+            next_deadline
+        } else {
+            let served = end / TICK_US * TICK_US;
+            self.lost_ticks += (served - next_deadline) / TICK_US;
+            self.deadline_us = served;
+            end
+        };
+        while self.host_ms * TICK_US < next {
+            self.tx.clear();
+            self.host.due(self.host_ms, &mut self.tx);
+            for f in &self.tx {
+                self.hw.bus.host_send(self.host_ms * TICK_US, *f);
+            }
+            self.host_ms += 1;
+        }
         self.rx.clear();
-        self.hw.bus.advance(now, &mut self.rx);
+        self.hw.bus.advance(next, &mut self.rx);
         for (t, f) in &self.rx {
             self.host.receive(*t as f64 * 1e-6, f);
         }
-        self.hw.servo.step(firmware::TICK_S);
-        if self.hw.watchdog.tick() {
-            self.watchdog_bites += 1;
+        self.hw.servo.step((next - start) as f32 * 1e-6);
+        for _ in start / TICK_US..next / TICK_US {
+            if self.hw.watchdog.tick() {
+                self.watchdog_bites += 1;
+            }
         }
+        self.t_us = next;
     }
 
     /// Counts [`crate::cpu::cycles`] spent in the Controller's tick from now on.
