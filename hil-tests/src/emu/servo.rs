@@ -1,5 +1,6 @@
 //! The seat's servo drive and electric cylinder: PWM duty → position command, a position
-//! loop with a bandwidth, a velocity limit, end switches, a ready signal and feedback.
+//! loop with a bandwidth, velocity and acceleration limits, a mechanical stroke, end
+//! switches, a ready signal and feedback, with injectable jams and feedback faults.
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -13,8 +14,27 @@ pub struct ServoParams {
     pub bandwidth_hz: f32,
     /// Drive velocity limit [m/s].
     pub v_max: f32,
+    /// Drive acceleration limit [m/s²].
+    pub a_max: f32,
+    /// Mechanical stroke: hard stops at this distance from neutral [m].
+    pub stroke: f32,
     /// End switches close at this distance from neutral [m].
     pub end_switch_at: f32,
+    /// Feedback span: 0 … 3.3 V reads −this … +this [m].
+    pub feedback_span: f32,
+}
+
+/// What the position feedback reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FeedbackFault {
+    /// The position.
+    Ok,
+    /// Frozen at the value it had when it stuck.
+    Stuck,
+    /// The position plus an offset [m].
+    Offset(f32),
+    /// The input at 0 V (a broken wire): the bottom of the span.
+    Rail,
 }
 
 impl ServoParams {
@@ -25,7 +45,10 @@ impl ServoParams {
             full_stroke: l.full_stroke,
             bandwidth_hz: 15.0,
             v_max: 0.5,
+            a_max: 10.0,
+            stroke: l.full_stroke,
             end_switch_at: l.stroke + 0.005,
+            feedback_span: l.full_stroke,
         }
     }
 }
@@ -41,6 +64,8 @@ struct Inner {
     acc: f32,
     drive_fault: bool,
     jammed: bool,
+    feedback: FeedbackFault,
+    stuck_at: f32,
     min_pos: f32,
     max_pos: f32,
 }
@@ -62,6 +87,8 @@ impl Servo {
             acc: 0.0,
             drive_fault: false,
             jammed: false,
+            feedback: FeedbackFault::Ok,
+            stuck_at: 0.0,
             min_pos: 0.0,
             max_pos: 0.0,
         })))
@@ -71,26 +98,54 @@ impl Servo {
         let s = self.0.borrow();
         (f32::from(s.duty) / f32::from(s.max_duty.max(1)) - 0.5) * 2.0 * s.p.full_stroke
     }
-    /// Advances the drive by `dt` [s]: enabled, the loop follows the command; disabled (or
-    /// jammed), the cylinder's brake holds it.
+    /// Advances the drive by `dt` [s]: enabled, the loop follows the command within the
+    /// drive's velocity and acceleration limits; disabled, the cylinder's brake holds it; a
+    /// jam or the hard stops stop it at once.
     pub fn step(&self, dt: f32) {
         let cmd = self.command();
         let mut s = self.0.borrow_mut();
-        let v = if s.enable && !s.drive_fault && !s.jammed {
+        let mut v = if s.enable && !s.drive_fault && !s.jammed {
             let w = 2.0 * core::f32::consts::PI * s.p.bandwidth_hz;
-            (w * (cmd - s.pos)).clamp(-s.p.v_max, s.p.v_max)
+            let dv = s.p.a_max * dt;
+            (w * (cmd - s.pos)).clamp(-s.p.v_max, s.p.v_max).clamp(s.vel - dv, s.vel + dv)
         } else {
             0.0
         };
+        let stroke = s.p.stroke;
+        let to = (s.pos + v * dt).clamp(-stroke, stroke);
+        v = (to - s.pos) / dt;
         s.acc = (v - s.vel) / dt;
         s.vel = v;
-        s.pos += v * dt;
+        s.pos = to;
         s.min_pos = s.min_pos.min(s.pos);
         s.max_pos = s.max_pos.max(s.pos);
     }
-    /// Measured position [m].
+    /// The cylinder's position [m].
     pub fn position(&self) -> f32 {
         self.0.borrow().pos
+    }
+    /// What the feedback input reports [m].
+    pub fn feedback(&self) -> f32 {
+        let s = self.0.borrow();
+        match s.feedback {
+            FeedbackFault::Ok => s.pos,
+            FeedbackFault::Stuck => s.stuck_at,
+            FeedbackFault::Offset(o) => s.pos + o,
+            FeedbackFault::Rail => -s.p.feedback_span,
+        }
+    }
+    /// Injects a feedback fault (`Stuck` freezes the present reading).
+    pub fn set_feedback(&self, f: FeedbackFault) {
+        let held = self.feedback();
+        let mut s = self.0.borrow_mut();
+        if f == FeedbackFault::Stuck && s.feedback != FeedbackFault::Stuck {
+            s.stuck_at = held;
+        }
+        s.feedback = f;
+    }
+    /// Cylinder velocity in the last step [m/s].
+    pub fn velocity(&self) -> f32 {
+        self.0.borrow().vel
     }
     /// Cylinder acceleration in the last step [m/s²] (what the seat feels vertically).
     pub fn acceleration(&self) -> f32 {
@@ -113,9 +168,10 @@ impl Servo {
     pub fn set_jammed(&self, on: bool) {
         self.0.borrow_mut().jammed = on;
     }
-    /// Moves the cylinder by hand (e.g. onto an end switch).
+    /// Moves the cylinder by hand (e.g. onto an end switch, or where it stood at power-up).
     pub fn force_position(&self, pos: f32) {
-        self.0.borrow_mut().pos = pos;
+        let mut s = self.0.borrow_mut();
+        s.pos = pos.clamp(-s.p.stroke, s.p.stroke);
     }
     fn end_switch(&self) -> bool {
         let s = self.0.borrow();
@@ -192,6 +248,74 @@ impl embedded_hal::digital::InputPin for EndSwitch {
 pub struct Feedback(pub Servo);
 impl firmware::io::CylinderFeedback for Feedback {
     fn position(&mut self) -> f32 {
-        self.0.position()
+        self.0.feedback()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use embedded_hal::digital::InputPin;
+    use embedded_hal::pwm::SetDutyCycle;
+
+    fn servo() -> (Servo, Pwm) {
+        let lim = firmware::Limits::default().cylinder;
+        let s = Servo::new(ServoParams::for_limits(&lim));
+        s.0.borrow_mut().enable = true;
+        (s.clone(), Pwm(s))
+    }
+
+    #[test]
+    fn a_full_step_is_limited_in_acceleration_velocity_and_stroke() {
+        let (s, mut pwm) = servo();
+        let p = s.0.borrow().p;
+        // 30 mm up: the drive's limits, no overshoot into the stops.
+        pwm.set_duty_cycle(7500).unwrap();
+        let (mut vmax, mut amax) = (0.0f32, 0.0f32);
+        for _ in 0..2000 {
+            s.step(1e-3);
+            vmax = vmax.max(s.velocity().abs());
+            amax = amax.max(s.acceleration().abs());
+        }
+        assert!(vmax <= p.v_max + 1e-6 && vmax > 0.99 * p.v_max, "{vmax}");
+        assert!(amax <= p.a_max + 1e-3, "{amax}");
+        assert!((s.position() - 0.03).abs() < 1e-4, "{}", s.position());
+        // Full scale: the cylinder ends on its hard stop, never past it.
+        pwm.set_duty_cycle(10_000).unwrap();
+        for _ in 0..2000 {
+            s.step(1e-3);
+            assert!(s.position() <= p.stroke);
+        }
+        assert!(s.position() > 0.99 * p.stroke);
+    }
+
+    #[test]
+    fn a_jam_stops_it_and_feedback_faults_report_what_the_wire_would() {
+        let (s, mut pwm) = servo();
+        pwm.set_duty_cycle(6000).unwrap();
+        s.set_jammed(true);
+        for _ in 0..100 {
+            s.step(1e-3);
+        }
+        assert_eq!(s.position(), 0.0);
+        s.set_jammed(false);
+        for _ in 0..500 {
+            s.step(1e-3);
+        }
+        let pos = s.position();
+        assert!(pos > 0.005);
+        s.set_feedback(FeedbackFault::Stuck);
+        pwm.set_duty_cycle(4000).unwrap();
+        for _ in 0..500 {
+            s.step(1e-3);
+        }
+        assert_eq!(s.feedback(), pos);
+        assert!(s.position() < 0.0);
+        s.set_feedback(FeedbackFault::Offset(0.01));
+        assert_eq!(s.feedback(), s.position() + 0.01);
+        s.set_feedback(FeedbackFault::Rail);
+        assert_eq!(s.feedback(), -s.0.borrow().p.feedback_span);
+        s.set_drive_fault(true);
+        assert!(!Ready(s.clone()).is_high().unwrap());
     }
 }
