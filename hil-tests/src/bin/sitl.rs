@@ -37,10 +37,17 @@ struct JobArgs {
     /// Scenario TOML (targets or lever series, wind, faults); default: the built-in cycle.
     #[arg(long, value_name = "FILE.toml")]
     scenario: Option<PathBuf>,
-    /// Per-tick CSV: the model columns, then lever_hoist,lever_trolley,lever_gantry,mode,
-    /// cyl_cmd,cyl_pos,cab_acc ("-" for standard output).
+    /// CSV with a row every tick (or every --every ticks), resets included: the model columns,
+    /// then lever_hoist,lever_trolley,lever_gantry (processed, -1…1), mode, cyl_cmd (seat
+    /// command, m), cyl_cmd_vel, cyl_cmd_acc (its rates from the 1 ms commands), cyl_pos (seat
+    /// cylinder, m), seat_acc (the emulated seat's acceleration, m/s²), cab_acc (the cab's
+    /// vertical acceleration from the Controller's vibration model, m/s²). "-" for standard
+    /// output.
     #[arg(long = "csv", value_name = "OUT.csv")]
     csv_out: Option<PathBuf>,
+    /// CSV row interval [ticks].
+    #[arg(long = "every", value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    every: u64,
     /// Every CAN frame in candump -L format, simulated seconds from the start.
     #[arg(long, value_name = "OUT.log")]
     candump: Option<PathBuf>,
@@ -294,6 +301,7 @@ fn job_options(a: &JobArgs) -> hil_tests::sitl::job::JobOptions {
         realtime: a.realtime,
         seed: a.seed,
         progress: true,
+        every: a.every,
     }
 }
 

@@ -9,9 +9,22 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-/// Extra CSV columns after the model's.
-pub const JOB_COLUMNS: [&str; 7] =
-    ["lever_hoist", "lever_trolley", "lever_gantry", "mode", "cyl_cmd", "cyl_pos", "cab_acc"];
+/// Extra CSV columns after the model's: processed levers, safety mode, the seat command
+/// [m] with its velocity [m/s] and acceleration [m/s²] (differences of the 1 ms commands),
+/// the cylinder's position [m] and acceleration (what the seat feels) and the cab's vertical
+/// acceleration from the Controller's vibration model [m/s²].
+pub const JOB_COLUMNS: [&str; 10] = [
+    "lever_hoist",
+    "lever_trolley",
+    "lever_gantry",
+    "mode",
+    "cyl_cmd",
+    "cyl_cmd_vel",
+    "cyl_cmd_acc",
+    "cyl_pos",
+    "seat_acc",
+    "cab_acc",
+];
 /// CAN interface name written to candump logs.
 pub const IFACE: &str = "can0";
 
@@ -30,6 +43,34 @@ pub struct JobOptions {
     pub seed: Option<u64>,
     /// Progress line on stderr.
     pub progress: bool,
+    /// A CSV row every this many ticks (0 is taken as 1).
+    pub every: u64,
+}
+
+/// The seat command's velocity and acceleration from its 1 ms samples.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CmdRates {
+    prev: Option<(f32, f32)>,
+    /// Velocity [m/s] and acceleration [m/s²] at the last sample.
+    pub vel: f32,
+    pub acc: f32,
+}
+
+impl CmdRates {
+    /// Takes the command of the next tick.
+    pub fn push(&mut self, cmd: f32) {
+        let dt = firmware::TICK_S;
+        let (vel, acc) = match self.prev {
+            Some((c, v)) => {
+                let vel = (cmd - c) / dt;
+                (vel, (vel - v) / dt)
+            }
+            None => (0.0, 0.0),
+        };
+        self.prev = Some((cmd, vel));
+        self.vel = vel;
+        self.acc = acc;
+    }
 }
 
 fn create(p: &PathBuf) -> Result<Box<dyn Write>, String> {
@@ -39,8 +80,8 @@ fn create(p: &PathBuf) -> Result<Box<dyn Write>, String> {
     Ok(Box::new(File::create(p).map_err(|e| format!("{}: cannot create: {e}", p.display()))?))
 }
 
-/// One CSV row of the rig's state.
-pub fn csv_row(rig: &Rig) -> [f64; 19] {
+/// One CSV row of the rig's state (`rates` fed with every tick's command).
+pub fn csv_row(rig: &Rig, rates: &CmdRates) -> [f64; 22] {
     let s = rig.snap();
     let m = s.model;
     let lev = s.levers;
@@ -62,8 +103,11 @@ pub fn csv_row(rig: &Rig) -> [f64; 19] {
         lev.gantry as f64,
         s.mode as u8 as f64,
         s.cylinder.cmd as f64,
+        rates.vel as f64,
+        rates.acc as f64,
         rig.hw.servo.position() as f64,
         rig.hw.servo.acceleration() as f64,
+        rig.c.vibration().acc() as f64,
     ]
 }
 
@@ -88,14 +132,17 @@ pub fn run_job(o: &JobOptions) -> Result<String, String> {
     let mut io_err: Option<String> = None;
     let start = Instant::now();
     let mut first = true;
+    let mut rates = CmdRates::default();
+    let every = o.every.max(1);
     let (rig, sum) = cycle::run(&setup, |rig| {
         if first && dump.is_some() {
             rig.hw.bus.enable_log();
             first = false;
         }
         let t = rig.c.ticks();
-        if let Some(w) = csv.as_mut() {
-            if let Err(e) = w.row(&csv_row(rig)) {
+        rates.push(rig.snap().cylinder.cmd);
+        if let Some(w) = csv.as_mut().filter(|_| (t - 1).is_multiple_of(every)) {
+            if let Err(e) = w.row(&csv_row(rig, &rates)) {
                 io_err.get_or_insert(format!("writing the CSV: {e}"));
             }
         }
