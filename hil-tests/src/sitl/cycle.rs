@@ -23,6 +23,21 @@ pub enum Action {
     EStop(bool),
     /// Press the reset button (100 ms).
     Reset,
+    /// Reset button pressed (true) or released.
+    ResetButton(bool),
+    /// Key switch on/off.
+    Key(bool),
+    /// Instructor freeze on/off.
+    Freeze(bool),
+    /// The e-stop loop opens for `open_ms` every `period_ms` during `duration` [s] (a loose
+    /// contact).
+    EStopChatter { duration: f64, open_ms: u32, period_ms: u32 },
+    /// The tick at this time is stalled [µs].
+    Stall(u64),
+    /// A node floods the bus with garbage at `id` for `duration` [s].
+    Flood { id: u16, len: u8, duration: f64, period_us: u64 },
+    /// Servo drive and cylinder faults.
+    Servo(ServoAction),
     /// Lever wiring fault on an axis.
     Wiring(usize, crate::emu::adc::Wiring),
     /// Host heartbeat on/off.
@@ -31,6 +46,41 @@ pub enum Action {
     Bus(crate::emu::bus::BusFaults),
     /// Emulated tick execution time [µs] (above 1000 is an overrun).
     TickCost(u32),
+}
+
+/// Servo drive and cylinder faults.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ServoAction {
+    /// Jammed (true) or free.
+    Jam(bool),
+    /// What the feedback reports.
+    Feedback(crate::emu::servo::FeedbackFault),
+    /// The drive's ready signal (false: a drive fault, the drive stops).
+    Ready(bool),
+}
+
+/// Expands the actions that take time (reset press, e-stop chatter) into level changes.
+pub fn expand(events: &[Event]) -> Vec<Event> {
+    let mut out = Vec::with_capacity(events.len());
+    for e in events {
+        match e.action {
+            Action::Reset => {
+                out.push(Event { t: e.t, action: Action::ResetButton(true) });
+                out.push(Event { t: e.t + 0.1, action: Action::ResetButton(false) });
+            }
+            Action::EStopChatter { duration, open_ms, period_ms } => {
+                let period = f64::from(period_ms.max(1)) * 1e-3;
+                let n = (duration / period).ceil() as u64;
+                for k in 0..n {
+                    let t = e.t + k as f64 * period;
+                    out.push(Event { t, action: Action::EStop(true) });
+                    out.push(Event { t: t + f64::from(open_ms) * 1e-3, action: Action::EStop(false) });
+                }
+            }
+            _ => out.push(e.clone()),
+        }
+    }
+    out
 }
 
 /// A timed action.
@@ -45,6 +95,16 @@ pub struct Event {
 /// Lever time series (replaces the trainee): rows of (t, hoist, trolley, gantry) demands.
 pub type LeverSeries = Vec<[f32; 4]>;
 
+/// How a lever series is read between its rows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Between {
+    /// Linear between rows.
+    #[default]
+    Interpolate,
+    /// Each row held until the next.
+    Hold,
+}
+
 /// A run's setup.
 #[derive(Clone, Debug)]
 pub struct CycleSetup {
@@ -58,6 +118,10 @@ pub struct CycleSetup {
     pub gains: Gains,
     /// Scripted lever positions instead of the trainee.
     pub levers: Option<LeverSeries>,
+    /// How `levers` is read between rows.
+    pub between: Between,
+    /// Where the seat cylinder stands at power-up [m from neutral].
+    pub servo_start: f32,
     /// The expert instead of the trainee: lock/unlock targets in the bay of `cfg`, and where
     /// to park afterwards.
     pub expert: Option<ExpertPlan>,
@@ -183,6 +247,8 @@ impl CycleSetup {
             ],
             gains: Gains::default(),
             levers: None,
+            between: Between::Interpolate,
+            servo_start: 0.0,
             expert: None,
             events: Vec::new(),
             max_time: 900.0,
@@ -377,9 +443,22 @@ fn apply(rig: &mut Rig, a: &Action) {
         }
         Action::Inject(bits) => rig.host.instructor().fault_inject = *bits,
         Action::EStop(open) => rig.hw.inputs.estop_closed.set(!open),
-        Action::Reset => {
-            rig.press_reset();
+        // Expanded by `expand`; a bare one is a press.
+        Action::Reset => rig.hw.inputs.reset.set(true),
+        Action::ResetButton(on) => rig.hw.inputs.reset.set(*on),
+        Action::Key(on) => rig.hw.inputs.key.set(*on),
+        Action::Freeze(on) => rig.host.instructor().freeze = *on,
+        Action::EStopChatter { .. } => {}
+        Action::Stall(us) => rig.hw.clock.stall(*us),
+        Action::Flood { id, len, duration, period_us } => {
+            let from_us = rig.now_us();
+            let until_us = from_us + (duration * 1e6) as u64;
+            let f = crate::emu::bus::Flood { id: *id, len: *len, from_us, until_us, period_us: *period_us };
+            rig.hw.bus.set_flood(Some(f));
         }
+        Action::Servo(ServoAction::Jam(on)) => rig.hw.servo.set_jammed(*on),
+        Action::Servo(ServoAction::Feedback(f)) => rig.hw.servo.set_feedback(*f),
+        Action::Servo(ServoAction::Ready(on)) => rig.hw.servo.set_drive_fault(!on),
         Action::Wiring(axis, w) => rig.hw.levers.set_wiring(*axis, *w),
         Action::Heartbeat(on) => rig.host.heartbeat = *on,
         Action::Bus(f) => rig.hw.bus.set_faults(*f),
@@ -387,10 +466,12 @@ fn apply(rig: &mut Rig, a: &Action) {
     }
 }
 
-fn series_at(s: &LeverSeries, t: f64) -> [f32; 3] {
+/// The series' lever positions at `t` [s].
+pub fn series_at(s: &LeverSeries, between: Between, t: f64) -> [f32; 3] {
     let t = t as f32;
     match s.iter().position(|r| r[0] > t) {
         Some(0) => [s[0][1], s[0][2], s[0][3]],
+        Some(i) if between == Between::Hold => [s[i - 1][1], s[i - 1][2], s[i - 1][3]],
         Some(i) => {
             let (a, b) = (s[i - 1], s[i]);
             let f = (t - a[0]) / (b[0] - a[0]).max(1e-6);
@@ -403,6 +484,7 @@ fn series_at(s: &LeverSeries, t: f64) -> [f32; 3] {
 /// Runs a setup; `each_tick` sees the rig after every tick (CSV, progress, recording).
 pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, CycleSummary), String> {
     let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
+    rig.hw.servo.force_position(setup.servo_start);
     rig.host.instructor();
     let mut op = Operator::new(setup.targets.clone(), setup.gains);
     let p = &setup.cfg.params;
@@ -421,7 +503,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     });
     let mut moves = 0;
     let mut finished_at: Option<f64> = None;
-    let mut events = setup.events.clone();
+    let mut events = expand(&setup.events);
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
     let mut ev = events.into_iter().peekable();
     let mut sum = CycleSummary::default();
@@ -459,7 +541,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
         let look = ready_at.is_some() && rig.c.ticks() % 10 == 0;
         match (&setup.levers, expert.as_mut()) {
             (Some(series), _) => {
-                for (i, p) in series_at(series, rig.time()).iter().enumerate() {
+                for (i, p) in series_at(series, setup.between, rig.time()).iter().enumerate() {
                     rig.hw.levers.set_position(i, *p);
                 }
             }
