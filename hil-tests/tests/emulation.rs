@@ -50,6 +50,8 @@ fn garbage_at_a_high_id_cannot_block_ctrl_status() {
     // reported by the CAN controller and counted by the Controller.
     assert!(bus.rx_overflow > 0);
     assert!(link.rx_errors > 0);
+    // Heartbeats overwritten there too: the accept-all filter lets the flood starve them.
+    assert!(rig.host.report.alarms_seen & alarm::HOST_LOST != 0);
 }
 
 #[test]
@@ -296,4 +298,15 @@ fn the_csv_cab_acc_is_the_vibration_model_and_seat_acc_the_servo() {
     .unwrap();
     // The cab vibrates while the trolley moves; the seat renders it washed out, not equal.
     assert!(moved && max_diff > 0.0);
+}
+
+#[test]
+fn a_bus_delay_backs_up_the_cab_queue_until_it_drops() {
+    let text = "max_time = 5.0\n[[lever]]\nt = 0.0\n[[lever]]\nt = 5.0\n[[event]]\nt = 2.0\nbus = { delay_us = 200000 }\n";
+    let setup = scenario::parse(Path::new("inline.toml"), text).unwrap();
+    let (rig, _) = run(&setup);
+    // Three mailboxes held 200 ms each cannot carry 80 frames a second.
+    let link = rig.snap().counters.link;
+    assert!(link.tx_dropped > 100, "{link:?}");
+    assert!(rig.host.report.seq_missing > 0);
 }
