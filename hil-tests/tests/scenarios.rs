@@ -227,6 +227,12 @@ fn overload_lift_is_refused_and_lowering_allowed() {
     // Not lifted: the brake-release hold may creep by millimetres, never a lift.
     assert!(r.snap().model.l() > l0 - 0.01, "lifted {} m", l0 - r.snap().model.l());
     assert!(reported_alarm(&r, alarm::OVERLOAD));
+    // Straight from hoisting to lowering: the stopped hoist waits for its lever at zero.
+    lever(&mut r, HOIST, -0.5);
+    r.run(1000);
+    assert!(r.snap().model.l() < l0 + 0.01, "lowered without the lever at zero first");
+    lever(&mut r, HOIST, 0.0);
+    r.run(100);
     lever(&mut r, HOIST, -0.5);
     r.run(5000);
     assert!(r.snap().model.l() > l0 + 1.0, "lowering refused");
