@@ -329,6 +329,24 @@ mod tests {
     }
 
     #[test]
+    fn every_safe_state_fault_goes_to_fault_until_reset() {
+        for bit in [
+            fault::SERVO,
+            fault::CYL_END_SWITCH,
+            fault::CYL_FOLLOWING,
+            fault::TIMING,
+            fault::FINAL_LIMIT,
+            fault::MODEL,
+        ] {
+            let mut s = booted();
+            s.latch(bit);
+            assert_eq!(run(&mut s, &healthy(), 100), CtrlMode::Fault, "fault bit {bit:#x}");
+            assert!(s.emergency());
+            assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..healthy() }, 1), CtrlMode::Ready);
+        }
+    }
+
+    #[test]
     fn latched_fault_goes_to_fault_and_lever_fault_does_not() {
         let mut s = booted();
         s.latch(fault::LEVER_TROLLEY);
