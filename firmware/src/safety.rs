@@ -226,14 +226,6 @@ impl Safety {
     pub fn key(&self) -> bool {
         self.key.get()
     }
-    /// Debounced e-stop loop (true = closed, healthy).
-    pub fn estop_closed(&self) -> bool {
-        self.estop.get()
-    }
-    /// Debounced reset button.
-    pub fn reset_button(&self) -> bool {
-        self.reset.get()
-    }
     /// A reset was accepted in the last update.
     pub fn reset_accepted(&self) -> bool {
         self.reset_accepted
@@ -326,6 +318,25 @@ mod tests {
         run(&mut s, &open, 10);
         assert_eq!(run(&mut s, &Inputs { reset_remote: true, ..open }, 1), CtrlMode::EStop);
         assert_eq!(s.resets_refused(), 1);
+    }
+
+    #[test]
+    fn power_on_lasts_its_ticks_exactly() {
+        let mut s = Safety::new(5, 20);
+        assert_eq!(run(&mut s, &healthy(), POWER_ON_TICKS - 1), CtrlMode::PowerOn);
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::WaitLeversZero);
+    }
+
+    #[test]
+    fn running_returns_to_ready_only_with_levers_at_zero_and_drives_stopped() {
+        let mut s = booted();
+        let moving = Inputs { levers_zero: false, all_stopped: false, ..healthy() };
+        assert_eq!(run(&mut s, &moving, 1), CtrlMode::Running);
+        assert_eq!(run(&mut s, &Inputs { all_stopped: false, ..healthy() }, 10), CtrlMode::Running, "still moving");
+        assert_eq!(run(&mut s, &Inputs { levers_zero: false, ..healthy() }, 10), CtrlMode::Running, "lever held");
+        assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
+        // Host lost while Ready: the interlock re-arms too.
+        assert_eq!(run(&mut s, &Inputs { host_ok: false, ..healthy() }, 1), CtrlMode::WaitLeversZero);
     }
 
     #[test]
