@@ -268,7 +268,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             match self.io.can.receive() {
                 Ok(f) => match Frame::from_can(&f) {
                     Some(pf) => self.link.receive(&pf, now, inj_prev & inject::HOST_LOSS != 0),
-                    None => self.counters.link.rx_ignored = self.counters.link.rx_ignored.saturating_add(1),
+                    None => self.link.ignored(),
                 },
                 Err(nb::Error::WouldBlock) => break,
                 Err(nb::Error::Other(_)) => {

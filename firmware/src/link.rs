@@ -134,6 +134,12 @@ impl Link {
         }
     }
 
+    /// Counts a frame the link cannot take at all (extended id, remote, over-long); counted
+    /// here because the controller's counters are copied from the link's each tick.
+    pub fn ignored(&mut self) {
+        self.counters.rx_ignored = self.counters.rx_ignored.saturating_add(1);
+    }
+
     /// Checks the heartbeat timeout at tick `now`; returns whether the host is present.
     pub fn supervise(&mut self, now: u64) -> bool {
         let fresh = self.last_hb.is_some_and(|t| now.saturating_sub(t) <= self.timeout);

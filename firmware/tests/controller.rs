@@ -494,3 +494,21 @@ fn cylinder_homes_holds_neutral_and_shuts_down_on_a_fault() {
     assert!(!s.cylinder.enable, "at neutral, then disabled");
     assert!(!r.c.io().servo_enable.0);
 }
+
+#[test]
+fn frames_the_protocol_cannot_hold_are_counted_as_ignored() {
+    use common::Wire;
+    use embedded_can::{ExtendedId, Frame as _, Id, StandardId};
+    let mut r = Rig::default().ready();
+    let before = r.c.snapshot().counters.link;
+    let std_id = Id::Standard(StandardId::new(0x321).expect("11-bit"));
+    let bus = &mut r.c.io_mut().can.rx_wire;
+    bus.push_back(Wire::new(ExtendedId::new(0x1234_5678).expect("29-bit"), &[1, 2]).expect("frame"));
+    bus.push_back(Wire { id: std_id, remote: false, data: vec![0; 12] });
+    bus.push_back(Wire::new_remote(std_id, 2).expect("remote"));
+    r.step();
+    let after = r.c.snapshot().counters.link;
+    assert_eq!(after.rx_ignored, before.rx_ignored + 3, "{after:?}");
+    assert_eq!(after.rx_rejected, before.rx_rejected);
+    assert_eq!(after.rx_errors, before.rx_errors);
+}

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use core::convert::Infallible;
-use embedded_can::ErrorKind;
+use embedded_can::{ErrorKind, Id};
 use firmware::io::{Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
 use firmware::{Axes, Config, Controller, Mechanism};
 use protocol::{CanMessage, Frame, HostHeartbeat, InstructorCmd, TxCounter};
@@ -60,25 +60,64 @@ impl CylinderFeedback for Feedback {
     }
 }
 
+/// A frame as the bus carries it: any id, remote or data, up to 16 bytes (so the tests can
+/// send what the protocol's frame rejects).
+#[derive(Clone, Debug)]
+pub struct Wire {
+    pub id: Id,
+    pub remote: bool,
+    pub data: Vec<u8>,
+}
+impl embedded_can::Frame for Wire {
+    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
+        (data.len() <= 8).then(|| Wire { id: id.into(), remote: false, data: data.to_vec() })
+    }
+    fn new_remote(id: impl Into<Id>, dlc: usize) -> Option<Self> {
+        (dlc <= 8).then(|| Wire { id: id.into(), remote: true, data: vec![0; dlc] })
+    }
+    fn is_extended(&self) -> bool {
+        matches!(self.id, Id::Extended(_))
+    }
+    fn is_remote_frame(&self) -> bool {
+        self.remote
+    }
+    fn id(&self) -> Id {
+        self.id
+    }
+    fn dlc(&self) -> usize {
+        self.data.len()
+    }
+    fn data(&self) -> &[u8] {
+        &self.data
+    }
+}
+
 #[derive(Default)]
 pub struct Bus {
     pub rx: VecDeque<Frame>,
+    /// Received before `rx`: frames the protocol's type cannot hold.
+    pub rx_wire: VecDeque<Wire>,
     pub tx: Vec<Frame>,
     /// Mailboxes full: transmit refuses.
     pub busy: bool,
 }
 impl embedded_can::nb::Can for Bus {
-    type Frame = Frame;
+    type Frame = Wire;
     type Error = ErrorKind;
-    fn transmit(&mut self, f: &Frame) -> nb::Result<Option<Frame>, ErrorKind> {
+    fn transmit(&mut self, f: &Wire) -> nb::Result<Option<Wire>, ErrorKind> {
         if self.busy {
             return Err(nb::Error::WouldBlock);
         }
-        self.tx.push(*f);
+        let f = Frame::from_can(f).ok_or(nb::Error::Other(ErrorKind::Other))?;
+        self.tx.push(f);
         Ok(None)
     }
-    fn receive(&mut self) -> nb::Result<Frame, ErrorKind> {
-        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
+    fn receive(&mut self) -> nb::Result<Wire, ErrorKind> {
+        if let Some(w) = self.rx_wire.pop_front() {
+            return Ok(w);
+        }
+        let f = self.rx.pop_front().ok_or(nb::Error::WouldBlock)?;
+        Ok(Wire { id: embedded_can::Frame::id(&f), remote: false, data: f.payload().to_vec() })
     }
 }
 
