@@ -12,6 +12,9 @@ pub const CONTROLLER_TICKS: u64 = 10_000;
 /// Cortex-M4F instructions a full Controller tick may take, worst case;
 /// the test asserts the mean and the worst tick against it.
 pub const TICK_BUDGET: u32 = 6_000;
+/// Stack bytes the Controller run may use (its high-water mark, the Controller itself on the
+/// stack there; on the board it lives in a static).
+pub const CONTROLLER_STACK_LIMIT: u64 = 24 * 1024;
 
 /// Lever positions (−1…1: hoist, trolley, gantry) at `tick` of the script: reset pressed
 /// 0.1–0.2 s; lowering at 40 % from 0.3 s to 2.3 s, which sets the box down on the stack

@@ -15,6 +15,8 @@ pub const TICKS: u64 = 10_000;
 pub const PRINT_EVERY: u64 = 100;
 /// Cortex-M4F instructions one f32 RK4 step may take (mean and worst case).
 pub const RK4_STEP_BUDGET: u32 = 2_000;
+/// Stack bytes the model run may use (its high-water mark): the model and its RK4 stages.
+pub const MODEL_STACK_LIMIT: u64 = 6 * 1024;
 
 /// The line the bins print for a state at `tick`: the tick and the ten f32 bit patterns.
 pub fn state_line(tick: u64, state: &[f32; 10]) -> StateLine {

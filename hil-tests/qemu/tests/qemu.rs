@@ -6,7 +6,9 @@
 //! `HIL_QEMU_REQUIRED=1` (CI sets it), then it fails. `HIL_QEMU_BLESS=1` rewrites the
 //! expected file from this run instead of comparing (the bit and budget checks still run).
 
-use hil_tests_qemu::{paper_case_model, state_line, StateLine, PRINT_EVERY, RK4_STEP_BUDGET, TICKS};
+use hil_tests_qemu::{
+    paper_case_model, state_line, StateLine, MODEL_STACK_LIMIT, PRINT_EVERY, RK4_STEP_BUDGET, TICKS,
+};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -186,7 +188,8 @@ fn check_calibration(out: &str, line: &str) {
 #[test]
 fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
     use hil_tests_qemu::emu::{
-        scripted_controller, scripted_tick, ControllerLine, CONTROLLER_TICKS, TICK_BUDGET,
+        scripted_controller, scripted_tick, ControllerLine, CONTROLLER_STACK_LIMIT, CONTROLLER_TICKS,
+        TICK_BUDGET,
     };
     if !qemu_or_skip() {
         return;
@@ -232,6 +235,8 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
         max <= TICK_BUDGET as u64,
         "worst full tick {max} instructions (mean {mean}) over the budget {TICK_BUDGET}"
     );
+    let stack = field(&out, "stack high water", "water:");
+    assert!(stack <= CONTROLLER_STACK_LIMIT, "stack high water {stack} B over {CONTROLLER_STACK_LIMIT} B");
     check_expected(&expected_path, &out);
 }
 
@@ -272,6 +277,8 @@ fn model_on_cortex_m4f_matches_host_bit_for_bit() {
         max <= RK4_STEP_BUDGET as u64,
         "worst RK4 step {max} instructions over the budget {RK4_STEP_BUDGET}"
     );
+    let stack = field(&out, "stack high water", "water:");
+    assert!(stack <= MODEL_STACK_LIMIT, "stack high water {stack} B over {MODEL_STACK_LIMIT} B");
 
     // 4. Flash and RAM of the image, beside the counts.
     if let Some(size) = llvm_size(&elf) {
