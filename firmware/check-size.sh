@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# Builds the board image in release for the STM32F407 and checks it against the budget:
+# Builds the board image (release, with the defmt log) for the STM32F407 and checks it against the budget:
 # flash (text + data) ≤ 128 KiB, static RAM (data + bss) ≤ 32 KiB.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target=thumbv7em-none-eabihf
-cargo build -p firmware --bin board --release --target "$target" --quiet
+cargo build -p firmware --bin board --release --features defmt --target "$target" --quiet
 dir="${CARGO_TARGET_DIR:-target}"
 elf="$dir/$target/release/board"
 size="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin/llvm-size"

@@ -292,6 +292,7 @@ fn emit(o: &mut String, bus: &BusSpec) -> fmt::Result {
 fn emit_enum(o: &mut String, s: &SignalSpec) -> fmt::Result {
     writeln!(o, "/// Values of signal `{}` (DBC value table).", s.dbc_name)?;
     writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]")?;
+    writeln!(o, "#[cfg_attr(feature = \"defmt\", derive(defmt::Format))]")?;
     writeln!(o, "#[repr(u8)]\npub enum {} {{", s.dbc_name)?;
     for (i, (v, n)) in s.values.iter().enumerate() {
         if i == 0 {
@@ -334,7 +335,8 @@ fn emit_struct(o: &mut String, m: &MessageSpec) -> fmt::Result {
     if !m.doc.is_empty() {
         writeln!(o, "///\n#[doc = {:?}]", m.doc)?;
     }
-    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]\npub struct {name} {{")?;
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]")?;
+    writeln!(o, "#[cfg_attr(feature = \"defmt\", derive(defmt::Format))]\npub struct {name} {{")?;
     for s in &m.signals {
         let mut d = format!("`{}`", s.dbc_name);
         if !s.unit.is_empty() {

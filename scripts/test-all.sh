@@ -24,6 +24,7 @@ cargo test --workspace --locked
 # --- firmware ---
 step "firmware: clippy for the board target"
 cargo clippy -p firmware --target thumbv7em-none-eabihf --release --locked -- -D warnings
+cargo clippy -p firmware --target thumbv7em-none-eabihf --release --features defmt --locked -- -D warnings
 step "firmware: board image size (flash <= 128 KiB, static RAM <= 32 KiB)"
 bash firmware/check-size.sh
 

@@ -8,6 +8,7 @@ use crate::Limit;
 use model_core::Axes;
 /// Calibration and shaping of one lever axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AxisConfig {
     /// Raw count at full deflection towards −1.
     pub raw_min: u16,

@@ -8,6 +8,7 @@
 //!
 //! | module | concept |
 //! |---|---|
+//! | [`board_adapters`] | the board's ADC scaling, CAN frame conversion, cycle-counter clock, RX queue (no registers) |
 //! | [`io`] | hardware traits: lever ADC, cylinder feedback, watchdog, clock; the [`io::Board`] bundle |
 //! | [`limits`] | the one table of ratings and limits, derived from model-core's parameters |
 //! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
@@ -32,6 +33,7 @@
 )]
 #![warn(missing_docs)]
 
+pub mod board_adapters;
 pub mod config;
 pub mod controller;
 pub mod cueing;

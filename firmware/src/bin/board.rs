@@ -1,5 +1,12 @@
-//! The STM32F407 board image: binds the chip's peripherals to the [`firmware::io`] traits and
-//! runs [`firmware::Controller::tick`] from a 1 kHz TIM2 interrupt. All logic is in the library.
+//! The STM32F407 board image on RTIC 2: binds the chip's peripherals to the [`firmware::io`]
+//! traits and runs [`firmware::Controller::tick`] as a hardware task on TIM2. The arithmetic is
+//! in [`firmware::board_adapters`] (host-tested); the logic is in the library.
+//!
+//! | task | interrupt | priority | why |
+//! |---|---|---|---|
+//! | `can_rx` | CAN1_RX0 | 3 | empties the 3-frame hardware FIFO into the queue, also while the tick runs |
+//! | `tick` | TIM2 | 2 | the 1 kHz control tick; only `can_rx` preempts it |
+//! | `idle` | — | 0 | sleeps |
 //!
 //! Built only for `thumbv7em-none-eabihf`; on the host this file is an empty `main`.
 #![cfg_attr(target_os = "none", no_std, no_main)]
@@ -8,15 +15,19 @@
 fn main() {}
 
 #[cfg(target_os = "none")]
-mod board {
-    use core::cell::RefCell;
-    use core::sync::atomic::{AtomicU16, Ordering};
-    use cortex_m::interrupt::Mutex;
-    use cortex_m_rt::entry;
-    use defmt_rtt as _;
+use defmt_rtt as _;
+#[cfg(target_os = "none")]
+use panic_probe as _;
+
+/// The chip behind the [`firmware::io`] traits.
+#[cfg(target_os = "none")]
+mod stm32 {
+    use core::sync::atomic::AtomicU32;
+    use firmware::board_adapters::{
+        from_wire, to_wire, AdcScan, CycleClock, Mailboxes, QueuedCan, RxProducer, WireFrame,
+    };
     use firmware::io::{Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
-    use firmware::{Axes, Config, Controller};
-    use panic_probe as _;
+    use firmware::Axes;
     use stm32f4xx_hal::{
         adc::{
             config::{AdcConfig, Dma, SampleTime, Scan, Sequence},
@@ -24,15 +35,17 @@ mod board {
         },
         can::Can as HalCan,
         dma::{config::DmaConfig, PeripheralToMemory, Stream0, StreamsTuple, Transfer},
-        gpio::{Input, Output, PushPull, PA6, PE0, PE1, PE2, PE3, PE4, PE5, PE6, PE7, PE8},
-        pac::{self, interrupt, Interrupt, ADC1, CAN1, DMA2, TIM2, TIM3},
+        gpio::{Input, Output, PushPull, PE0, PE1, PE2, PE3, PE4, PE5, PE6, PE7, PE8},
+        pac::{self, ADC1, CAN1, DMA2, TIM2, TIM3},
         prelude::*,
+        rcc::Config as RccConfig,
         timer::{CounterHz, Event, PwmChannel},
         watchdog::IndependentWatchdog,
     };
 
-    /// Cylinder feedback (ADC1 rank 4), written by the lever ADC read of the same tick.
-    static FEEDBACK_RAW: AtomicU16 = AtomicU16::new(2048);
+    /// Received frames waiting for the tick: 32 (one slot of the spsc queue stays free), a
+    /// 10 ms host cycle's worth many times over.
+    pub type RxQueue = heapless::spsc::Queue<WireFrame, 33>;
 
     type AdcTransfer = Transfer<Stream0<DMA2>, 0, Adc<ADC1>, PeripheralToMemory, &'static mut [u16; 4]>;
 
@@ -41,15 +54,16 @@ mod board {
     pub struct AdcDma {
         transfer: AdcTransfer,
         spare: Option<&'static mut [u16; 4]>,
-        last: [u16; 4],
+        scan: AdcScan,
     }
 
-    impl LeverAdc for AdcDma {
-        fn sample(&mut self) -> Axes<u16> {
+    impl AdcDma {
+        /// Takes the finished scan (the last one if it is not finished) and starts the next.
+        pub fn next_scan(&mut self) -> AdcScan {
             if let Some(buf) = self.spare.take() {
                 match self.transfer.next_transfer(buf) {
                     Ok((done, _)) => {
-                        self.last = *done;
+                        self.scan = AdcScan(*done);
                         self.spare = Some(done);
                     }
                     // Keep the last samples; the buffer comes back with the error.
@@ -61,64 +75,54 @@ mod board {
                 }
             }
             self.transfer.start(|adc| adc.start_conversion());
-            FEEDBACK_RAW.store(self.last[3], Ordering::Relaxed);
-            Axes::new(self.last[0], self.last[1], self.last[2])
+            self.scan
         }
     }
 
-    /// The servo's analog position output: 0…3.3 V over the ±60 mm stroke.
-    pub struct Feedback;
+    impl LeverAdc for AdcDma {
+        fn sample(&mut self) -> Axes<u16> {
+            self.scan.levers()
+        }
+    }
+
+    /// The servo's analog position, from the same scan as the levers (set before each tick).
+    pub struct Feedback(pub f32);
     impl CylinderFeedback for Feedback {
         fn position(&mut self) -> f32 {
-            let raw = f32::from(FEEDBACK_RAW.load(Ordering::Relaxed));
-            (raw / 4095.0 - 0.5) * 0.120
+            self.0
         }
     }
 
-    /// bxCAN behind the embedded-can traits, with protocol's frame type.
-    pub struct CanBus(bxcan::Can<HalCan<CAN1>>);
-
-    impl embedded_can::nb::Can for CanBus {
-        type Frame = protocol::Frame;
-        type Error = embedded_can::ErrorKind;
-
-        fn transmit(&mut self, f: &protocol::Frame) -> nb::Result<Option<protocol::Frame>, Self::Error> {
-            let id = bxcan::StandardId::new(f.id).ok_or(nb::Error::Other(embedded_can::ErrorKind::Other))?;
-            let data =
-                bxcan::Data::new(f.payload()).ok_or(nb::Error::Other(embedded_can::ErrorKind::Other))?;
-            let status = self.0.transmit(&bxcan::Frame::new_data(id, data)).map_err(|e| match e {
-                nb::Error::WouldBlock => nb::Error::WouldBlock,
-                nb::Error::Other(never) => match never {},
-            })?;
-            Ok(status.dequeued_frame().and_then(from_bx))
-        }
-
-        fn receive(&mut self) -> nb::Result<protocol::Frame, Self::Error> {
-            loop {
-                match self.0.receive() {
-                    // Extended or remote frames are not ours: skip them.
-                    Ok(f) => {
-                        if let Some(p) = from_bx(&f) {
-                            return Ok(p);
-                        }
-                    }
-                    Err(nb::Error::WouldBlock) => return Err(nb::Error::WouldBlock),
-                    Err(nb::Error::Other(_)) => {
-                        return Err(nb::Error::Other(embedded_can::ErrorKind::Overrun))
-                    }
-                }
+    /// The bxCAN transmit mailboxes.
+    pub struct Tx(bxcan::Tx<HalCan<CAN1>>);
+    impl Mailboxes for Tx {
+        fn transmit(&mut self, f: &WireFrame) -> nb::Result<Option<WireFrame>, embedded_can::ErrorKind> {
+            let bx: bxcan::Frame = from_wire(f).ok_or(nb::Error::Other(embedded_can::ErrorKind::Other))?;
+            match self.0.transmit(&bx) {
+                Ok(status) => Ok(status.dequeued_frame().map(to_wire)),
+                Err(nb::Error::WouldBlock) => Err(nb::Error::WouldBlock),
+                Err(nb::Error::Other(never)) => match never {},
             }
         }
     }
 
-    fn from_bx(f: &bxcan::Frame) -> Option<protocol::Frame> {
-        let bxcan::Id::Standard(id) = f.id() else { return None };
-        let data = f.data()?;
-        let mut d = [0u8; 8];
-        for (o, i) in d.iter_mut().zip(data.iter()) {
-            *o = *i;
+    /// The receive FIFO 0, emptied by the CAN interrupt into the queue.
+    pub struct Rx {
+        fifo: bxcan::Rx0<HalCan<CAN1>>,
+        queue: RxProducer<'static>,
+    }
+    impl Rx {
+        /// Moves every waiting frame into the queue (called from the interrupt).
+        pub fn drain(&mut self) {
+            loop {
+                match self.fifo.receive() {
+                    Ok(f) => self.queue.deliver(to_wire(&f)),
+                    // The FIFO overran before we got here: frames were lost.
+                    Err(nb::Error::Other(_)) => self.queue.lost(),
+                    Err(nb::Error::WouldBlock) => break,
+                }
+            }
         }
-        Some(protocol::Frame { id: id.as_raw(), len: data.len() as u8, data: d })
     }
 
     pub struct Iwdg(IndependentWatchdog);
@@ -128,11 +132,11 @@ mod board {
         }
     }
 
-    /// DWT cycle counter at 168 MHz.
-    pub struct Dwt;
+    /// The DWT cycle counter at 168 MHz, as a µs clock that wraps at `u32::MAX`.
+    pub struct Dwt(CycleClock);
     impl Clock for Dwt {
         fn now_us(&mut self) -> u32 {
-            cortex_m::peripheral::DWT::cycle_count() / 168
+            self.0.advance(cortex_m::peripheral::DWT::cycle_count())
         }
     }
 
@@ -150,69 +154,80 @@ mod board {
         type Lamp = PE6<Output<PushPull>>;
         type Pwm = PwmChannel<TIM3, 0>;
         type Feedback = Feedback;
-        type Can = CanBus;
+        type Can = QueuedCan<'static, Tx>;
         type Watchdog = Iwdg;
         type Clock = Dwt;
     }
 
-    static CONTROLLER: Mutex<RefCell<Option<Controller<Stm32>>>> = Mutex::new(RefCell::new(None));
-    static TICK_TIMER: Mutex<RefCell<Option<CounterHz<TIM2>>>> = Mutex::new(RefCell::new(None));
-
     /// 500 kbit/s from APB1 = 42 MHz: prescaler 6, 1 + 11 + 2 = 14 tq, sample point 85.7 %.
     const CAN_BTR: u32 = (1 << 20) | (10 << 16) | 5;
 
-    #[entry]
-    fn main() -> ! {
-        let (Some(dp), Some(mut cp)) = (pac::Peripherals::take(), cortex_m::Peripherals::take()) else {
-            panic!("peripherals taken twice");
-        };
-        let rcc = dp.RCC.constrain();
-        let clocks = rcc.cfgr.use_hse(8.MHz()).sysclk(168.MHz()).pclk1(42.MHz()).pclk2(84.MHz()).freeze();
+    /// What [`io`] sets up besides the controller's hardware.
+    pub struct Rest {
+        /// The CAN receive FIFO, for the CAN interrupt.
+        pub rx: Rx,
+        /// TIM2 at 1 kHz, update interrupt on, for the tick.
+        pub tick_timer: CounterHz<TIM2>,
+    }
+
+    /// The whole board: clocks, pins, ADC + DMA, PWM, CAN with its receive queue, watchdog,
+    /// clock and the tick timer.
+    pub fn io(
+        dp: pac::Peripherals,
+        mut cp: cortex_m::Peripherals,
+        queue: &'static mut RxQueue,
+        lost: &'static AtomicU32,
+        adc_bufs: (&'static mut [u16; 4], &'static mut [u16; 4]),
+    ) -> (Io<Stm32>, Rest) {
+        let mut rcc =
+            dp.RCC.freeze(RccConfig::hse(8.MHz()).sysclk(168.MHz()).pclk1(42.MHz()).pclk2(84.MHz()));
         cp.DCB.enable_trace();
         cp.DWT.enable_cycle_counter();
+        let clock = Dwt(CycleClock::new(168, cortex_m::peripheral::DWT::cycle_count()));
 
-        let gpioa = dp.GPIOA.split();
-        let gpiob = dp.GPIOB.split();
-        let gpioe = dp.GPIOE.split();
+        let gpioa = dp.GPIOA.split(&mut rcc);
+        let gpiob = dp.GPIOB.split(&mut rcc);
+        let gpioe = dp.GPIOE.split(&mut rcc);
 
         // Levers and cylinder feedback on ADC1 through DMA2 stream 0.
         let adc_cfg = AdcConfig::default().dma(Dma::Continuous).scan(Scan::Enabled);
-        let mut adc = Adc::adc1(dp.ADC1, true, adc_cfg);
+        let mut adc = Adc::new(dp.ADC1, true, adc_cfg, &mut rcc);
         adc.configure_channel(&gpioa.pa0.into_analog(), Sequence::One, SampleTime::Cycles_144);
         adc.configure_channel(&gpioa.pa1.into_analog(), Sequence::Two, SampleTime::Cycles_144);
         adc.configure_channel(&gpioa.pa2.into_analog(), Sequence::Three, SampleTime::Cycles_144);
         adc.configure_channel(&gpioa.pa3.into_analog(), Sequence::Four, SampleTime::Cycles_144);
-        let (Some(buf_a), Some(buf_b)) =
-            (cortex_m::singleton!(: [u16; 4] = [0; 4]), cortex_m::singleton!(: [u16; 4] = [0; 4]))
-        else {
-            panic!("ADC buffers taken twice");
-        };
-        let dma = StreamsTuple::new(dp.DMA2);
+        let dma = StreamsTuple::new(dp.DMA2, &mut rcc);
         let dma_cfg = DmaConfig::default().memory_increment(true).double_buffer(false);
-        let transfer = Transfer::init_peripheral_to_memory(dma.0, adc, buf_a, None, dma_cfg);
-        let mut lever_adc = AdcDma { transfer, spare: Some(buf_b), last: [2048; 4] };
+        let transfer = Transfer::init_peripheral_to_memory(dma.0, adc, adc_bufs.0, None, dma_cfg);
+        let mut lever_adc = AdcDma { transfer, spare: Some(adc_bufs.1), scan: AdcScan::MID };
         lever_adc.transfer.start(|adc| adc.start_conversion());
 
         // Cylinder command: TIM3 CH1 on PA6, 20 kHz (RC-filtered to the servo's analog input).
-        let pa6: PA6 = gpioa.pa6;
-        let (_, (ch1, ..)) = dp.TIM3.pwm_hz(20.kHz(), &clocks);
-        let mut pwm = ch1.with(pa6);
+        let (_, (ch1, ..)) = dp.TIM3.pwm_hz(20.kHz(), &mut rcc);
+        let mut pwm = ch1.with(gpioa.pa6);
         pwm.enable();
 
-        // CAN1 on PB8 (RX) / PB9 (TX), accept all standard frames.
-        let can = {
-            let mut c = bxcan::Can::builder(dp.CAN1.can((gpiob.pb9, gpiob.pb8)))
-                .set_bit_timing(CAN_BTR)
-                .set_automatic_retransmit(true)
-                .enable();
-            c.modify_filters().enable_bank(0, bxcan::Fifo::Fifo0, bxcan::filter::Mask32::accept_all());
-            CanBus(c)
-        };
+        // CAN1 on PB8 (RX) / PB9 (TX), all frames into FIFO 0, an interrupt per waiting frame.
+        let mut can = bxcan::Can::builder(dp.CAN1.can((gpiob.pb9, gpiob.pb8), &mut rcc))
+            .set_bit_timing(CAN_BTR)
+            .set_automatic_retransmit(true)
+            .enable();
+        can.modify_filters().enable_bank(0, bxcan::Fifo::Fifo0, bxcan::filter::Mask32::accept_all());
+        can.enable_interrupt(bxcan::Interrupt::Fifo0MessagePending);
+        let (tx, fifo, _) = can.split();
+        let (q_in, q_out) = queue.split();
+        let rx = Rx { fifo, queue: RxProducer::new(q_in, lost) };
 
-        // Watchdog: 10 ticks without a completed tick resets the MCU (outputs go to their
-        // reset state: enable low).
+        // Watchdog: 10 ms without a completed tick resets the MCU (outputs go to their reset
+        // state: enable low).
         let mut iwdg = IndependentWatchdog::new(dp.IWDG);
         iwdg.start(10.millis());
+
+        let mut tick_timer = dp.TIM2.counter_hz(&mut rcc);
+        if tick_timer.start(1.kHz()).is_err() {
+            defmt::panic!("TIM2 cannot run at 1 kHz");
+        }
+        tick_timer.listen(Event::Update);
 
         let io = Io::<Stm32> {
             adc: lever_adc,
@@ -228,41 +243,85 @@ mod board {
             servo_enable: gpioe.pe5.into_push_pull_output(),
             lamp: gpioe.pe6.into_push_pull_output(),
             pwm,
-            feedback: Feedback,
-            can,
+            feedback: Feedback(AdcScan::MID.feedback_m()),
+            can: QueuedCan::new(q_out, lost, Tx(tx)),
             watchdog: Iwdg(iwdg),
-            clock: Dwt,
+            clock,
         };
-        let Ok(controller) = Controller::new(Config::default_crane(), io) else {
-            panic!("invalid crane parameters");
-        };
-        defmt::info!("cab controller up");
+        (io, Rest { rx, tick_timer })
+    }
+}
 
-        let mut timer = dp.TIM2.counter_hz(&clocks);
-        if timer.start(1.kHz()).is_err() {
-            panic!("TIM2 cannot run at 1 kHz");
-        }
-        timer.listen(Event::Update);
-        cortex_m::interrupt::free(|cs| {
-            CONTROLLER.borrow(cs).replace(Some(controller));
-            TICK_TIMER.borrow(cs).replace(Some(timer));
-        });
-        // SAFETY: the handler only uses state moved into the mutexes above.
-        unsafe { cortex_m::peripheral::NVIC::unmask(Interrupt::TIM2) };
+#[cfg(target_os = "none")]
+#[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
+mod app {
+    use super::stm32::{self, Rx, RxQueue, Stm32};
+    use core::sync::atomic::AtomicU32;
+    use firmware::board_adapters::Watch;
+    use firmware::{Config, Controller};
+    use stm32f4xx_hal::{pac::TIM2, timer::CounterHz};
+
+    #[shared]
+    struct Shared {}
+
+    #[local]
+    struct Local {
+        controller: Controller<Stm32>,
+        tick_timer: CounterHz<TIM2>,
+        watch: Watch,
+        rx: Rx,
+    }
+
+    #[init(local = [
+        queue: RxQueue = RxQueue::new(),
+        lost: AtomicU32 = AtomicU32::new(0),
+        adc_a: [u16; 4] = [0; 4],
+        adc_b: [u16; 4] = [0; 4],
+    ])]
+    fn init(cx: init::Context) -> (Shared, Local) {
+        let lost: &'static AtomicU32 = cx.local.lost;
+        let (io, rest) =
+            stm32::io(cx.device, cx.core, cx.local.queue, lost, (cx.local.adc_a, cx.local.adc_b));
+        let cfg = Config::default_crane();
+        defmt::info!("cab controller: STM32F407 168 MHz, tick 1 kHz on TIM2, CAN 500 kbit/s");
+        #[cfg(feature = "defmt")]
+        firmware::board_adapters::log_levers(&cfg);
+        let Ok(controller) = Controller::new(cfg, io) else {
+            defmt::panic!("invalid crane parameters");
+        };
+        let watch = Watch::of(controller.snapshot());
+        #[cfg(feature = "defmt")]
+        defmt::info!("safety: {}", watch.mode);
+        (Shared {}, Local { controller, tick_timer: rest.tick_timer, watch, rx: rest.rx })
+    }
+
+    #[idle]
+    fn idle(_: idle::Context) -> ! {
         loop {
             cortex_m::asm::wfi();
         }
     }
 
-    #[interrupt]
-    fn TIM2() {
-        cortex_m::interrupt::free(|cs| {
-            if let Some(t) = TICK_TIMER.borrow(cs).borrow_mut().as_mut() {
-                let _ = t.wait();
-            }
-            if let Some(c) = CONTROLLER.borrow(cs).borrow_mut().as_mut() {
-                c.tick();
-            }
-        });
+    /// The 1 kHz tick: the ADC scan of this tick, then the controller, then what changed.
+    #[task(binds = TIM2, priority = 2, local = [controller, tick_timer, watch])]
+    fn tick(cx: tick::Context) {
+        let _ = cx.local.tick_timer.wait();
+        let c = cx.local.controller;
+        let io = c.io_mut();
+        let scan = io.adc.next_scan();
+        io.feedback.0 = scan.feedback_m();
+        c.tick();
+        let now = Watch::of(c.snapshot());
+        if now != *cx.local.watch {
+            #[cfg(feature = "defmt")]
+            cx.local.watch.report(&now);
+            *cx.local.watch = now;
+        }
+    }
+
+    /// Received frames into the queue the tick drains; preempts the tick.
+    #[task(binds = CAN1_RX0, priority = 3, local = [rx])]
+    fn can_rx(cx: can_rx::Context) {
+        cx.local.rx.drain();
     }
 }
