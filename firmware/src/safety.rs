@@ -332,8 +332,16 @@ mod tests {
         let mut s = booted();
         let moving = Inputs { levers_zero: false, all_stopped: false, ..healthy() };
         assert_eq!(run(&mut s, &moving, 1), CtrlMode::Running);
-        assert_eq!(run(&mut s, &Inputs { all_stopped: false, ..healthy() }, 10), CtrlMode::Running, "still moving");
-        assert_eq!(run(&mut s, &Inputs { levers_zero: false, ..healthy() }, 10), CtrlMode::Running, "lever held");
+        assert_eq!(
+            run(&mut s, &Inputs { all_stopped: false, ..healthy() }, 10),
+            CtrlMode::Running,
+            "still moving"
+        );
+        assert_eq!(
+            run(&mut s, &Inputs { levers_zero: false, ..healthy() }, 10),
+            CtrlMode::Running,
+            "lever held"
+        );
         assert_eq!(run(&mut s, &healthy(), 1), CtrlMode::Ready);
         // Host lost while Ready: the interlock re-arms too.
         assert_eq!(run(&mut s, &Inputs { host_ok: false, ..healthy() }, 1), CtrlMode::WaitLeversZero);
