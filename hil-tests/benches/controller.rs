@@ -36,7 +36,7 @@ fn shift(_: &mut Criterion) {
     let setup = CycleSetup::shift(10.0);
     let timed = CycleSetup { time_controller: true, ..setup.clone() };
     // The machine's speed varies from run to run (shared host): five runs, all reported;
-    // each also run with the Controller's ticks timed apart (their fences slow the loop ~6 %).
+    // each also run with the Controller's ticks timed apart (their fences slow the loop a little).
     let mut cpu = Vec::new();
     let mut ctrl = Vec::new();
     let mut last = None;

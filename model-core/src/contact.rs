@@ -304,7 +304,7 @@ pub(crate) fn elastic_derivative<T: Real>(
     let lean = [ex, ey, T::ZERO];
     let f_w = [f_wt, f_wg, T::ZERO];
     // The same rows as the rigid derivative's loop, with the tension known. Not shared with
-    // it: a common function cost the rigid RK4 step 20–40 M4F instructions, at its budget.
+    // it: a common function cost the rigid RK4 step instructions it does not have to spare.
     let mut a = [T::ZERO; 3];
     let mut torque = [T::ZERO; 3];
     for i in 0..3 {

@@ -70,7 +70,7 @@ pub(crate) fn drive_terms<T: Real>(
 }
 
 /// Evaluates ṡ at `s`. Errors on the guards (l, φ, θ) and a singular system.
-/// Inlined into the RK4 step: on the M4F the call and its spills cost ~80 instructions each.
+/// Inlined into the RK4 step: on the M4F a call and its spills cost more than the body.
 #[inline(always)]
 pub fn derivative<T: Real>(
     c: &Coefficients<T>,

@@ -72,7 +72,7 @@ pub struct Model<T: Real> {
 }
 
 /// The kinematics' sin/cos, reused by the next step's first stage. On the host this spares
-/// the first stage's sin/cos (the SITL 3–9 % faster in interleaved runs). On the
+/// the first stage's sin/cos (docs/PERFORMANCE.md has the gain). On the
 /// Cortex-M4F the cached path costs the model-only RK4 step more instructions than it
 /// saves (its worst case would pass the 2 000 budget), so there it holds nothing and
 /// occupies no RAM. The values are the same either way (the same kernel on the same

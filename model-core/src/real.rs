@@ -177,7 +177,7 @@ impl Real for f32 {
 pub mod kernels {
     /// atan2 with one division: reduced to atan(t), 0 ≤ t ≤ 1, by octant, then
     /// Abramowitz & Stegun 4.4.49 (|truncation| ≤ 2e-8 rad), then the octant undone. The
-    /// elastic rope's angles take two per step (libm's atan2f costs ~3× as much on the M4F).
+    /// elastic rope's angles take two per step (libm's atan2f costs several times as much on the M4F).
     /// atan2(±0, ±0) is 0 here; NaN in gives NaN out.
     #[inline]
     pub fn atan2(y: f32, x: f32) -> f32 {
@@ -225,7 +225,7 @@ pub mod kernels {
 
     /// IEEE square root, correctly rounded, so every platform gives the same bits. On the
     /// Cortex-M4F it is the one VSQRT.F32 instruction: libm's `sqrtf` is a software
-    /// routine on thumbv7em (~280 instructions).
+    /// routine on thumbv7em.
     #[inline(always)]
     pub fn sqrt(x: f32) -> f32 {
         #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]

@@ -13,8 +13,7 @@
 //!
 //! The output is the sum of both modes' accelerations. Coefficients depend on x and are
 //! recomputed every [`VibrationParams::update_every`] ticks (one exp and one sin/cos), so a
-//! tick costs two 2×2 state updates, three joint checks and one PRNG draw: about a hundred
-//! FPU instructions. Deterministic: the only randomness is the seeded [`Rng`].
+//! tick costs two 2×2 state updates, three joint checks and one PRNG draw. Deterministic: the only randomness is the seeded [`Rng`].
 
 use crate::real::Real;
 use crate::wind::Rng;

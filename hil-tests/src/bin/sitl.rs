@@ -238,7 +238,7 @@ fn shift(minutes: f64, runs: u32) -> Result<(), String> {
     use hil_tests::sitl::cycle::{self, CycleSetup};
     let setup = CycleSetup::shift(minutes);
     // Each run twice: as is (the loop's CPU), and with the Controller's ticks timed apart,
-    // whose fences slow the loop by ~6 %.
+    // whose fences slow the loop a little.
     let timed = CycleSetup { time_controller: true, ..setup.clone() };
     let mut cpu = Vec::new();
     let mut ctrl = Vec::new();

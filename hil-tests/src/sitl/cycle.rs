@@ -648,8 +648,7 @@ mod tests {
             (b.ticks, b.moves.len(), b.max_swing.to_bits())
         );
         assert_eq!(a.controller_share, None);
-        // The emulated cab, host and expert do real work besides the tick (~15 % of the
-        // instructions): the tick's share is well inside (0, 1) unless the thread is
+        // The emulated cab, host and expert do real work besides the tick: the tick's share is well inside (0, 1) unless the thread is
         // descheduled for most of the ~60 ms run.
         let share = b.controller_share.unwrap();
         assert!(share > 0.3 && share < 0.98, "{share}");
