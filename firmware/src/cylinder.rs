@@ -151,11 +151,10 @@ impl Cylinder {
         }
     }
 
-    /// One tick.
-    pub fn step(&mut self, i: &CylInputs) -> CylOutputs {
+    /// The faults of this tick: end switch, servo ready, feedback lost or implausible,
+    /// following error.
+    fn check(&mut self, i: &CylInputs, fb_ok: bool, fb: f32) -> u16 {
         let l = self.lim;
-        let fb_ok = i.feedback.is_finite();
-        let fb = if fb_ok { i.feedback.limit(-l.full_stroke, l.full_stroke) } else { self.cmd.pos };
         let mut faults = 0;
         if i.end_switch {
             faults |= fault::CYL_END_SWITCH;
@@ -187,6 +186,16 @@ impl Cylinder {
         if !enabled && i.ready && !plausible {
             faults |= fault::SERVO;
         }
+        faults
+    }
+
+    /// One tick.
+    pub fn step(&mut self, i: &CylInputs) -> CylOutputs {
+        let l = self.lim;
+        let fb_ok = i.feedback.is_finite();
+        let fb = if fb_ok { i.feedback.limit(-l.full_stroke, l.full_stroke) } else { self.cmd.pos };
+        let faults = self.check(i, fb_ok, fb);
+        let enabled = self.mode != CylMode::Disabled;
         if i.reset {
             self.estop_cut = false;
         }
