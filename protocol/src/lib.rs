@@ -385,6 +385,53 @@ fn check_frame(frame: &Frame, id: u16, len: u8) -> Result<&[u8; 8], DecodeError>
     Ok(&frame.data)
 }
 
+/// On-wire bits of a classic standard-ID data frame: SOF..CRC with bit stuffing, then CRC
+/// delimiter, ACK, EOF and the interframe space.
+pub fn frame_bits(f: &Frame) -> u32 {
+    // SOF, ID, RTR/IDE/r0, DLC, data, CRC: at most 1 + 11 + 3 + 4 + 64 + 15 bits.
+    fn put(bits: &mut [bool; 98], n: &mut usize, v: u32, width: u32) {
+        for i in (0..width).rev() {
+            if let Some(b) = bits.get_mut(*n) {
+                *b = v >> i & 1 == 1;
+                *n += 1;
+            }
+        }
+    }
+    let mut bits = [false; 98];
+    let mut n = 0;
+    put(&mut bits, &mut n, 0, 1);
+    put(&mut bits, &mut n, u32::from(f.id), 11);
+    put(&mut bits, &mut n, 0, 3);
+    put(&mut bits, &mut n, u32::from(f.len), 4);
+    for b in f.payload() {
+        put(&mut bits, &mut n, u32::from(*b), 8);
+    }
+    let mut crc: u16 = 0;
+    for &b in bits.iter().take(n) {
+        let fb = (crc >> 14 & 1 == 1) ^ b;
+        crc = (crc << 1) & 0x7FFF;
+        if fb {
+            crc ^= 0x4599;
+        }
+    }
+    put(&mut bits, &mut n, u32::from(crc), 15);
+    let (mut stuff, mut run, mut last) = (0u32, 0u32, None);
+    for b in bits.iter().take(n).copied() {
+        if Some(b) == last {
+            run += 1;
+        } else {
+            run = 1;
+            last = Some(b);
+        }
+        if run == 5 {
+            stuff += 1;
+            last = Some(!b); // the stuff bit starts a new run
+            run = 1;
+        }
+    }
+    n as u32 + stuff + 1 + 2 + 7 + 3
+}
+
 /// Looks up a message's DBC facts by ID.
 pub fn message_info(id: u16) -> Option<&'static MessageInfo> {
     MESSAGES.iter().find(|m| m.id == id)

@@ -65,6 +65,8 @@ fn exact_frames_never_exceed_the_worst_case_bound() {
         };
         let f = Frame { id: (x >> 40) as u16 & 0x7FF, len, data };
         let e = exact_bits(&f);
+        // The library's count (the emulated bus's frame time) agrees with this reference.
+        assert_eq!(protocol::frame_bits(&f), e, "{f:?}");
         assert!(e <= worst_case_bits(len as u32), "{f:?}: {e} bits");
         worst_seen[len as usize] = worst_seen[len as usize].max(e);
     }

@@ -28,50 +28,7 @@ pub const RECOVERY_SEQUENCES: u32 = 128;
 /// Error flag (6) + error delimiter (8) + intermission (3) [bits].
 pub const ERROR_FRAME_BITS: u64 = 17;
 
-/// On-wire bits of a classic standard-ID data frame: SOF..CRC stuffed, then CRC delimiter,
-/// ACK, EOF and the interframe space (the same count as protocol's bus-load test).
-pub fn frame_bits(f: &Frame) -> u32 {
-    // SOF, ID, RTR/IDE/r0, DLC, data, CRC: at most 1 + 11 + 3 + 4 + 64 + 15 bits.
-    fn put(bits: &mut [bool; 98], n: &mut usize, v: u32, width: u32) {
-        for i in (0..width).rev() {
-            bits[*n] = v >> i & 1 == 1;
-            *n += 1;
-        }
-    }
-    let mut bits = [false; 98];
-    let mut n = 0;
-    put(&mut bits, &mut n, 0, 1);
-    put(&mut bits, &mut n, u32::from(f.id), 11);
-    put(&mut bits, &mut n, 0, 3);
-    put(&mut bits, &mut n, u32::from(f.len), 4);
-    for b in f.payload() {
-        put(&mut bits, &mut n, u32::from(*b), 8);
-    }
-    let mut crc: u16 = 0;
-    for &b in &bits[..n] {
-        let fb = (crc >> 14 & 1 == 1) ^ b;
-        crc = (crc << 1) & 0x7FFF;
-        if fb {
-            crc ^= 0x4599;
-        }
-    }
-    put(&mut bits, &mut n, u32::from(crc), 15);
-    let (mut stuff, mut run, mut last) = (0, 0, None);
-    for b in bits[..n].iter().copied() {
-        if Some(b) == last {
-            run += 1;
-        } else {
-            run = 1;
-            last = Some(b);
-        }
-        if run == 5 {
-            stuff += 1;
-            last = Some(!b); // the stuff bit starts a new run
-            run = 1;
-        }
-    }
-    n as u32 + stuff + 1 + 2 + 7 + 3
-}
+pub use protocol::frame_bits;
 
 /// Wire time of `f` [µs].
 pub fn frame_us(f: &Frame) -> u64 {
@@ -535,55 +492,6 @@ mod tests {
 
     fn frame(id: u16, len: u8) -> Frame {
         Frame { id, len, data: [0x55; 8] }
-    }
-
-    /// protocol's bus-load count, as written there.
-    fn reference_bits(f: &Frame) -> u32 {
-        let mut bits = vec![false];
-        bits.extend((0..11).rev().map(|i| f.id >> i & 1 == 1));
-        bits.extend([false, false, false]);
-        bits.extend((0..4).rev().map(|i| f.len >> i & 1 == 1));
-        for b in f.payload() {
-            bits.extend((0..8).rev().map(|i| b >> i & 1 == 1));
-        }
-        let mut crc: u16 = 0;
-        for &b in &bits {
-            let fb = (crc >> 14 & 1 == 1) ^ b;
-            crc = (crc << 1) & 0x7FFF;
-            if fb {
-                crc ^= 0x4599;
-            }
-        }
-        bits.extend((0..15).rev().map(|i| crc >> i & 1 == 1));
-        let (mut stuff, mut run, mut last) = (0, 0, None);
-        for b in bits.iter().copied() {
-            if Some(b) == last {
-                run += 1;
-            } else {
-                run = 1;
-                last = Some(b);
-            }
-            if run == 5 {
-                stuff += 1;
-                last = Some(!b);
-                run = 1;
-            }
-        }
-        bits.len() as u32 + stuff + 1 + 2 + 7 + 3
-    }
-
-    #[test]
-    fn frame_bits_count_as_protocols_bus_load_test() {
-        let mut rng = Rng::new(5);
-        for _ in 0..5000 {
-            let a = rng.next_u32();
-            let mut data = [0u8; 8];
-            for d in data.iter_mut() {
-                *d = [0x00, 0xFF, 0x0F, rng.next_u32() as u8][(rng.next_u32() % 4) as usize];
-            }
-            let f = Frame { id: (a % 0x800) as u16, len: (a >> 12) as u8 % 9, data };
-            assert_eq!(frame_bits(&f), reference_bits(&f), "{f:?}");
-        }
     }
 
     #[test]
