@@ -237,10 +237,6 @@ impl Levers {
             gantry: a.gantry.update(raw.gantry),
         }
     }
-    /// Every healthy lever in neutral (a faulted axis is out of service and outputs 0).
-    pub fn all_at_zero(&self) -> bool {
-        self.axes.iter().all(|a| a.fault().is_some() || a.at_zero())
-    }
     /// Each lever's signal in band and in neutral, faulted or not: where the lever
     /// physically is, for the reset and the zero interlock.
     pub fn neutral(&self) -> Axes<bool> {

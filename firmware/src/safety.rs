@@ -75,11 +75,6 @@ impl Window {
         self.count += u32::from(v);
         self.count
     }
-    /// Forgets every sample.
-    pub fn clear(&mut self) {
-        self.bits = 0;
-        self.count = 0;
-    }
 }
 
 /// What the state machine sees each tick.
@@ -436,8 +431,8 @@ mod tests {
         assert_eq!(w.push(false), 1);
         assert_eq!(w.push(true), 2);
         assert_eq!(w.push(true), 2, "the first sample left the window");
-        w.clear();
-        assert_eq!(w.push(false), 0);
+        assert_eq!(w.push(false), 2);
+        assert_eq!(w.push(false), 1);
         assert_eq!(Window::new(40).push(true), 1);
         let mut full = Window::new(32);
         assert_eq!((0..40).map(|_| full.push(true)).last(), Some(32));

@@ -45,22 +45,12 @@ impl ZeroInterlock {
         self.armed
     }
 
-    /// Both halves of a tick.
-    pub fn update(&mut self, causes: &Causes, at_zero: Axes<bool>) -> Axes<bool> {
-        self.observe(at_zero);
-        self.arm(causes)
-    }
-
     /// The axes whose lever has read zero for the debounce time.
     pub fn settled(&self) -> Axes<bool> {
         let ticks = self.ticks;
         self.zero_run.map(|n| n >= ticks)
     }
 
-    /// The axes that may follow their levers.
-    pub fn armed(&self) -> Axes<bool> {
-        self.armed
-    }
     /// Any axis waits for its lever at zero.
     pub fn waiting(&self) -> bool {
         self.armed.any(|a| !*a)
@@ -72,7 +62,12 @@ mod tests {
     use super::*;
 
     fn run(z: &mut ZeroInterlock, c: &Causes, at_zero: Axes<bool>, n: u32) -> Axes<bool> {
-        (0..n).map(|_| z.update(c, at_zero)).last().unwrap_or(z.armed())
+        let mut armed = Axes::splat(false);
+        for _ in 0..n {
+            z.observe(at_zero);
+            armed = z.arm(c);
+        }
+        armed
     }
 
     const NONE: Causes = Causes { all: false, axis: Axes::new(false, false, false) };
