@@ -1,0 +1,245 @@
+//! Every automatic stop as a scenario file a user can run (`hil-tests/scenarios/stops/`),
+//! the levers held through it: the stopped axes come to rest, stay at rest after the cause
+//! has cleared, and move again only after their lever has been back at zero. Axes the cause
+//! does not stop keep going.
+
+use hil_tests::sitl::{cycle, scenario};
+use protocol::CtrlMode;
+use std::path::Path;
+
+/// Axis order in a case: hoist, trolley, gantry.
+const NAMES: [&str; 3] = ["hoist", "trolley", "gantry"];
+/// At rest [m/s]: the brakes' standstill threshold.
+const REST: f32 = 0.02;
+/// Moving [m/s]: well above the swing's coupling into the drives at a held reference.
+const MOVING: f32 = 0.2;
+
+struct Case {
+    file: &'static str,
+    /// The cause appears [s].
+    cause: f64,
+    /// The cause has cleared (the instructor's unfreeze in the freeze case) [s].
+    cleared: f64,
+    /// The levers go to zero [s] (a reset follows where the stop latched).
+    zero: f64,
+    /// The levers are deflected again [s].
+    resume: f64,
+    /// Axes the cause stops.
+    stops: [bool; 3],
+    /// Stopped by the brake, not the ramp: at rest within this long of the cause [s].
+    brake_within: Option<f64>,
+    /// The safety state while the levers are held after the cause cleared.
+    held_mode: CtrlMode,
+    /// The seat's enable stays cut from the cause until the levers go to zero.
+    seat_cut: bool,
+}
+
+struct Sample {
+    t: f64,
+    v: [f32; 3],
+    mode: CtrlMode,
+    seat_enabled: bool,
+}
+
+fn run(case: &Case) -> Vec<Sample> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/stops").join(case.file);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let setup = scenario::parse(&path, &text).unwrap();
+    let mut out = Vec::new();
+    cycle::run(&setup, |r| {
+        let s = r.snap();
+        out.push(Sample {
+            t: r.time(),
+            v: [s.model.ld(), s.model.xd(), s.model.yd()],
+            mode: s.mode,
+            seat_enabled: s.cylinder.enable,
+        });
+    })
+    .unwrap();
+    out
+}
+
+fn check(case: &Case) {
+    let trace = run(case);
+    let at = |t: f64| trace.iter().find(|s| s.t >= t).unwrap_or_else(|| panic!("{}: no sample at {t}", case.file));
+    let span = |a: f64, b: f64| trace.iter().filter(move |s| s.t >= a && s.t < b);
+    let f = case.file;
+    for (i, name) in NAMES.iter().enumerate() {
+        let before = at(case.cause - 0.05).v[i].abs();
+        assert!(before > MOVING, "{f}: {name} not moving before the cause ({before} m/s)");
+        if !case.stops[i] {
+            let slowest = span(case.cause, case.zero).map(|s| s.v[i].abs()).fold(f32::MAX, f32::min);
+            assert!(slowest > MOVING, "{f}: {name} is not stopped by this cause but fell to {slowest} m/s");
+            continue;
+        }
+        if let Some(dt) = case.brake_within {
+            let v = at(case.cause + dt).v[i].abs();
+            assert!(v < REST, "{f}: {name} still at {v} m/s {dt} s after the cause (brake, not ramp)");
+        }
+        // From the cause's clearing on, levers still held: it never speeds up again …
+        let v_cleared = at(case.cleared).v[i].abs();
+        for s in span(case.cleared, case.zero) {
+            assert!(
+                s.v[i].abs() <= v_cleared + 0.005,
+                "{f}: {name} re-accelerated to {} m/s at {:.3} s with the lever held",
+                s.v[i],
+                s.t
+            );
+        }
+        // … and is at rest well before the lever returns to zero.
+        let late = span(case.zero - 1.0, case.zero).map(|s| s.v[i].abs()).fold(0.0, f32::max);
+        assert!(late < REST, "{f}: {name} at {late} m/s in the last second before its lever's zero");
+        // Back from zero, it follows its lever again.
+        let v = at(case.resume + 3.0).v[i].abs();
+        assert!(v > MOVING, "{f}: {name} does not follow its lever after zero ({v} m/s)");
+    }
+    for s in span(case.cleared + 0.5, case.zero) {
+        assert_eq!(s.mode, case.held_mode, "{f}: mode at {:.3} s", s.t);
+    }
+    if case.seat_cut {
+        assert!(
+            span(case.cause + 0.01, case.zero).all(|s| !s.seat_enabled),
+            "{f}: the seat was re-enabled before the reset"
+        );
+    }
+}
+
+const ALL: [bool; 3] = [true, true, true];
+const RUN: CtrlMode = CtrlMode::Running;
+
+#[test]
+fn host_loss_for_4_s() {
+    check(&Case {
+        file: "host-loss.toml",
+        cause: 8.0,
+        cleared: 12.0,
+        zero: 20.0,
+        resume: 21.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::WaitLeversZero,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn bus_off_for_2_s() {
+    check(&Case {
+        file: "bus-off.toml",
+        cause: 8.0,
+        cleared: 10.0,
+        zero: 20.0,
+        resume: 21.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::WaitLeversZero,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn key_off_for_half_a_second() {
+    check(&Case {
+        file: "key-off.toml",
+        cause: 8.0,
+        cleared: 8.5,
+        zero: 20.0,
+        resume: 21.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::WaitLeversZero,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn wind_stop_stops_the_gantry_only() {
+    check(&Case {
+        file: "wind-stop.toml",
+        cause: 6.0,
+        cleared: 14.0,
+        zero: 30.0,
+        resume: 31.0,
+        stops: [false, false, true],
+        brake_within: None,
+        held_mode: RUN,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn overload_brakes_hoisting_up_at_once() {
+    // Detection 200 ms, then the brake; the 0.6 m/s² ramp would still be at 0.37 m/s.
+    check(&Case {
+        file: "overload.toml",
+        cause: 6.0,
+        cleared: 9.0,
+        zero: 16.0,
+        resume: 17.0,
+        stops: [true, false, false],
+        brake_within: Some(0.5),
+        held_mode: RUN,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn lever_wire_break_stops_its_axis_until_the_reset() {
+    check(&Case {
+        file: "lever-fault.toml",
+        cause: 8.0,
+        cleared: 10.0,
+        zero: 20.0,
+        resume: 21.0,
+        stops: [false, true, false],
+        brake_within: None,
+        held_mode: RUN,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn a_freeze_does_not_hide_a_host_loss() {
+    // The model stands still while frozen; at the unfreeze the axes ramp down, not on.
+    check(&Case {
+        file: "freeze-host-loss.toml",
+        cause: 8.0,
+        cleared: 12.0,
+        zero: 20.0,
+        resume: 21.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::WaitLeversZero,
+        seat_cut: false,
+    });
+}
+
+#[test]
+fn a_chattering_estop_loop_latches() {
+    check(&Case {
+        file: "estop-chatter.toml",
+        cause: 8.0,
+        cleared: 10.0,
+        zero: 14.0,
+        resume: 16.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::EStop,
+        seat_cut: true,
+    });
+}
+
+#[test]
+fn alternating_tick_overruns_latch_the_timing_fault() {
+    check(&Case {
+        file: "timing-fault.toml",
+        cause: 8.0,
+        cleared: 8.01,
+        zero: 14.0,
+        resume: 16.0,
+        stops: ALL,
+        brake_within: None,
+        held_mode: CtrlMode::Fault,
+        seat_cut: false,
+    });
+}
