@@ -538,6 +538,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             shutdown: sup.emergency,
             hold_neutral: !running || !host.permit || host.frozen,
             reset: sup.reset,
+            key: self.safety.key(),
         });
         if cyl.faults != 0 {
             self.safety.latch(cyl.faults);

@@ -107,6 +107,8 @@ pub struct CylInputs {
     pub hold_neutral: bool,
     /// A reset was accepted: an enable cut by the e-stop may come back.
     pub reset: bool,
+    /// The operator's control-on key (debounced): the seat is not enabled and homed before it.
+    pub key: bool,
 }
 
 /// Outputs of one tick.
@@ -211,7 +213,7 @@ impl Cylinder {
         let shutdown = i.shutdown || faults != 0;
         let target = if i.target.is_finite() { i.target.limit(-l.stroke, l.stroke) } else { 0.0 };
         self.mode = match self.mode {
-            CylMode::Disabled if i.ready && !shutdown => {
+            CylMode::Disabled if i.ready && !shutdown && i.key => {
                 self.cmd = Limiter { pos: fb, vel: 0.0 };
                 CylMode::Homing
             }
@@ -260,8 +262,11 @@ impl Cylinder {
     /// Moves towards neutral at the neutral speed; true once there and still.
     fn neutral_step(&mut self) -> bool {
         let l = self.lim;
-        // Snap to neutral only from a speed one acceleration step can take away.
-        if self.cmd.pos.abs() <= l.neutral_band && self.cmd.vel.abs() <= l.a_max * TICK_S {
+        // Snap to neutral only where the snap is itself within the limits: a residue of at
+        // most half an acceleration step (a·dt²/2) at under half a velocity step (a·dt/2).
+        let half_dv = 0.5 * l.a_max * TICK_S;
+        let at_neutral = self.cmd.pos.abs() <= l.neutral_band.min(half_dv * TICK_S);
+        if at_neutral && self.cmd.vel.abs() <= half_dv {
             self.cmd = Limiter::default();
             return true;
         }
@@ -319,6 +324,7 @@ mod tests {
             shutdown: false,
             hold_neutral: false,
             reset: false,
+            key: true,
         }
     }
 
@@ -481,6 +487,18 @@ mod tests {
         run(&mut c, inputs(1.0, f32::NAN), 3000, &mut trace);
         assert!(trace.iter().all(|p| p.abs() <= l.stroke));
         assert!((c.cmd() - l.stroke).abs() < 1e-5);
+    }
+
+    #[test]
+    fn no_enable_and_no_homing_before_the_key() {
+        let mut c = Cylinder::new(lim());
+        for _ in 0..100 {
+            let o = c.step(&CylInputs { key: false, ..inputs(0.0, 0.03) });
+            assert!(!o.enable && c.mode() == CylMode::Disabled);
+            assert_eq!(o.cmd, 0.03, "the command follows the seat while off");
+        }
+        let o = c.step(&inputs(0.0, 0.03));
+        assert!(o.enable && c.mode() == CylMode::Homing);
     }
 
     #[test]

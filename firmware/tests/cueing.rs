@@ -41,6 +41,7 @@ impl Seat {
             shutdown: false,
             hold_neutral: false,
             reset: false,
+            key: true,
         });
         (o.cmd, self.cyl.vel())
     }

@@ -50,7 +50,7 @@ proptest! {
             let fb = c.cmd();
             let o = c.step(&CylInputs {
                 target: *t, feedback: fb, ready: true, end_switch: false, estop_open: false,
-                shutdown: false, hold_neutral: hold.get(k / 50).copied().unwrap_or(false), reset: false,
+                shutdown: false, hold_neutral: hold.get(k / 50).copied().unwrap_or(false), reset: false, key: true,
             });
             prop_assert!(o.cmd.abs() <= l.stroke);
             prop_assert!(c.vel().abs() <= l.v_max + 1e-6, "v {}", c.vel());
