@@ -6,4 +6,5 @@ pub mod csv;
 pub mod emu;
 pub mod kinematics;
 pub mod runs;
+pub mod seat;
 pub mod sitl;

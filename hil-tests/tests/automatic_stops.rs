@@ -61,7 +61,8 @@ fn run(case: &Case) -> Vec<Sample> {
 
 fn check(case: &Case) {
     let trace = run(case);
-    let at = |t: f64| trace.iter().find(|s| s.t >= t).unwrap_or_else(|| panic!("{}: no sample at {t}", case.file));
+    let at =
+        |t: f64| trace.iter().find(|s| s.t >= t).unwrap_or_else(|| panic!("{}: no sample at {t}", case.file));
     let span = |a: f64, b: f64| trace.iter().filter(move |s| s.t >= a && s.t < b);
     let f = case.file;
     for (i, name) in NAMES.iter().enumerate() {

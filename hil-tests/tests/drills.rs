@@ -1,7 +1,9 @@
 //! Every alignment drill in hil-tests/drills, flown by the scripted expert through the whole
 //! Controller: it must finish aligned (within the ±30 mm lock tolerance), soft-landed (no hard
-//! landing), without a collision or a fault. The score tables are printed (the baseline).
+//! landing), without a collision or a fault, and with the 1 ms seat command within ±50 mm,
+//! 0.3 m/s and 5 m/s². The score tables are printed (the baseline).
 
+use hil_tests::seat::Envelope;
 use hil_tests::sitl::drill;
 use std::path::{Path, PathBuf};
 
@@ -18,8 +20,16 @@ fn drills() -> Vec<PathBuf> {
 
 fn fly(path: &Path) -> drill::DrillResult {
     let d = drill::load(path).unwrap();
-    let r = drill::run(&d, |_| {}).unwrap();
+    let mut seat = Envelope::default();
+    let mut lim = None;
+    let r = drill::run(&d, |rig| {
+        seat.push(rig.snap());
+        lim.get_or_insert(rig.c.limits().cylinder);
+    })
+    .unwrap();
     println!("{}", r.table());
+    println!("  seat command: {}", seat.line());
+    seat.check(&lim.unwrap()).unwrap_or_else(|e| panic!("{}: {e}", d.name));
     let tol = d.cfg.align_tolerance;
     assert!(r.finished, "{}: not finished in {} s", d.name, d.max_time);
     assert_eq!(r.scores.len(), d.targets.len(), "{}: one score per target", d.name);
