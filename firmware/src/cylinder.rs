@@ -162,9 +162,6 @@ impl Cylinder {
             faults |= fault::CYL_END_SWITCH;
         }
         let enabled = self.mode != CylMode::Disabled;
-        if enabled && !i.ready {
-            faults |= fault::SERVO;
-        }
         if enabled && !fb_ok {
             faults |= fault::CYL_FOLLOWING;
         }
@@ -177,7 +174,8 @@ impl Cylinder {
             self.follow_run = 0;
         }
 
-        // Ready lost after it was seen is a servo fault, enabled or not.
+        // Ready lost after it was seen is a servo fault, enabled or not (an enabled
+        // cylinder has seen it: it is enabled only on a ready drive).
         if self.was_ready && !i.ready {
             faults |= fault::SERVO;
         }
@@ -614,8 +612,67 @@ mod tests {
     }
 
     #[test]
-    fn pwm_duty_maps_neutral_to_half() {
-        let c = Cylinder::new(lim());
+    fn pwm_duty_maps_neutral_to_half_and_the_full_stroke_to_the_ends() {
+        let l = lim();
+        let mut c = Cylinder::new(l);
         assert_eq!(c.duty(1000), 500);
+        // Off, the command follows the seat: park it where the duty is to be read.
+        let mut at = |x: f32| {
+            c.step(&CylInputs { key: false, ..inputs(0.0, x) });
+            c.duty(1000)
+        };
+        assert_eq!(at(l.full_stroke), 1000);
+        assert_eq!(at(-l.full_stroke), 0);
+        assert_eq!(at(0.5 * l.full_stroke), 750);
+        assert_eq!(at(-0.25 * l.full_stroke), 375);
+    }
+
+    #[test]
+    fn the_neutral_cue_renders_nothing() {
+        let mut q = NeutralCue;
+        let i = CueInput { cab_acc: 3.0, tension: 1e5, ..CueInput::default() };
+        assert_eq!(q.target(&i), 0.0);
+        assert_eq!(q.cue_acc(), 0.0);
+    }
+
+    #[test]
+    fn a_lost_feedback_while_enabled_is_a_following_fault() {
+        let mut c = Cylinder::new(lim());
+        active(&mut c);
+        let o = c.step(&inputs(0.0, f32::NAN));
+        assert!(!o.enable);
+        assert_ne!(o.faults & fault::CYL_FOLLOWING, 0);
+    }
+
+    #[test]
+    fn a_shutdown_while_homing_returns_and_disables_without_cueing() {
+        let mut c = Cylinder::new(lim());
+        c.step(&inputs(0.0, 0.02));
+        assert_eq!(c.mode(), CylMode::Homing);
+        for _ in 0..3000 {
+            let fb = c.cmd();
+            c.step(&CylInputs { shutdown: true, ..inputs(0.01, fb) });
+            assert_ne!(c.mode(), CylMode::Active, "cueing during a shutdown");
+        }
+        assert_eq!(c.mode(), CylMode::Disabled);
+    }
+
+    #[test]
+    fn the_cue_resumes_only_at_neutral_and_only_once_the_hold_is_released() {
+        let mut c = Cylinder::new(lim());
+        active(&mut c);
+        run(&mut c, inputs(0.03, f32::NAN), 400, &mut []);
+        assert!(c.cmd() > 0.02);
+        // Held: back towards neutral, and it stays there while the hold lasts.
+        run(&mut c, CylInputs { hold_neutral: true, ..inputs(0.03, f32::NAN) }, 100, &mut []);
+        assert_eq!(c.mode(), CylMode::ToNeutral);
+        assert!(c.cmd() > 0.005, "still on its way: {}", c.cmd());
+        // Released before neutral: it keeps returning, the cue waits.
+        run(&mut c, inputs(0.03, f32::NAN), 1, &mut []);
+        assert_eq!(c.mode(), CylMode::ToNeutral, "cue resumed before neutral");
+        run(&mut c, CylInputs { hold_neutral: true, ..inputs(0.03, f32::NAN) }, 3000, &mut []);
+        assert_eq!((c.mode(), c.cmd()), (CylMode::ToNeutral, 0.0), "held at neutral");
+        run(&mut c, inputs(0.03, f32::NAN), 1, &mut []);
+        assert_eq!(c.mode(), CylMode::Active);
     }
 }
