@@ -157,6 +157,10 @@ pub trait Mailboxes {
     /// Queues a frame; may return a lower-priority frame it displaced, as
     /// `embedded_can::nb::Can::transmit` does.
     fn transmit(&mut self, f: &WireFrame) -> nb::Result<Option<WireFrame>, embedded_can::ErrorKind>;
+    /// The controller is, or has been since the last call, bus-off.
+    fn was_bus_off(&mut self) -> bool;
+    /// Withdraws the waiting frames whose identifier `stale` accepts; returns how many.
+    fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32;
 }
 
 /// The interrupt's end of the receive queue: frames in, losses counted.
@@ -221,6 +225,15 @@ impl<M: Mailboxes> embedded_can::nb::Can for QueuedCan<'_, M> {
             return Err(nb::Error::Other(embedded_can::ErrorKind::Overrun));
         }
         self.rx.dequeue().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+impl<M: Mailboxes> crate::io::TxAbort for QueuedCan<'_, M> {
+    fn was_bus_off(&mut self) -> bool {
+        self.tx.was_bus_off()
+    }
+    fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32 {
+        self.tx.abort_waiting(stale)
     }
 }
 
@@ -381,6 +394,14 @@ mod tests {
         fn transmit(&mut self, f: &WireFrame) -> nb::Result<Option<WireFrame>, embedded_can::ErrorKind> {
             self.0.push(*f).map_err(|_| nb::Error::WouldBlock)?;
             Ok(None)
+        }
+        fn was_bus_off(&mut self) -> bool {
+            false
+        }
+        fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32 {
+            let before = self.0.len();
+            self.0.retain(|f| !matches!(f.id, Id::Standard(s) if stale(s.as_raw())));
+            (before - self.0.len()) as u32
         }
     }
 

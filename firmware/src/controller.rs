@@ -18,10 +18,10 @@ use crate::cueing::{Washout, WashoutParams};
 use crate::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder};
 use crate::drives::{Brake, Command, Drive};
 use crate::interlocks::{Overload, WindGuard};
-use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAdc, Watchdog};
+use crate::io::{read_pin, write_pin, Board, Clock, CylinderFeedback, Io, LeverAdc, TxAbort, Watchdog};
 use crate::levers::Levers;
 use crate::limits::{Axis, Limits};
-use crate::link::{Link, RX_PER_TICK};
+use crate::link::{self, Link, RX_PER_TICK};
 use crate::safety::{self, Safety, Window};
 use crate::schedule::{
     self, QUIET_PHASE, SCORE_DIVIDER, SCORE_PHASE, TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
@@ -704,6 +704,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
 
     /// Hands queued frames to the CAN controller until it is busy.
     fn flush_tx(&mut self) {
+        // Only after a bus-off: on a merely slow bus a waiting frame is the newest there is.
+        if self.link.take_backlog() && self.io.can.was_bus_off() {
+            let n = self.io.can.abort_waiting(link::in_state_cycle);
+            self.link.count_superseded(n, self.tick);
+        }
         while let Some(f) = self.link.pop() {
             let Some(sid) = embedded_can::StandardId::new(f.id) else {
                 continue;

@@ -33,6 +33,17 @@ pub trait Clock {
     fn now_us(&mut self) -> u32;
 }
 
+/// The CAN controller's transmit mailboxes, beyond `embedded_can`: a frame still waiting in
+/// a mailbox (it has not won arbitration yet) can be withdrawn. bxCAN keeps its mailboxes
+/// through a bus-off and sends them after the recovery, stale by then.
+pub trait TxAbort {
+    /// The controller is, or has been since the last call, bus-off.
+    fn was_bus_off(&mut self) -> bool;
+    /// Withdraws the waiting frames whose standard identifier `stale` accepts; returns how
+    /// many.
+    fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32;
+}
+
 /// The concrete hardware types of one board.
 pub trait Board {
     /// Lever potentiometers.
@@ -60,7 +71,7 @@ pub trait Board {
     /// Cylinder position feedback.
     type Feedback: CylinderFeedback;
     /// The CAN controller.
-    type Can: embedded_can::nb::Can;
+    type Can: embedded_can::nb::Can + TxAbort;
     /// Independent watchdog.
     type Watchdog: Watchdog;
     /// Microsecond clock.

@@ -3,7 +3,10 @@
 //! Out: the state broadcast at the DBC's rates (every `PERIOD_MS` of each message), latched at
 //! the period's first tick and encoded a few frames per tick (see [`Link::broadcast`]), queued
 //! in a bounded queue; when it is full the oldest frame is dropped and counted, the tick never
-//! waits. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
+//! waits. A new state cycle supersedes the frames of earlier ones still waiting (a bus-off,
+//! a backed-up bus): they are dropped from the queue and taken back out of the CAN
+//! controller's mailboxes, so the host never gets a stale state, and `CtrlStatus` goes
+//! first. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
 //! (CRC, counter); a heartbeat missing for the timeout means the host is lost.
 
 use crate::schedule::{FRAMES_PER_TICK, STATE_FRAMES};
@@ -26,8 +29,10 @@ pub const EVENT_ALARM_TICKS: u64 = 1000;
 pub struct LinkCounters {
     /// Frames queued for transmission.
     pub tx_queued: u32,
-    /// Frames dropped from a full transmit queue.
+    /// Frames dropped: from a full transmit queue, or superseded by a newer state cycle.
     pub tx_dropped: u32,
+    /// Of those, state-cycle frames superseded (in the queue or a mailbox) by a newer cycle.
+    pub tx_superseded: u32,
     /// Frames the CAN controller reported an error for.
     pub tx_errors: u32,
     /// Host frames accepted.
@@ -70,6 +75,8 @@ pub struct Link {
     last_score: Option<u64>,
     last_drop: Option<u64>,
     last_reject: Option<u64>,
+    /// Frames were still waiting when a cycle was latched: the mailboxes may hold stale ones.
+    backlog: bool,
     /// Counters.
     pub counters: LinkCounters,
 }
@@ -98,6 +105,7 @@ impl Link {
             last_score: None,
             last_drop: None,
             last_reject: None,
+            backlog: false,
             counters: LinkCounters::default(),
         }
     }
@@ -232,6 +240,7 @@ impl Link {
             // Never the case at these rates (asserted in `schedule`): frames still
             // pending go out before the next cycle is latched.
             while self.encode_one(now) {}
+            self.supersede(now);
             self.latched = s.state_cycle(self.seq);
             self.next = 0;
             self.seq = self.seq.wrapping_add(1);
@@ -249,6 +258,40 @@ impl Link {
                 }
             }
         }
+    }
+
+    /// Drops the frames of earlier state cycles still queued, and notes the backlog.
+    fn supersede(&mut self, now: u64) {
+        if self.tx.is_empty() {
+            return;
+        }
+        self.backlog = true;
+        for _ in 0..self.tx.len() {
+            let Some(f) = self.tx.pop_front() else { break };
+            if in_state_cycle(f.id) {
+                self.count_superseded(1, now);
+            } else {
+                // Cannot fail: one was taken out.
+                let _ = self.tx.push_back(f);
+            }
+        }
+    }
+
+    /// Frames were waiting at the last latch (once): the Controller withdraws the state-cycle
+    /// frames still in the mailboxes ([`crate::io::TxAbort`]).
+    pub fn take_backlog(&mut self) -> bool {
+        core::mem::take(&mut self.backlog)
+    }
+
+    /// Counts `n` superseded state-cycle frames as dropped.
+    pub fn count_superseded(&mut self, n: u32, now: u64) {
+        if n == 0 {
+            return;
+        }
+        let c = &mut self.counters;
+        c.tx_dropped = c.tx_dropped.saturating_add(n);
+        c.tx_superseded = c.tx_superseded.saturating_add(n);
+        self.last_drop = Some(now);
     }
 
     /// Encodes and queues the next latched frame; false if none is pending.
@@ -305,9 +348,21 @@ impl Link {
             6 => l.cylinder.encode(),
             _ => l.levers.encode(),
         };
+        let first = self.next == 0;
         self.next = self.next.saturating_add(1);
         self.enqueue(f, now);
+        if first && self.tx.len() > 1 {
+            // `CtrlStatus` goes before whatever else is waiting.
+            if let Some(f) = self.tx.pop_back() {
+                let _ = self.tx.push_front(f);
+            }
+        }
     }
+}
+
+/// `CtrlStatus` and the seven state frames: the frames a newer state cycle supersedes.
+pub fn in_state_cycle(id: u16) -> bool {
+    id == CtrlStatus::ID || (TrolleyState::ID..=LeverEcho::ID).contains(&id)
 }
 
 /// Move scores that can wait for the `MoveScore` minimum interval.

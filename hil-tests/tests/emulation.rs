@@ -63,9 +63,12 @@ fn garbage_at_a_lower_id_than_the_cab_starves_it_as_on_a_real_bus() {
     assert!(h.seq_missing > 180 && h.seq_missing < 220, "{}", h.seq_missing);
     assert!(rig.snap().counters.link.tx_dropped > 1000);
     assert!(h.alarms_seen & alarm::CAN_TX_DROP != 0);
-    // The heartbeat (0x010) lost too: the cab declared the host lost and stopped.
+    // The heartbeat (0x010) lost too: the cab declared the host lost and stopped. The
+    // flood's cycles were superseded, so the host learns it from the first fresh status:
+    // stopped, waiting for the levers at zero, the alarm on.
     assert!(h.alarms_seen & alarm::HOST_LOST != 0);
-    assert!(h.first(|e| !e.host_ok && e.t > 4.0).is_some());
+    assert!(rig.snap().counters.link.host_losses >= 1);
+    assert!(h.first(|e| e.mode == CtrlMode::WaitLeversZero && e.t > 6.0).is_some());
     // Afterwards the broadcast resumed and the host is back.
     assert!(rig.snap().host_ok);
     assert!(sum.status_frames > 900);
@@ -309,4 +312,36 @@ fn a_bus_delay_backs_up_the_cab_queue_until_it_drops() {
     let link = rig.snap().counters.link;
     assert!(link.tx_dropped > 100, "{link:?}");
     assert!(rig.host.report.seq_missing > 0);
+}
+
+#[test]
+fn after_a_bus_off_the_first_status_the_host_gets_is_the_current_one() {
+    // 200 ms off the bus: the mailboxes and the queue hold frames of cycles long gone.
+    let text = "max_time = 2.0\n[[lever]]\nt = 0.0\n[[lever]]\nt = 2.0\n\
+                [[event]]\nt = 1.0\nbus = { bus_off = true }\n[[event]]\nt = 1.2\nbus = {}\n";
+    let setup = scenario::parse(Path::new("inline.toml"), text).unwrap();
+    let mut before = None;
+    let mut first = None;
+    let (rig, _) = cycle::run(&setup, |r| {
+        let h = &r.host.report;
+        if r.time() < 1.2 {
+            before = Some(h.status_frames);
+        } else if first.is_none() && Some(h.status_frames) > before {
+            let got = h.status.map(|s| s.state_seq);
+            first = Some((r.time(), got, r.c.link().seq()));
+        }
+    })
+    .unwrap();
+    let (t, got, next) = first.expect("the broadcast resumed");
+    let got = got.unwrap();
+    // The latest latched cycle is `next - 1`; one more may be on its way.
+    let behind = next.wrapping_sub(1).wrapping_sub(got);
+    assert!(behind <= 1, "first status after the bus-off at {t:.3} s is {behind} cycles old");
+    let link = rig.snap().counters.link;
+    assert!(link.tx_superseded > 0, "{link:?}");
+    assert!(rig.hw.bus.stats().cab_tx_withdrawn > 0, "the stale mailbox frames were withdrawn");
+    // Every frame is accounted for: delivered, dropped (superseded included) or still waiting.
+    let b = rig.hw.bus.stats();
+    let in_cab = (rig.c.link().queued() + rig.hw.bus.cab_pending()) as u64;
+    assert_eq!(u64::from(link.tx_queued), b.to_host + b.lost_to_host + u64::from(link.tx_dropped) + in_cab);
 }

@@ -104,6 +104,27 @@ mod stm32 {
                 Err(nb::Error::Other(never)) => match never {},
             }
         }
+        fn was_bus_off(&mut self) -> bool {
+            // SAFETY: a read of ESR, a status register bxcan does not write.
+            unsafe { &*CAN1::ptr() }.esr().read().boff().bit_is_set()
+        }
+        fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32 {
+            // bxcan does not show a waiting frame; the mailbox registers do (read only).
+            // SAFETY: reads of TSR and TIxR, which the bxcan driver only writes from this
+            // task, through its `&mut self`.
+            let regs = unsafe { &*CAN1::ptr() };
+            let boxes = [bxcan::Mailbox::Mailbox0, bxcan::Mailbox::Mailbox1, bxcan::Mailbox::Mailbox2];
+            let mut n = 0;
+            for (i, mb) in boxes.into_iter().enumerate() {
+                let tsr = regs.tsr().read();
+                let empty = [tsr.tme0(), tsr.tme1(), tsr.tme2()][i].bit_is_set();
+                let id = regs.tx(i).tir().read().stid().bits();
+                if !empty && stale(id) && self.0.abort(mb) {
+                    n += 1;
+                }
+            }
+            n
+        }
     }
 
     /// The receive FIFO 0, emptied by the CAN interrupt into the queue.

@@ -126,6 +126,16 @@ impl embedded_can::nb::Can for Bus {
     }
 }
 
+impl firmware::io::TxAbort for Bus {
+    fn was_bus_off(&mut self) -> bool {
+        false
+    }
+    /// Frames go out at once: none waits in a mailbox.
+    fn abort_waiting(&mut self, _stale: fn(u16) -> bool) -> u32 {
+        0
+    }
+}
+
 #[derive(Default)]
 pub struct Wd(pub u64);
 impl Watchdog for Wd {

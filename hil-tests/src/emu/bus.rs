@@ -77,6 +77,8 @@ pub struct BusStats {
     pub cab_tx: u64,
     /// Transmit attempts refused (mailboxes full of frames of higher priority).
     pub cab_tx_busy: u64,
+    /// Waiting frames the cab withdrew from its mailboxes (superseded after a bus-off).
+    pub cab_tx_withdrawn: u64,
     /// Pending frames taken back out of a mailbox for a higher-priority one.
     pub cab_tx_aborted: u64,
     /// Cab frames that reached the host.
@@ -140,6 +142,8 @@ struct Inner {
     cab_reads: u64,
     tec: u32,
     bus_off: bool,
+    /// Went bus-off since the cab's CAN driver last asked.
+    bus_off_since_asked: bool,
     recessive_bits: u64,
     faults: BusFaults,
     stats: BusStats,
@@ -174,6 +178,7 @@ impl Bus {
             cab_reads: 0,
             tec: 0,
             bus_off: false,
+            bus_off_since_asked: false,
             recessive_bits: 0,
             faults: BusFaults::default(),
             stats: BusStats::default(),
@@ -347,6 +352,7 @@ impl Inner {
 
     fn go_bus_off(&mut self) {
         self.bus_off = true;
+        self.bus_off_since_asked = true;
         self.recessive_bits = 0;
         self.stats.bus_off_events += 1;
     }
@@ -433,6 +439,24 @@ impl Unit for Rng {
     /// Uniform in [0, 1).
     fn unit(&mut self) -> f32 {
         (self.next_u32() >> 8) as f32 / (1u32 << 24) as f32
+    }
+}
+
+impl firmware::io::TxAbort for Can {
+    fn was_bus_off(&mut self) -> bool {
+        let mut s = self.0 .0.borrow_mut();
+        let was = s.bus_off || s.bus_off_since_asked;
+        s.bus_off_since_asked = false;
+        was
+    }
+    /// As bxCAN's abort request: the waiting frames leave their mailboxes unsent.
+    fn abort_waiting(&mut self, stale: fn(u16) -> bool) -> u32 {
+        let mut s = self.0 .0.borrow_mut();
+        let before = s.mailboxes.len();
+        s.mailboxes.retain(|m| !stale(m.frame.id));
+        let n = (before - s.mailboxes.len()) as u32;
+        s.stats.cab_tx_withdrawn += u64::from(n);
+        n
     }
 }
 
