@@ -51,7 +51,7 @@ pub fn parse(file: &Path, text: &str, required: &[&str], optional: &[&str]) -> R
         column,
         message,
     };
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let mut lines = data_lines(text);
     let (hline, header) = lines.next().ok_or_else(|| {
         err(1, 1, format!("empty file: expected a header with columns {}", required.join(",")))
     })?;
@@ -110,7 +110,7 @@ pub fn parse(file: &Path, text: &str, required: &[&str], optional: &[&str]) -> R
         if row.len() < columns.len() {
             return Err(err(
                 i + 1,
-                line.len() + 1,
+                line.chars().count() + 1,
                 format!("missing cell for `{}`: expected {} cells", columns[row.len()], columns.len()),
             ));
         }
@@ -129,21 +129,27 @@ pub fn parse(file: &Path, text: &str, required: &[&str], optional: &[&str]) -> R
 
 /// Reads and parses a file; an unreadable file is an error at line 1, column 1.
 pub fn read(file: &Path, required: &[&str], optional: &[&str]) -> Result<Table, CsvError> {
-    let text = std::fs::read_to_string(file).map_err(|e| CsvError {
+    let text = crate::files::read_input_at(file).map_err(|(line, column, message)| CsvError {
         file: file.to_path_buf(),
-        line: 1,
-        column: 1,
-        message: format!("cannot read: {e}"),
+        line,
+        column,
+        message,
     })?;
     parse(file, &text, required, optional)
 }
 
-/// Cells of a line with their 1-based starting columns.
+/// The header and data lines with their 0-based line numbers: blank lines and `#` comments
+/// skipped.
+pub fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'))
+}
+
+/// Cells of a line with their 1-based starting columns (in characters).
 fn fields(line: &str) -> impl Iterator<Item = (&str, usize)> {
     let mut start = 0;
     line.split(',').map(move |cell| {
         let col = start + 1;
-        start += cell.len() + 1;
+        start += cell.chars().count() + 1;
         (cell, col)
     })
 }

@@ -4,6 +4,8 @@
 pub mod cpu;
 pub mod csv;
 pub mod emu;
+pub mod envelope;
+pub mod files;
 pub mod kinematics;
 pub mod runs;
 pub mod sitl;

@@ -151,6 +151,44 @@ impl DriveRefs {
         Ok(Self::from_table(&csv::read(path, &REFS_COLUMNS, &[])?))
     }
 
+    /// Reads references whose speeds are within each drive's `n0_max` of `params` and
+    /// whose last row is at most `limit` seconds.
+    pub fn read_checked(path: &Path, params: &Params, limit: f64) -> Result<DriveRefs, CsvError> {
+        let text = read_text(path)?;
+        Self::parse_checked(path, &text, params, limit)
+    }
+
+    /// [`DriveRefs::read_checked`] of `text` (named `path` in errors).
+    pub fn parse_checked(
+        path: &Path,
+        text: &str,
+        params: &Params,
+        limit: f64,
+    ) -> Result<DriveRefs, CsvError> {
+        let tab = csv::parse(path, text, &REFS_COLUMNS, &[])?;
+        let drives =
+            [("n0_hoist", &params.hoist), ("n0_trolley", &params.trolley), ("n0_gantry", &params.gantry)];
+        for (name, d) in drives {
+            let c = tab.column(name).expect("required column");
+            if let Some((i, v)) = tab.values(c).into_iter().enumerate().find(|(_, v)| v.abs() > d.n0_max) {
+                let (line, column) = cell_place(text, i, c);
+                let message =
+                    format!("`{name}` = {v} rpm: expected -{0}..={0} (the drive's n0_max)", d.n0_max);
+                return Err(CsvError { file: path.to_path_buf(), line, column, message });
+            }
+        }
+        let refs = Self::from_table(&tab);
+        if let Some(m) = crate::envelope::outside_time(refs.end(), limit) {
+            let (line, column) = cell_place(text, tab.rows.len() - 1, tab.column("t").expect("required"));
+            let message = format!(
+                "`t` = {} s: the run lasts until the last row; {m}",
+                crate::envelope::num(refs.end())
+            );
+            return Err(CsvError { file: path.to_path_buf(), line, column, message });
+        }
+        Ok(refs)
+    }
+
     pub fn end(&self) -> f64 {
         *self.t.last().unwrap_or(&0.0)
     }
@@ -211,6 +249,65 @@ impl Kinematics {
 
     pub fn read(path: &Path) -> Result<Kinematics, CsvError> {
         Ok(Self::from_table(&csv::read(path, &KINEMATICS_REQUIRED, &KINEMATICS_OPTIONAL)?))
+    }
+
+    /// Reads a log whose positions are within the crane's ranges of `params` and which
+    /// lasts at most `limit` seconds.
+    pub fn read_checked(path: &Path, params: &Params, limit: f64) -> Result<Kinematics, CsvError> {
+        let text = read_text(path)?;
+        Self::parse_checked(path, &text, params, limit)
+    }
+
+    /// [`Kinematics::read_checked`] of `text` (named `path` in errors).
+    pub fn parse_checked(
+        path: &Path,
+        text: &str,
+        params: &Params,
+        limit: f64,
+    ) -> Result<Kinematics, CsvError> {
+        use crate::envelope::{outside, Quantity};
+        let tab = csv::parse(path, text, &KINEMATICS_REQUIRED, &KINEMATICS_OPTIONAL)?;
+        for (name, q) in [("x", Quantity::X), ("y", Quantity::Y), ("l", Quantity::L)] {
+            let c = tab.column(name).expect("required column");
+            let bad =
+                tab.values(c).into_iter().enumerate().find_map(|(i, v)| Some((i, v, outside(params, q, v)?)));
+            if let Some((i, v, m)) = bad {
+                let (line, column) = cell_place(text, i, c);
+                return Err(CsvError {
+                    file: path.to_path_buf(),
+                    line,
+                    column,
+                    message: format!("`{name}` = {v}: {m}"),
+                });
+            }
+        }
+        let kin = Self::from_table(&tab);
+        if let Some(m) = crate::envelope::outside_time(kin.t1 - kin.t0, limit) {
+            let (line, column) = cell_place(text, tab.rows.len() - 1, tab.column("t").expect("required"));
+            let num = crate::envelope::num;
+            let message = format!("`t` = {} s: the log lasts {} s; {m}", num(kin.t1), num(kin.t1 - kin.t0));
+            return Err(CsvError { file: path.to_path_buf(), line, column, message });
+        }
+        Ok(kin)
+    }
+}
+
+fn read_text(path: &Path) -> Result<String, CsvError> {
+    crate::files::read_input_at(path).map_err(|(line, column, message)| CsvError {
+        file: path.to_path_buf(),
+        line,
+        column,
+        message,
+    })
+}
+
+/// Line and column of cell `col` of data row `row` (both 0-based) of a parsed CSV text.
+fn cell_place(text: &str, row: usize, col: usize) -> (usize, usize) {
+    match csv::data_lines(text).nth(row + 1) {
+        Some((n, line)) => {
+            (n + 1, line.split(',').take(col).map(|c| c.chars().count() + 1).sum::<usize>() + 1)
+        }
+        None => (1, 1),
     }
 }
 

@@ -1,6 +1,7 @@
 //! Alignment drills (files in hil-tests/drills/): a bay of supports, the spreader's start,
 //! wind, and targets to lock on or set down at. The scripted expert flies each drill through
-//! the whole Controller; its move scores are the baseline a trainee is compared to.
+//! the whole Controller; its move scores are the baseline a trainee is compared to. Values
+//! are checked against the crane's reach, the lock/unlock sequence against `loaded`.
 //!
 //! `SITL_DEBUG=1` prints the expert's phase and the crane state every 2 simulated seconds.
 //!
@@ -24,53 +25,54 @@
 use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
 use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
-use super::scenario::{line_col, Start};
+use super::scenario::{line_col, toml_error, Start};
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
 use firmware::Config;
 use model_core::{State, Support};
 use serde::Deserialize;
 use std::path::Path;
+use toml::Spanned;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
     name: String,
-    start: Start,
+    start: Spanned<Start>,
     loaded: bool,
     wind: Option<WindRow>,
-    max_time: Option<f64>,
+    max_time: Option<Spanned<f64>>,
     seed: Option<u64>,
     #[serde(default)]
-    support: Vec<SupportRow>,
+    support: Vec<Spanned<SupportRow>>,
     #[serde(default)]
-    target: Vec<TargetRow>,
+    target: Vec<Spanned<TargetRow>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WindRow {
-    mean: f32,
-    dir_deg: f32,
-    gust: f32,
+    mean: Spanned<f32>,
+    dir_deg: Spanned<f32>,
+    gust: Spanned<f32>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SupportRow {
-    x: [f32; 2],
-    y: [f32; 2],
-    top: f32,
+    x: Spanned<Vec<f32>>,
+    y: Spanned<Vec<f32>>,
+    top: Spanned<f32>,
     container: Option<bool>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TargetRow {
-    x: f32,
-    y: f32,
-    top: f32,
-    action: String,
+    x: Spanned<f32>,
+    y: Spanned<f32>,
+    top: Spanned<f32>,
+    action: Spanned<String>,
 }
 
 /// A loaded drill.
@@ -85,67 +87,194 @@ pub struct Drill {
     pub seed: u64,
 }
 
-/// Parses drill text (named `path` in errors).
+/// Parses drill text (named `path` in errors), the run bounded by the default
+/// [`crate::envelope::MAX_SIM_TIME`].
 pub fn parse(path: &Path, text: &str) -> Result<Drill, String> {
-    let f: File = toml::from_str(text).map_err(|e| {
-        let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-        format!("{}:{line}:{col}: {}", path.display(), e.message())
-    })?;
-    let at = |what: String| format!("{}: {what}", path.display());
+    parse_limited(path, text, crate::envelope::MAX_SIM_TIME)
+}
+
+/// Parses drill text; `max_time` must be within `limit` simulated seconds.
+pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, String> {
+    use crate::envelope::{self, outside, Quantity};
+    let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let place = |span: std::ops::Range<usize>, what: String| {
+        let (line, col) = line_col(text, span.start);
+        format!("{}:{line}:{col}: {what}", path.display())
+    };
+    let p = Config::default_crane().params;
+    let check = |v: &Spanned<f32>, q: Quantity, what: &str| match outside(&p, q, f64::from(*v.get_ref())) {
+        Some(m) => Err(place(v.span(), format!("{what} = {}: {m}", v.get_ref()))),
+        None => Ok(*v.get_ref()),
+    };
     let mut bay = Bay::empty();
     for (i, s) in f.support.iter().enumerate() {
-        let b = Support { x: s.x, y: s.y, top: s.top, container: s.container.unwrap_or(false) };
-        bay.push_support(b)
-            .map_err(|e| at(format!("support {}: {e:?} (finite, x0 < x1, y0 < y1, at most 24)", i + 1)))?;
+        let r = s.get_ref();
+        let pair = |v: &Spanned<Vec<f32>>, what: &str| match v.get_ref()[..] {
+            [a, b] if a.is_finite() && b.is_finite() && a < b => Ok([a, b]),
+            _ => Err(place(
+                v.span(),
+                format!(
+                    "support {} {what} = {:?}: expected [{what}0, {what}1], finite, {what}0 < {what}1",
+                    i + 1,
+                    v.get_ref()
+                ),
+            )),
+        };
+        let top = *r.top.get_ref();
+        if !(top.is_finite() && f64::from(top) <= p.structure.suspension_height) {
+            return Err(place(
+                r.top.span(),
+                format!(
+                    "support {} top = {top}: expected a height below the suspension point ({} m)",
+                    i + 1,
+                    p.structure.suspension_height
+                ),
+            ));
+        }
+        let b = Support {
+            x: pair(&r.x, "x")?,
+            y: pair(&r.y, "y")?,
+            top,
+            container: r.container.unwrap_or(false),
+        };
+        bay.push_support(b).map_err(|e| {
+            place(s.span(), format!("support {}: {e:?} (finite, x0 < x1, y0 < y1, at most 24)", i + 1))
+        })?;
+    }
+    let h = p.structure.suspension_height as f32;
+    let (empty, loaded_h) =
+        (p.contact.spreader_height as f32, (p.contact.spreader_height + p.payload.height) as f32);
+    let st = f.start.get_ref();
+    let (x, y, l) = (
+        check(&st.x, Quantity::X, "start x")?,
+        check(&st.y, Quantity::Y, "start y")?,
+        check(&st.l, Quantity::L, "start l")?,
+    );
+    // The spreader (and box) must hang above whatever stands under it.
+    let bottom = h - l - if f.loaded { loaded_h } else { empty };
+    let under = bay.layout.supports().iter().filter(|s| {
+        // The spreader's footprint overlapping the support's.
+        let (hw, hl) = (p.payload.width as f32 / 2.0, p.payload.length as f32 / 2.0);
+        x + hw > s.x[0] && x - hw < s.x[1] && y + hl > s.y[0] && y - hl < s.y[1]
+    });
+    if let Some(top) = under.map(|s| s.top).reduce(f32::max).filter(|&top| bottom < top) {
+        return Err(place(
+            st.l.span(),
+            format!(
+                "start l = {l}: the {} would hang at {bottom:.3} m, below the top of the support under it ({top} m)",
+                if f.loaded { "box" } else { "spreader" }
+            ),
+        ));
     }
     let mut targets = Vec::new();
+    let mut carrying = f.loaded;
     for (i, t) in f.target.iter().enumerate() {
-        let action = match t.action.as_str() {
+        let r = t.get_ref();
+        let action = match r.action.get_ref().as_str() {
+            "lock" if carrying => {
+                return Err(place(
+                    r.action.span(),
+                    format!("target {}: action \"lock\" while the spreader already carries a box (loaded, or locked before)", i + 1),
+                ))
+            }
+            "unlock" if !carrying => {
+                return Err(place(
+                    r.action.span(),
+                    format!("target {}: action \"unlock\" with no box on the spreader", i + 1),
+                ))
+            }
             "lock" => Action::Lock,
             "unlock" => Action::Unlock,
             other => {
-                return Err(at(format!(
-                    "target {}: action `{other}`: expected \"lock\" or \"unlock\"",
-                    i + 1
-                )))
+                return Err(place(
+                    r.action.span(),
+                    format!("target {}: action `{other}`: expected \"lock\" or \"unlock\"", i + 1),
+                ))
             }
         };
-        bay.push_target([t.x, t.y]).map_err(|e| at(format!("target {}: {e:?}", i + 1)))?;
-        targets.push(DrillTarget { x: t.x, y: t.y, top: t.top, action });
+        let (tx, ty) = (
+            check(&r.x, Quantity::X, &format!("target {} x", i + 1))?,
+            check(&r.y, Quantity::Y, &format!("target {} y", i + 1))?,
+        );
+        // The rope length at the landing must be within the hoist's range.
+        let top = *r.top.get_ref();
+        let at_landing = h - top - if carrying { loaded_h } else { empty };
+        if !top.is_finite() || outside(&p, Quantity::L, f64::from(at_landing)).is_some() {
+            let (lo, hi) = (p.structure.l_min as f32, p.structure.l_max as f32);
+            let bottom = if carrying { loaded_h } else { empty };
+            return Err(place(
+                r.top.span(),
+                format!(
+                    "target {} top = {top}: out of the hoist's reach; expected {}..={} m",
+                    i + 1,
+                    h - hi - bottom,
+                    h - lo - bottom
+                ),
+            ));
+        }
+        carrying = action == Action::Lock;
+        bay.push_target([tx, ty]).map_err(|e| place(t.span(), format!("target {}: {e:?}", i + 1)))?;
+        targets.push(DrillTarget { x: tx, y: ty, top, action });
     }
     if targets.is_empty() {
-        return Err(at("a drill needs at least one [[target]]".into()));
-    }
-    let st = &f.start;
-    if !(st.x.is_finite() && st.y.is_finite() && st.l.is_finite()) {
-        return Err(at("start: x, y, l must be finite".into()));
+        return Err(format!("{}:1:1: a drill needs at least one [[target]]", path.display()));
     }
     let wind = match f.wind {
-        Some(w) if !(w.mean.is_finite() && w.mean >= 0.0 && w.dir_deg.is_finite() && w.gust.is_finite()) => {
-            return Err(at("wind: mean >= 0, dir_deg and gust finite".into()))
+        Some(w) => {
+            let (m, d, g) = (*w.mean.get_ref(), *w.dir_deg.get_ref(), *w.gust.get_ref());
+            let ((mlo, mhi), (glo, ghi)) = (envelope::wind_mean(), envelope::gust());
+            if !(f64::from(m) >= mlo && f64::from(m) <= mhi) {
+                return Err(place(
+                    w.mean.span(),
+                    format!("wind mean = {m}: expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
+                ));
+            }
+            if !(d.is_finite() && d.abs() <= 360.0) {
+                return Err(place(w.dir_deg.span(), format!("wind dir_deg = {d}: expected -360..=360")));
+            }
+            if !(f64::from(g) >= glo && f64::from(g) <= ghi) {
+                return Err(place(
+                    w.gust.span(),
+                    format!("wind gust = {g}: expected {glo}..={ghi} (the DBC's InstructorGust)"),
+                ));
+            }
+            Some((m, d.to_radians(), g))
         }
-        Some(w) => Some((w.mean, w.dir_deg.to_radians(), w.gust)),
         None => None,
     };
     let seed = f.seed.unwrap_or(1);
     let cfg = Config {
-        initial: State::at_rest(st.x, st.y, st.l),
+        initial: State::at_rest(x, y, l),
         bay,
         loaded: f.loaded,
         wind_seed: seed,
         ..Config::default_crane()
     };
-    let max_time = f.max_time.unwrap_or(600.0);
-    if !(max_time > 0.0 && max_time.is_finite()) {
-        return Err(at("max_time must be a positive number of seconds".into()));
+    let max_time = f.max_time.as_ref().map_or(600.0, |m| *m.get_ref());
+    if let Some(m) = &f.max_time {
+        if max_time.is_nan() || max_time <= 0.0 {
+            return Err(place(m.span(), "max_time must be a positive number of seconds".into()));
+        }
+        if let Some(e) = envelope::outside_time(max_time, limit) {
+            return Err(place(m.span(), format!("max_time = {} s: {e}", envelope::num(max_time))));
+        }
+    } else if max_time > limit {
+        return Err(format!(
+            "{}:1:1: the default max_time 600 s is beyond --max-sim-time {limit} s",
+            path.display()
+        ));
     }
     Ok(Drill { name: f.name, cfg, targets, wind, max_time, seed })
 }
 
-/// Reads and parses a drill file.
+/// Reads and parses a drill file (the default `--max-sim-time`).
 pub fn load(path: &Path) -> Result<Drill, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    parse(path, &text)
+    load_limited(path, crate::envelope::MAX_SIM_TIME)
+}
+
+/// Reads and parses a drill file whose `max_time` is within `limit` seconds.
+pub fn load_limited(path: &Path, limit: f64) -> Result<Drill, String> {
+    parse_limited(path, &crate::files::read_input(path)?, limit)
 }
 
 /// What the expert achieved.

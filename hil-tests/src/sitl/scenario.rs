@@ -1,5 +1,6 @@
 //! Scenario files (TOML): the trainee's targets or a lever time series, wind and gusts,
-//! injected faults and when. Unknown keys are errors; every error names file:line:column.
+//! injected faults and when. Unknown keys are errors, values are checked against the
+//! crane's envelope (`crate::envelope`); every error names file:line:column.
 //!
 //! ```toml
 //! seed = 3
@@ -38,21 +39,23 @@ use serde::Deserialize;
 use std::path::Path;
 use toml::Spanned;
 
+type Sp<T> = Spanned<T>;
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
     seed: Option<u64>,
-    max_time: Option<f64>,
+    max_time: Option<Sp<f64>>,
     start: Option<Start>,
     #[serde(default)]
-    target: Vec<TargetRow>,
+    target: Vec<Sp<TargetRow>>,
     #[serde(default)]
-    lever: Vec<LeverRow>,
+    lever: Vec<Sp<LeverRow>>,
     #[serde(default)]
     event: Vec<EventRow>,
-    levers_csv: Option<Spanned<String>>,
-    levers_between: Option<BetweenName>,
-    servo: Option<Spanned<ServoStart>>,
+    levers_csv: Option<Sp<String>>,
+    levers_between: Option<Sp<BetweenName>>,
+    servo: Option<Sp<ServoStart>>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -113,39 +116,34 @@ struct ServoRow {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct Start {
-    pub(crate) x: f32,
-    pub(crate) y: f32,
-    pub(crate) l: f32,
+    pub(crate) x: Sp<f32>,
+    pub(crate) y: Sp<f32>,
+    pub(crate) l: Sp<f32>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TargetRow {
     name: String,
-    x: f32,
-    l: f32,
+    x: Sp<f32>,
+    l: Sp<f32>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct LeverRow {
-    t: f32,
-    #[serde(default)]
-    hoist: f32,
-    #[serde(default)]
-    trolley: f32,
-    #[serde(default)]
-    gantry: f32,
+    t: Sp<f32>,
+    hoist: Option<Sp<f32>>,
+    trolley: Option<Sp<f32>>,
+    gantry: Option<Sp<f32>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WindRow {
-    mean: f32,
-    #[serde(default)]
-    dir: f32,
-    #[serde(default)]
-    gust: f32,
+    mean: Sp<f32>,
+    dir: Option<Sp<f32>>,
+    gust: Option<Sp<f32>>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -193,54 +191,78 @@ struct BusRow {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct EventRow {
-    t: f64,
+    t: Sp<f64>,
     wind: Option<WindRow>,
-    inject: Option<Vec<String>>,
+    inject: Option<Sp<Vec<String>>>,
     estop_open: Option<bool>,
     reset: Option<bool>,
     wiring: Option<WiringRow>,
     heartbeat: Option<bool>,
-    bus: Option<Spanned<BusRow>>,
-    tick_cost_us: Option<u32>,
+    bus: Option<Sp<BusRow>>,
+    tick_cost_us: Option<Sp<u32>>,
     key: Option<bool>,
     freeze: Option<bool>,
-    estop_chatter: Option<Spanned<ChatterRow>>,
-    stall_us: Option<u64>,
-    flood: Option<Spanned<FloodRow>>,
-    servo: Option<Spanned<ServoRow>>,
+    estop_chatter: Option<Sp<ChatterRow>>,
+    stall_us: Option<Sp<u64>>,
+    flood: Option<Sp<FloodRow>>,
+    servo: Option<Sp<ServoRow>>,
 }
 
-pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rfind('\n').map_or(before.len(), |i| before.len() - i - 1) + 1;
-    (line, col)
+pub(crate) use crate::files::line_col;
+
+/// A TOML syntax or type error as one line `FILE:LINE:COLUMN: message`.
+pub(crate) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> String {
+    let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
+    let msg = e.message().trim_end().replace('\n', "; ");
+    format!("{}:{line}:{col}: {msg}", path.display())
 }
 
-/// Parses scenario text (named `path` in errors).
+/// Longest tick cost and stall accepted [µs] (a tick of 100 ms, a stall of a minute).
+const MAX_TICK_COST_US: u32 = 100_000;
+const MAX_STALL_US: u64 = 60_000_000;
+
+/// Parses scenario text (named `path` in errors), runs bounded by the default
+/// [`crate::envelope::MAX_SIM_TIME`].
 pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
-    let f: File = toml::from_str(text).map_err(|e| {
-        let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-        format!("{}:{line}:{col}: {}", path.display(), e.message())
-    })?;
-    let at = |what: &str| format!("{}: {what}", path.display());
+    parse_limited(path, text, crate::envelope::MAX_SIM_TIME)
+}
+
+/// Parses scenario text; the run (`max_time`, the last lever row, every event) must end
+/// within `limit` simulated seconds.
+pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, String> {
+    use crate::envelope::{self, outside, outside_time, Quantity};
+    let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
     let place = |span: std::ops::Range<usize>, what: &str| {
         let (line, col) = line_col(text, span.start);
         format!("{}:{line}:{col}: {what}", path.display())
     };
     let mut s = CycleSetup::trainee_cycle();
+    let params = s.cfg.params;
+    let check = |v: &Sp<f32>, q: Quantity, what: &str| match outside(&params, q, f64::from(*v.get_ref())) {
+        Some(m) => Err(place(v.span(), &format!("{what} = {}: {m}", v.get_ref()))),
+        None => Ok(*v.get_ref()),
+    };
     if let Some(seed) = f.seed {
         s.seed = seed;
         s.cfg.wind_seed = seed;
     }
-    if let Some(m) = f.max_time {
-        if !(m > 0.0 && m.is_finite()) {
-            return Err(at("max_time must be a positive number of seconds"));
+    if let Some(m) = &f.max_time {
+        let v = *m.get_ref();
+        if v.is_nan() || v <= 0.0 {
+            return Err(place(m.span(), "max_time must be a positive number of seconds"));
         }
-        s.max_time = m;
+        if let Some(e) = outside_time(v, limit) {
+            return Err(place(m.span(), &format!("max_time = {} s: {e}", envelope::num(v))));
+        }
+        s.max_time = v;
     }
-    if let Some(st) = f.start {
-        s.cfg.initial = State::at_rest(st.x, st.y, st.l);
+    if let Some(st) = &f.start {
+        let (x, y, l) = (
+            check(&st.x, Quantity::X, "[start] x")?,
+            check(&st.y, Quantity::Y, "[start] y")?,
+            check(&st.l, Quantity::L, "[start] l")?,
+        );
+        s.cfg.initial = State::at_rest(x, y, l);
     }
     if let Some(sv) = &f.servo {
         let p = sv.get_ref().position;
@@ -250,10 +272,12 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
         }
         s.servo_start = p;
     }
-    if f.levers_between.is_some() && f.lever.is_empty() && f.levers_csv.is_none() {
-        return Err(at("levers_between needs [[lever]] rows or levers_csv"));
+    if let Some(b) = &f.levers_between {
+        if f.lever.is_empty() && f.levers_csv.is_none() {
+            return Err(place(b.span(), "levers_between needs [[lever]] rows or levers_csv"));
+        }
     }
-    s.between = match f.levers_between {
+    s.between = match f.levers_between.as_ref().map(|b| *b.get_ref()) {
         Some(BetweenName::Hold) => Between::Hold,
         _ => Between::Interpolate,
     };
@@ -262,42 +286,121 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
             return Err(place(csv.span(), "levers_csv replaces [[lever]] and [[target]]: give one of them"));
         }
         let file = path.parent().unwrap_or(Path::new(".")).join(csv.get_ref());
-        let series = lever_csv(&file)?;
+        let series =
+            lever_csv_limited(&file, if f.max_time.is_some() { f64::INFINITY } else { limit - 5.0 })?;
         let last = series.last().map_or(0.0, |r| r[0]);
         s.levers = Some(series);
         s.targets.clear();
-        s.max_time = f.max_time.unwrap_or(f64::from(last) + 5.0);
+        s.max_time = f.max_time.as_ref().map_or(f64::from(last) + 5.0, |m| *m.get_ref());
     }
-    if !f.target.is_empty() && !f.lever.is_empty() {
-        return Err(at("give either [[target]] (the trainee) or [[lever]] (a lever series), not both"));
+    if let (Some(t), false) = (f.target.first(), f.lever.is_empty()) {
+        return Err(place(
+            t.span(),
+            "give either [[target]] (the trainee) or [[lever]] (a lever series), not both",
+        ));
     }
     if !f.target.is_empty() {
-        s.targets = f.target.into_iter().map(|t| Target { name: t.name, x: t.x, l: t.l }).collect();
+        let mut targets = Vec::new();
+        for t in &f.target {
+            let r = t.get_ref();
+            let x = check(&r.x, Quantity::X, &format!("[[target]] \"{}\" x", r.name))?;
+            let l = check(&r.l, Quantity::L, &format!("[[target]] \"{}\" l", r.name))?;
+            targets.push(Target { name: r.name.clone(), x, l });
+        }
+        s.targets = targets;
     }
     if !f.lever.is_empty() {
         let mut prev = f32::NEG_INFINITY;
-        for (i, r) in f.lever.iter().enumerate() {
-            if r.t <= prev {
-                return Err(at(&format!("[[lever]] row {}: t must increase", i + 1)));
+        let mut rows = Vec::with_capacity(f.lever.len());
+        for r in &f.lever {
+            let row = r.get_ref();
+            let t = *row.t.get_ref();
+            if let Some(e) = outside_time(f64::from(t), limit) {
+                return Err(place(row.t.span(), &format!("[[lever]] t = {}: {e}", envelope::num(t.into()))));
             }
-            prev = r.t;
-            if [r.hoist, r.trolley, r.gantry].iter().any(|v| !(-1.0..=1.0).contains(v)) {
-                return Err(at(&format!("[[lever]] row {}: lever positions are in -1…1", i + 1)));
+            if t <= prev {
+                return Err(place(
+                    row.t.span(),
+                    &format!("[[lever]] t = {t}: t must increase (after {prev})"),
+                ));
             }
+            prev = t;
+            let mut v = [t, 0.0, 0.0, 0.0];
+            for (k, (name, p)) in [("hoist", &row.hoist), ("trolley", &row.trolley), ("gantry", &row.gantry)]
+                .into_iter()
+                .enumerate()
+            {
+                if let Some(p) = p {
+                    if !(-1.0..=1.0).contains(p.get_ref()) {
+                        return Err(place(
+                            p.span(),
+                            &format!("[[lever]] {name} = {}: lever positions are in -1…1", p.get_ref()),
+                        ));
+                    }
+                    v[k + 1] = *p.get_ref();
+                }
+            }
+            rows.push(v);
         }
-        s.levers = Some(f.lever.iter().map(|r| [r.t, r.hoist, r.trolley, r.gantry]).collect());
+        if f.max_time.is_none() && f64::from(prev) + 5.0 > limit {
+            let last = &f.lever[f.lever.len() - 1].get_ref().t;
+            return Err(place(
+                last.span(),
+                &format!("[[lever]] t = {prev}: the run (to 5 s after it) would end beyond --max-sim-time {limit} s"),
+            ));
+        }
+        s.levers = Some(rows);
         s.targets.clear();
-        s.max_time = f.max_time.unwrap_or(f64::from(prev) + 5.0);
+        s.max_time = f.max_time.as_ref().map_or(f64::from(prev) + 5.0, |m| *m.get_ref());
     }
+    let (mean_lo, mean_hi) = envelope::wind_mean();
+    let (gust_lo, gust_hi) = envelope::gust();
+    let tau = std::f32::consts::TAU;
+    let end = s.max_time;
     for (i, e) in f.event.into_iter().enumerate() {
+        let t = *e.t.get_ref();
+        if let Some(m) = outside_time(t, limit) {
+            return Err(place(e.t.span(), &format!("[[event]] {} t = {}: {m}", i + 1, envelope::num(t))));
+        }
+        if t > end {
+            return Err(place(
+                e.t.span(),
+                &format!(
+                    "[[event]] {} t = {t}: after the run's end (max_time {end} s); it would never happen",
+                    i + 1
+                ),
+            ));
+        }
+        // A duration that would run past the bound.
+        let long = |d: f64| t + d > limit;
         let mut unjam = None;
-        let mut push = |action| s.events.push(Event { t: e.t, action });
+        let mut push = |action| s.events.push(Event { t, action });
         if let Some(w) = e.wind {
-            push(Action::Wind { mean: w.mean, dir: w.dir, gust: w.gust });
+            let mean = *w.mean.get_ref();
+            if !(f64::from(mean) >= mean_lo && f64::from(mean) <= mean_hi) {
+                return Err(place(
+                    w.mean.span(),
+                    &format!("wind mean = {mean}: expected {mean_lo}..={mean_hi} m/s (the DBC's InstructorWindMean)"),
+                ));
+            }
+            let dir = w.dir.as_ref().map_or(0.0, |d| *d.get_ref());
+            if let Some(d) = w.dir.as_ref().filter(|_| !(dir.is_finite() && dir.abs() <= tau)) {
+                return Err(place(d.span(), &format!("wind dir = {dir}: expected -{tau}..={tau} rad")));
+            }
+            let gust = w.gust.as_ref().map_or(0.0, |g| *g.get_ref());
+            if let Some(g) =
+                w.gust.as_ref().filter(|_| !(f64::from(gust) >= gust_lo && f64::from(gust) <= gust_hi))
+            {
+                return Err(place(
+                    g.span(),
+                    &format!("wind gust = {gust}: expected {gust_lo}..={gust_hi} (the DBC's InstructorGust)"),
+                ));
+            }
+            push(Action::Wind { mean, dir, gust });
         }
         if let Some(names) = e.inject {
-            let bits = host_bridge::instructor::parse_faults(&names)
-                .map_err(|m| at(&format!("[[event]] {}: {m}", i + 1)))?;
+            let bits = host_bridge::instructor::parse_faults(names.get_ref())
+                .map_err(|m| place(names.span(), &format!("[[event]] {} inject: {m}", i + 1)))?;
             push(Action::Inject(bits));
         }
         if let Some(o) = e.estop_open {
@@ -325,9 +428,15 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
         if let Some(b) = e.bus {
             let span = b.span();
             let b = b.into_inner();
-            let probs = [b.loss_to_host, b.loss_to_cab, b.corrupt_to_host, b.corrupt_to_cab, b.tx_error];
-            if probs.iter().any(|p| !(0.0..=1.0).contains(p)) {
-                return Err(place(span, "bus: probabilities are in 0…1"));
+            let probs = [
+                ("loss_to_host", b.loss_to_host),
+                ("loss_to_cab", b.loss_to_cab),
+                ("corrupt_to_host", b.corrupt_to_host),
+                ("corrupt_to_cab", b.corrupt_to_cab),
+                ("tx_error", b.tx_error),
+            ];
+            if let Some((name, p)) = probs.iter().find(|(_, p)| !(0.0..=1.0).contains(p)) {
+                return Err(place(span, &format!("bus: {name} = {p}: probabilities are in 0…1")));
             }
             push(Action::Bus(BusFaults {
                 loss_to_host: b.loss_to_host,
@@ -340,7 +449,13 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
             }));
         }
         if let Some(c) = e.tick_cost_us {
-            push(Action::TickCost(c));
+            if *c.get_ref() > MAX_TICK_COST_US {
+                return Err(place(
+                    c.span(),
+                    &format!("tick_cost_us = {}: expected at most {MAX_TICK_COST_US} µs", c.get_ref()),
+                ));
+            }
+            push(Action::TickCost(*c.get_ref()));
         }
         if let Some(k) = e.key {
             push(Action::Key(k));
@@ -351,8 +466,13 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
         if let Some(c) = e.estop_chatter {
             let span = c.span();
             let c = c.into_inner();
-            if !(c.duration > 0.0 && c.duration.is_finite()) {
-                return Err(place(span, "estop_chatter: duration must be a positive number of seconds"));
+            if !(c.duration > 0.0 && c.duration.is_finite()) || long(c.duration) {
+                return Err(place(
+                    span,
+                    &format!(
+                        "estop_chatter: duration must be a positive number of seconds, ending within --max-sim-time {limit} s"
+                    ),
+                ));
             }
             if c.open_ms == 0 || c.open_ms >= c.period_ms {
                 return Err(place(span, "estop_chatter: open_ms must be above 0 and below period_ms"));
@@ -360,7 +480,13 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
             push(Action::EStopChatter { duration: c.duration, open_ms: c.open_ms, period_ms: c.period_ms });
         }
         if let Some(us) = e.stall_us {
-            push(Action::Stall(us));
+            if *us.get_ref() > MAX_STALL_US {
+                return Err(place(
+                    us.span(),
+                    &format!("stall_us = {}: expected at most {MAX_STALL_US} µs", us.get_ref()),
+                ));
+            }
+            push(Action::Stall(*us.get_ref()));
         }
         if let Some(fl) = e.flood {
             let span = fl.span();
@@ -368,8 +494,11 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
             if fl.id > 0x7FF || fl.len > 8 {
                 return Err(place(span, "flood: id is an 11-bit identifier (0…0x7FF), len 0…8"));
             }
-            if !(fl.duration > 0.0 && fl.duration.is_finite()) {
-                return Err(place(span, "flood: duration must be a positive number of seconds"));
+            if !(fl.duration > 0.0 && fl.duration.is_finite()) || long(fl.duration) {
+                return Err(place(
+                    span,
+                    &format!("flood: duration must be a positive number of seconds, ending within --max-sim-time {limit} s"),
+                ));
             }
             push(Action::Flood { id: fl.id, len: fl.len, duration: fl.duration, period_us: fl.period_us });
         }
@@ -384,14 +513,14 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
                 return Err(place(span, "servo: feedback and feedback_offset exclude each other"));
             }
             if let Some(d) = sv.jam {
-                if !(d > 0.0 && d.is_finite()) {
+                if !(d > 0.0 && d.is_finite()) || long(d) {
                     return Err(place(
                         span,
-                        "servo: jam is how long the cylinder stays jammed, in seconds > 0",
+                        "servo: jam is how long the cylinder stays jammed, in seconds > 0 (within --max-sim-time)",
                     ));
                 }
                 push(Action::Servo(ServoAction::Jam(true)));
-                unjam = Some(Event { t: e.t + d, action: Action::Servo(ServoAction::Jam(false)) });
+                unjam = Some(Event { t: t + d, action: Action::Servo(ServoAction::Jam(false)) });
             }
             let fb = match (sv.feedback, sv.feedback_offset) {
                 (Some(FeedbackName::Ok), _) => Some(FeedbackFault::Ok),
@@ -418,20 +547,34 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
 /// Reads a recorded lever series: columns t,hoist,trolley,gantry (s, −1…1), rows at
 /// least 1 ms apart; errors name file:line:column.
 pub fn lever_csv(path: &Path) -> Result<LeverSeries, String> {
+    lever_csv_limited(path, f64::INFINITY)
+}
+
+/// [`lever_csv`] with the last row at most `limit` seconds.
+pub fn lever_csv_limited(path: &Path, limit: f64) -> Result<LeverSeries, String> {
+    lever_csv_text(path, &crate::files::read_input(path)?, limit)
+}
+
+/// [`lever_csv_limited`] of `text` (named `path` in errors).
+pub fn lever_csv_text(path: &Path, text: &str, limit: f64) -> Result<LeverSeries, String> {
     const COLS: [&str; 4] = ["t", "hoist", "trolley", "gantry"];
-    let text =
-        std::fs::read_to_string(path).map_err(|e| format!("{}:1:1: cannot read: {e}", path.display()))?;
-    let table = crate::csv::parse(path, &text, &COLS, &[]).map_err(|e| e.to_string())?;
+    let table = crate::csv::parse(path, text, &COLS, &[]).map_err(|e| e.to_string())?;
     let idx: Vec<usize> = COLS.iter().filter_map(|c| table.column(c)).collect();
     // The data lines as the parser counts them, for the places of range errors.
-    let lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#')).skip(1);
+    let lines = crate::csv::data_lines(text).skip(1);
     let mut out: LeverSeries = Vec::with_capacity(table.rows.len());
     for (row, (n, line)) in table.rows.iter().zip(lines) {
-        let cell_col = |k: usize| line.split(',').take(k).map(|c| c.len() + 1).sum::<usize>() + 1;
+        let cell_col = |k: usize| line.split(',').take(k).map(|c| c.chars().count() + 1).sum::<usize>() + 1;
         let r = [row[idx[0]], row[idx[1]], row[idx[2]], row[idx[3]]];
         let err = |k: usize, what: &str| format!("{}:{}:{}: {what}", path.display(), n + 1, cell_col(k));
         if r[0] < 0.0 {
             return Err(err(idx[0], "`t` must not be negative"));
+        }
+        if r[0] > limit {
+            return Err(err(
+                idx[0],
+                &format!("`t` = {}: the run would end beyond --max-sim-time (5 s after the last row)", r[0]),
+            ));
         }
         if let Some(p) = out.last() {
             if r[0] - f64::from(p[0]) < 1e-3 - 1e-9 {
@@ -451,8 +594,23 @@ pub fn lever_csv(path: &Path) -> Result<LeverSeries, String> {
     Ok(out)
 }
 
-/// Loads a scenario file.
+/// The files a scenario file reads besides itself (its `levers_csv`).
+pub fn input_files(path: &Path) -> Vec<std::path::PathBuf> {
+    let Ok(text) = crate::files::read_input(path) else { return Vec::new() };
+    let Ok(t) = toml::from_str::<toml::Table>(&text) else { return Vec::new() };
+    t.get("levers_csv")
+        .and_then(|v| v.as_str())
+        .map(|f| path.parent().unwrap_or(Path::new(".")).join(f))
+        .into_iter()
+        .collect()
+}
+
+/// Loads a scenario file (runs bounded by the default `--max-sim-time`).
 pub fn load(path: &Path) -> Result<CycleSetup, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse(path, &text)
+    load_limited(path, crate::envelope::MAX_SIM_TIME)
+}
+
+/// Loads a scenario file whose run must end within `limit` simulated seconds.
+pub fn load_limited(path: &Path, limit: f64) -> Result<CycleSetup, String> {
+    parse_limited(path, &crate::files::read_input(path)?, limit)
 }
