@@ -82,7 +82,8 @@ fn bad_files_give_file_line_column() {
     }
     let params = tmp("p.toml", "[trolley]\nk = 28.5\nkk = 1\n");
     let (ok, _, stderr) = sitl(&["paper-case", "--params", params.to_str().unwrap(), "--csv", "-"]);
-    assert!(!ok && stderr.contains("p.toml") && stderr.contains("line 3, column 1"), "{stderr}");
+    assert!(!ok && stderr.contains("p.toml:3:1: unknown field `kk`"), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
     let (ok, _, stderr) = sitl(&["paper-case", "--every", "0.0005", "--csv", "-"]);
     assert!(!ok && stderr.contains("--every"), "{stderr}");
 }

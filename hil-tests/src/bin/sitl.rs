@@ -3,10 +3,11 @@
 
 use clap::{Args, Parser, Subcommand};
 use hil_tests::csv::Writer;
+use hil_tests::envelope::Quantity;
+use hil_tests::files::{check_outputs, Output};
 use hil_tests::runs::{self, DriveRefs, Kinematics, RunError, Summary};
+use hil_tests::sitl::job::JobError;
 use model_core::{Params, State};
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -21,7 +22,11 @@ use std::process::ExitCode;
                   the truck), faster than real time, with a progress line and a summary with the move scores.\n\
                   `drill` flies alignment drills; `shift` times a 10-minute shift; `paper-case`, `drive` and `replay` step the model alone\n\
                   (docs/MODEL.md) at the controller's fixed 1 ms and write a CSV with columns\n\
-                  t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons)."
+                  t,x,xd,y,yd,l,ld,phi,phid,theta,thetad,tension (SI units, radians, newtons).\n\
+                  The main job's options (--scenario, --csv, --candump, ...) are errors with a subcommand;\n\
+                  each subcommand has its own. Bad input exits with status 2 and one line FILE:LINE:COLUMN: what\n\
+                  (or the option's name); a failed run exits with 1. Outputs replace their targets only when\n\
+                  complete and never overwrite an input."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -46,17 +51,38 @@ struct JobArgs {
     #[arg(long = "csv", value_name = "OUT.csv")]
     csv_out: Option<PathBuf>,
     /// CSV row interval [ticks].
-    #[arg(long = "every", value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long = "every", value_name = "N", default_value_t = 1, allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u64).range(1..))]
     every: u64,
-    /// Every CAN frame in candump -L format, simulated seconds from the start.
+    /// Every CAN frame in candump -L format, simulated seconds from the start ("-" for
+    /// standard output).
     #[arg(long, value_name = "OUT.log")]
     candump: Option<PathBuf>,
     /// Pace the run at 1 kHz wall clock.
     #[arg(long)]
     realtime: bool,
     /// Seed of lever noise, bus fault draws and gusts.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     seed: Option<u64>,
+    #[command(flatten)]
+    limit: Limit,
+}
+
+#[derive(Args)]
+struct Limit {
+    /// Longest simulated time a run may take [s]; inputs that would run longer (max_time, the
+    /// last lever, reference or log row) are refused before the run.
+    #[arg(long, value_name = "SECONDS", default_value_t = hil_tests::envelope::MAX_SIM_TIME,
+          allow_negative_numbers = true, value_parser = sim_time)]
+    max_sim_time: f64,
+}
+
+fn sim_time(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1e6 => Ok(v),
+        Ok(v) => Err(format!("{v} s is outside (0, 1000000]")),
+        Err(e) => Err(format!("not a number of seconds: {e}")),
+    }
 }
 
 #[derive(Subcommand)]
@@ -67,17 +93,20 @@ enum Command {
         /// Drill files.
         #[arg(required = true, value_name = "DRILL.toml")]
         files: Vec<PathBuf>,
+        #[command(flatten)]
+        limit: Limit,
     },
     /// A shift for the host speed: the expert shuttles the default cycle's box between the
     /// vessel and the truck until the time is up or its 16 moves are done (about 17 minutes), `runs`
     /// times; prints the last run's summary and the CPU time of every run.
     Shift {
         /// Simulated length of the shift [min].
-        #[arg(long, default_value_t = 10.0, value_parser = minutes)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = minutes)]
         minutes: f64,
         /// Runs (the same shift each time: the machine's speed varies between them). Each is run
         /// twice: as is for the loop's CPU time, and with the Controller's ticks timed apart.
-        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+        #[arg(long, default_value_t = 5, allow_negative_numbers = true,
+              value_parser = clap::value_parser!(u32).range(1..=100))]
         runs: u32,
     },
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
@@ -94,16 +123,18 @@ enum Command {
         #[command(flatten)]
         wind: WindArgs,
         /// Initial rope length [m].
-        #[arg(long, default_value_t = 20.0)]
+        #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
         l0: f64,
         /// Initial trolley position [m].
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         x0: f64,
         /// Initial gantry position [m].
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         y0: f64,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        limit: Limit,
     },
     /// Trolley, gantry and hoist prescribed from a recorded crane log; the swing evolves.
     Replay {
@@ -116,6 +147,8 @@ enum Command {
         wind: WindArgs,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        limit: Limit,
     },
 }
 
@@ -141,7 +174,7 @@ struct Common {
     #[arg(long)]
     f64: bool,
     /// Row interval [s]; a whole number of 1 ms ticks.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     every: f64,
     /// TOML file overriding parameters of the default crane (tables as model_core::Params).
     #[arg(long, value_name = "FILE.toml")]
@@ -159,69 +192,121 @@ impl Common {
 
     fn params(&self) -> Result<Params, String> {
         match &self.params {
-            Some(p) => Params::from_toml_file(p).map_err(|e| e.to_string()),
+            Some(p) => hil_tests::envelope::params_file(p),
             None => Ok(Params::default_crane()),
         }
     }
 }
 
-fn open(path: &Path) -> Result<Writer<BufWriter<Box<dyn std::io::Write>>>, String> {
-    let w: Box<dyn std::io::Write> = if path == Path::new("-") {
-        Box::new(std::io::stdout())
-    } else {
-        Box::new(File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?)
-    };
-    Writer::new(BufWriter::new(w), &[]).map_err(|e| format!("{}: {e}", path.display()))
+impl WindArgs {
+    /// The wind, each component within the DBC's mean wind range.
+    fn checked(&self) -> Result<[f64; 2], String> {
+        let (_, max) = hil_tests::envelope::wind_mean();
+        for (opt, v) in [("--wind-x", self.wind_x), ("--wind-y", self.wind_y)] {
+            if !(v.abs() <= max) {
+                return Err(format!("{opt} {v}: expected -{max}..={max} m/s (the DBC's wind range)"));
+            }
+        }
+        Ok([self.wind_x, self.wind_y])
+    }
 }
 
+/// Bad input (exit 2) or a failed run (exit 1).
+enum Failure {
+    Input(String),
+    Run(String),
+}
+
+impl Failure {
+    fn exit(self) -> ExitCode {
+        let (m, code) = match self {
+            Failure::Input(m) => (m, 2),
+            Failure::Run(m) => (m, 1),
+        };
+        eprintln!("sitl: error: {m}");
+        ExitCode::from(code)
+    }
+}
+
+/// The main job's options, refused with a subcommand (which would ignore them).
+const JOB_OPTIONS: [(&str, &str); 7] = [
+    ("scenario", "--scenario"),
+    ("csv_out", "--csv"),
+    ("every", "--every"),
+    ("candump", "--candump"),
+    ("realtime", "--realtime"),
+    ("seed", "--seed"),
+    ("max_sim_time", "--max-sim-time"),
+];
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    if cli.command.is_none() {
-        return match hil_tests::sitl::job::run_job(&job_options(&cli.job)) {
+    use clap::parser::ValueSource;
+    use clap::{CommandFactory, FromArgMatches};
+    let m = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&m).unwrap_or_else(|e| e.exit());
+    if let Some((sub, _)) = m.subcommand() {
+        if let Some((_, opt)) =
+            JOB_OPTIONS.iter().find(|(id, _)| m.value_source(id) == Some(ValueSource::CommandLine))
+        {
+            return Failure::Input(format!(
+                "{opt} is an option of the main job (no subcommand); `{sub}` does not use it"
+            ))
+            .exit();
+        }
+    }
+    let Some(command) = cli.command else {
+        let o = job_options(&cli.job);
+        return match hil_tests::sitl::job::run_checked(&o) {
+            Ok(summary) if o.stdout_taken() => {
+                eprintln!("{summary}");
+                ExitCode::SUCCESS
+            }
             Ok(summary) => {
                 println!("{summary}");
                 ExitCode::SUCCESS
             }
-            Err(e) => {
-                eprintln!("sitl: error: {e}");
-                ExitCode::FAILURE
-            }
+            Err(JobError::Input(e)) => Failure::Input(e).exit(),
+            Err(JobError::Run(e)) => Failure::Run(e).exit(),
         };
-    }
-    if let Some(Command::Shift { minutes, runs }) = &cli.command {
-        return match shift(*minutes, *runs) {
+    };
+    match command {
+        Command::Shift { minutes, runs } => match shift(minutes, runs) {
             Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("sitl: error: {e}");
+            Err(e) => Failure::Run(e).exit(),
+        },
+        Command::Drill { files, limit } => {
+            use hil_tests::sitl::drill;
+            // Every file is checked before the first is flown.
+            let mut drills = Vec::new();
+            for f in &files {
+                match drill::load_limited(f, limit.max_sim_time) {
+                    Ok(d) => drills.push(d),
+                    Err(e) => return Failure::Input(e).exit(),
+                }
+            }
+            let mut ok = true;
+            for d in &drills {
+                match drill::run(d, |_| {}) {
+                    Ok(r) => {
+                        println!("{}", r.table());
+                        ok &= r.finished;
+                    }
+                    Err(e) => return Failure::Run(e).exit(),
+                }
+            }
+            if ok {
+                ExitCode::SUCCESS
+            } else {
                 ExitCode::FAILURE
             }
-        };
-    }
-    if let Some(Command::Drill { files }) = &cli.command {
-        let mut ok = true;
-        for f in files {
-            match hil_tests::sitl::drill::load(f).and_then(|d| hil_tests::sitl::drill::run(&d, |_| {})) {
-                Ok(r) => {
-                    println!("{}", r.table());
-                    ok &= r.finished;
-                }
-                Err(e) => {
-                    eprintln!("sitl: error: {e}");
-                    return ExitCode::FAILURE;
-                }
+        }
+        other => match model_job(other) {
+            Ok(summary) => {
+                eprintln!("sitl: {summary}");
+                ExitCode::SUCCESS
             }
-        }
-        return if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE };
-    }
-    match run(cli) {
-        Ok(summary) => {
-            eprintln!("sitl: {summary}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("sitl: error: {e}");
-            ExitCode::FAILURE
-        }
+            Err(f) => f.exit(),
+        },
     }
 }
 
@@ -302,19 +387,27 @@ fn job_options(a: &JobArgs) -> hil_tests::sitl::job::JobOptions {
         seed: a.seed,
         progress: true,
         every: a.every,
+        max_sim_time: Some(a.limit.max_sim_time),
     }
 }
 
-fn run(cli: Cli) -> Result<Summary, String> {
+/// An initial position option within the crane's range.
+fn position(p: &Params, opt: &str, q: Quantity, v: f64) -> Result<f64, Failure> {
+    match hil_tests::envelope::outside(p, q, v) {
+        Some(m) => Err(Failure::Input(format!("{opt} {v}: {m}"))),
+        None => Ok(v),
+    }
+}
+
+/// The model jobs: inputs read and checked, the output created, then the run.
+fn model_job(command: Command) -> Result<Summary, Failure> {
+    let input = Failure::Input;
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
-    let Some(command) = cli.command else {
-        return Err("no subcommand".into());
-    };
     match command {
-        Command::Drill { .. } | Command::Shift { .. } => Err("handled in main".into()),
+        Command::Drill { .. } | Command::Shift { .. } => Err(input("handled in main".into())),
         Command::PaperCase { common } => {
-            let (p, every) = (common.params()?, common.every_ticks()?);
-            let mut out = open(&common.csv)?;
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
+            let mut out = open(&common, &[])?;
             let r = if common.f64 {
                 runs::run_paper_case::<f64, _>(p, every, &mut out)
             } else {
@@ -322,24 +415,31 @@ fn run(cli: Cli) -> Result<Summary, String> {
             };
             finish(out, result(r))
         }
-        Command::Drive { refs, wind, l0, x0, y0, common } => {
-            let (p, every) = (common.params()?, common.every_ticks()?);
-            let refs = DriveRefs::read(&refs).map_err(|e| e.to_string())?;
-            let w = [wind.wind_x, wind.wind_y];
-            let mut out = open(&common.csv)?;
+        Command::Drive { refs, wind, l0, x0, y0, common, limit } => {
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
+            let (l0, x0, y0) = (
+                position(&p, "--l0", Quantity::L, l0)?,
+                position(&p, "--x0", Quantity::X, x0)?,
+                position(&p, "--y0", Quantity::Y, y0)?,
+            );
+            let w = wind.checked().map_err(input)?;
+            let table =
+                DriveRefs::read_checked(&refs, &p, limit.max_sim_time).map_err(|e| input(e.to_string()))?;
+            let mut out = open(&common, &[("--refs file", refs.as_path())])?;
             let r = if common.f64 {
-                runs::run_drive::<f64, _>(p, &refs, State::at_rest(x0, y0, l0), w, every, &mut out)
+                runs::run_drive::<f64, _>(p, &table, State::at_rest(x0, y0, l0), w, every, &mut out)
             } else {
                 let s = State::at_rest(x0 as f32, y0 as f32, l0 as f32);
-                runs::run_drive::<f32, _>(p, &refs, s, w, every, &mut out)
+                runs::run_drive::<f32, _>(p, &table, s, w, every, &mut out)
             };
             finish(out, result(r))
         }
-        Command::Replay { kinematics, wind, common } => {
-            let (p, every) = (common.params()?, common.every_ticks()?);
-            let kin = Kinematics::read(&kinematics).map_err(|e| e.to_string())?;
-            let w = [wind.wind_x, wind.wind_y];
-            let mut out = open(&common.csv)?;
+        Command::Replay { kinematics, wind, common, limit } => {
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
+            let w = wind.checked().map_err(input)?;
+            let kin = Kinematics::read_checked(&kinematics, &p, limit.max_sim_time)
+                .map_err(|e| input(e.to_string()))?;
+            let mut out = open(&common, &[("--kinematics file", kinematics.as_path())])?;
             let r = if common.f64 {
                 runs::run_replay::<f64, _>(p, &kin, w, every, &mut out)
             } else {
@@ -350,10 +450,26 @@ fn run(cli: Cli) -> Result<Summary, String> {
     }
 }
 
-/// Flushes what was written, also when the run stopped on a fault (nothing is lost).
-fn finish<W: std::io::Write>(out: Writer<W>, r: Result<Summary, String>) -> Result<Summary, String> {
-    let flushed = out.finish().map_err(|e| format!("writing the CSV: {e}"));
-    let s = r?;
-    flushed?;
-    Ok(s)
+/// The output CSV (a temporary file until [`finish`]), refused when it is an input.
+fn open(common: &Common, inputs: &[(&str, &Path)]) -> Result<Writer<Output>, Failure> {
+    let mut all = inputs.to_vec();
+    if let Some(p) = &common.params {
+        all.push(("--params file", p.as_path()));
+    }
+    check_outputs(&all, &[("--csv", common.csv.as_path())]).map_err(Failure::Input)?;
+    let out = Output::create("--csv", &common.csv).map_err(Failure::Input)?;
+    Writer::new(out, &[]).map_err(|e| Failure::Run(format!("{}: {e}", common.csv.display())))
+}
+
+/// Keeps what was written, also when the run stopped on a model fault (the rows up to it
+/// are the result); a write error discards the output.
+fn finish(out: Writer<Output>, r: Result<Summary, String>) -> Result<Summary, Failure> {
+    let written = out.finish().map_err(|e| Failure::Run(format!("writing the CSV: {e}")))?;
+    if let Err(e) = &r {
+        if e.starts_with("writing the CSV") {
+            return Err(Failure::Run(e.clone()));
+        }
+    }
+    written.commit().map_err(|e| Failure::Run(format!("writing the CSV: {e}")))?;
+    r.map_err(Failure::Run)
 }

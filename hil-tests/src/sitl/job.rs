@@ -4,9 +4,9 @@
 use super::cycle::{self, CycleSetup};
 use super::rig::Rig;
 use crate::csv::Writer;
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use crate::files::{check_outputs, Output};
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Extra CSV columns after the model's: processed levers, safety mode, the seat command
@@ -45,6 +45,32 @@ pub struct JobOptions {
     pub progress: bool,
     /// A CSV row every this many ticks (0 is taken as 1).
     pub every: u64,
+    /// Bound of the simulated time [s] (default [`crate::envelope::MAX_SIM_TIME`]).
+    pub max_sim_time: Option<f64>,
+}
+
+/// A job's failure: bad input (nothing was run or written) or a failing run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum JobError {
+    /// Bad input: a file, a value or an output path.
+    Input(String),
+    /// The run or its output failed.
+    Run(String),
+}
+
+impl std::fmt::Display for JobError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            JobError::Input(m) | JobError::Run(m) => f.write_str(m),
+        }
+    }
+}
+
+impl JobOptions {
+    /// Whether an output goes to standard output (then the summary goes to stderr).
+    pub fn stdout_taken(&self) -> bool {
+        [&self.csv, &self.candump].iter().any(|p| p.as_ref().is_some_and(|p| p.as_os_str() == "-"))
+    }
 }
 
 /// The seat command's velocity and acceleration from its 1 ms samples.
@@ -71,13 +97,6 @@ impl CmdRates {
         self.vel = vel;
         self.acc = acc;
     }
-}
-
-fn create(p: &PathBuf) -> Result<Box<dyn Write>, String> {
-    if p.as_os_str() == "-" {
-        return Ok(Box::new(std::io::stdout()));
-    }
-    Ok(Box::new(File::create(p).map_err(|e| format!("{}: cannot create: {e}", p.display()))?))
 }
 
 /// One CSV row of the rig's state (`rates` fed with every tick's command).
@@ -113,20 +132,49 @@ pub fn csv_row(rig: &Rig, rates: &CmdRates) -> [f64; 22] {
 
 /// Runs the job and returns the summary table.
 pub fn run_job(o: &JobOptions) -> Result<String, String> {
+    run_checked(o).map_err(|e| e.to_string())
+}
+
+/// Runs the job: the scenario is loaded and checked and every output created (each a
+/// temporary file, none onto an input or another output) before the run starts; the
+/// outputs replace their targets only when the run is complete.
+pub fn run_checked(o: &JobOptions) -> Result<String, JobError> {
+    let limit = o.max_sim_time.unwrap_or(crate::envelope::MAX_SIM_TIME);
     let mut setup = match &o.scenario {
-        Some(p) => super::scenario::load(p)?,
+        Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::Input)?,
         None => CycleSetup::default_cycle(),
     };
+    if setup.max_time > limit {
+        return Err(JobError::Input(format!(
+            "the default cycle runs up to {} s, beyond --max-sim-time {limit} s",
+            setup.max_time
+        )));
+    }
     if let Some(s) = o.seed {
         setup.seed = s;
         setup.cfg.wind_seed = s;
     }
+    let inputs: Vec<(&str, PathBuf)> = match &o.scenario {
+        Some(p) => std::iter::once(("scenario", p.clone()))
+            .chain(super::scenario::input_files(p).into_iter().map(|f| ("levers_csv", f)))
+            .collect(),
+        None => Vec::new(),
+    };
+    let inputs: Vec<(&str, &Path)> = inputs.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    let outputs: Vec<(&str, &Path)> = [("--csv", &o.csv), ("--candump", &o.candump)]
+        .into_iter()
+        .filter_map(|(w, p)| Some((w, p.as_deref()?)))
+        .collect();
+    check_outputs(&inputs, &outputs).map_err(JobError::Input)?;
     let mut csv = match &o.csv {
-        Some(p) => Some(Writer::new(BufWriter::new(create(p)?), &JOB_COLUMNS).map_err(|e| e.to_string())?),
+        Some(p) => Some(
+            Writer::new(Output::create("--csv", p).map_err(JobError::Input)?, &JOB_COLUMNS)
+                .map_err(|e| JobError::Run(format!("writing the CSV: {e}")))?,
+        ),
         None => None,
     };
     let mut dump = match &o.candump {
-        Some(p) => Some(BufWriter::new(create(p)?)),
+        Some(p) => Some(Output::create("--candump", p).map_err(JobError::Input)?),
         None => None,
     };
     let mut io_err: Option<String> = None;
@@ -171,18 +219,19 @@ pub fn run_job(o: &JobOptions) -> Result<String, String> {
                 std::thread::sleep(wait);
             }
         }
-    })?;
+    })
+    .map_err(JobError::Run)?;
     if o.progress {
         eprintln!();
     }
-    if let Some(w) = csv {
-        w.finish().map_err(|e| format!("writing the CSV: {e}"))?.flush().map_err(|e| e.to_string())?;
-    }
-    if let Some(mut d) = dump {
-        d.flush().map_err(|e| format!("writing the candump log: {e}"))?;
-    }
     if let Some(e) = io_err {
-        return Err(e);
+        return Err(JobError::Run(e));
+    }
+    if let Some(w) = csv {
+        w.finish().and_then(Output::commit).map_err(|e| JobError::Run(format!("writing the CSV: {e}")))?;
+    }
+    if let Some(d) = dump {
+        d.commit().map_err(|e| JobError::Run(format!("writing the candump log: {e}")))?;
     }
     let _ = rig;
     Ok(format!(
