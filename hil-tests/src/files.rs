@@ -194,7 +194,7 @@ mod tests {
 
     #[test]
     fn columns_count_characters_and_a_bad_offset_does_not_panic() {
-        assert_eq!(line_col("ab\nçd = x", 8), (2, 6));
+        assert_eq!(line_col("ab\nçd = x", 9), (2, 6));
         assert_eq!(line_col("ç", 1), (1, 1));
         assert_eq!(line_col("a", 99), (1, 2));
     }

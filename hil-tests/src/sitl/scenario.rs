@@ -213,7 +213,12 @@ pub(crate) use crate::files::line_col;
 /// A TOML syntax or type error as one line `FILE:LINE:COLUMN: message`.
 pub(crate) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> String {
     let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-    let msg = e.message().trim_end().replace('\n', "; ");
+    let msg = e.message().trim().replace('\n', "; ");
+    let msg = if msg.is_empty() {
+        "not valid TOML here (a syntax error or a control character)".into()
+    } else {
+        msg
+    };
     format!("{}:{line}:{col}: {msg}", path.display())
 }
 
