@@ -36,9 +36,9 @@ fn assert_placed(name: &str, text: &str, err: &str) {
         parts.next().and_then(|c| c.parse().ok()).unwrap_or_else(|| panic!("no column: {err:?}"));
     assert!(parts.next().is_some_and(|m| m.len() > 2), "no message: {err:?}");
     let lines: Vec<&str> = text.split('\n').collect();
-    assert!(line >= 1 && line <= lines.len().max(1), "line {line} of {}: {err:?}", lines.len());
+    assert!((1..=lines.len().max(1)).contains(&line), "line {line} of {}: {err:?}", lines.len());
     let width = lines.get(line - 1).map_or(0, |l| l.chars().count());
-    assert!(col >= 1 && col <= width + 1, "column {col} of {width}: {err:?}");
+    assert!((1..=width + 1).contains(&col), "column {col} of {width}: {err:?}");
 }
 
 fn file(dir: &str, name: &str) -> String {

@@ -79,7 +79,7 @@ struct Limit {
 
 fn sim_time(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v > 0.0 && v <= 1e6 => Ok(v),
+        Ok(v) if (f64::MIN_POSITIVE..=1e6).contains(&v) => Ok(v),
         Ok(v) => Err(format!("{v} s is outside (0, 1000000]")),
         Err(e) => Err(format!("not a number of seconds: {e}")),
     }
@@ -203,7 +203,7 @@ impl WindArgs {
     fn checked(&self) -> Result<[f64; 2], String> {
         let (_, max) = hil_tests::envelope::wind_mean();
         for (opt, v) in [("--wind-x", self.wind_x), ("--wind-y", self.wind_y)] {
-            if !(v.abs() <= max) {
+            if v.is_nan() || v.abs() > max {
                 return Err(format!("{opt} {v}: expected -{max}..={max} m/s (the DBC's wind range)"));
             }
         }

@@ -223,7 +223,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
         Some(w) => {
             let (m, d, g) = (*w.mean.get_ref(), *w.dir_deg.get_ref(), *w.gust.get_ref());
             let ((mlo, mhi), (glo, ghi)) = (envelope::wind_mean(), envelope::gust());
-            if !(f64::from(m) >= mlo && f64::from(m) <= mhi) {
+            if !(mlo..=mhi).contains(&f64::from(m)) {
                 return Err(place(
                     w.mean.span(),
                     format!("wind mean = {m}: expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
@@ -232,7 +232,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
             if !(d.is_finite() && d.abs() <= 360.0) {
                 return Err(place(w.dir_deg.span(), format!("wind dir_deg = {d}: expected -360..=360")));
             }
-            if !(f64::from(g) >= glo && f64::from(g) <= ghi) {
+            if !(glo..=ghi).contains(&f64::from(g)) {
                 return Err(place(
                     w.gust.span(),
                     format!("wind gust = {g}: expected {glo}..={ghi} (the DBC's InstructorGust)"),

@@ -382,7 +382,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
         let mut push = |action| s.events.push(Event { t, action });
         if let Some(w) = e.wind {
             let mean = *w.mean.get_ref();
-            if !(f64::from(mean) >= mean_lo && f64::from(mean) <= mean_hi) {
+            if !(mean_lo..=mean_hi).contains(&f64::from(mean)) {
                 return Err(place(
                     w.mean.span(),
                     &format!("wind mean = {mean}: expected {mean_lo}..={mean_hi} m/s (the DBC's InstructorWindMean)"),
@@ -393,9 +393,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
                 return Err(place(d.span(), &format!("wind dir = {dir}: expected -{tau}..={tau} rad")));
             }
             let gust = w.gust.as_ref().map_or(0.0, |g| *g.get_ref());
-            if let Some(g) =
-                w.gust.as_ref().filter(|_| !(f64::from(gust) >= gust_lo && f64::from(gust) <= gust_hi))
-            {
+            if let Some(g) = w.gust.as_ref().filter(|_| !(gust_lo..=gust_hi).contains(&f64::from(gust))) {
                 return Err(place(
                     g.span(),
                     &format!("wind gust = {gust}: expected {gust_lo}..={gust_hi} (the DBC's InstructorGust)"),
