@@ -13,6 +13,7 @@ command -v candump            >/dev/null 2>&1 || need_apt+=(can-utils)
 command -v cpio               >/dev/null 2>&1 || need_apt+=(cpio)
 command -v readelf            >/dev/null 2>&1 || need_apt+=(binutils)   # VM test: strip, readelf
 command -v xz                 >/dev/null 2>&1 || need_apt+=(xz-utils)   # VM test: .ko.xz modules
+command -v chromium-headless-shell >/dev/null 2>&1 || need_apt+=(chromium-headless-shell)   # the station page's browser test
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" -ne 0 ]; then
     echo "setup: need Debian packages ${need_apt[*]} (run as root or install them)" >&2

@@ -19,7 +19,8 @@ cargo clippy -p model-core -p protocol --target thumbv7em-none-eabihf --locked -
 step "model-core builds for the Cortex-M4F (proves no_std)"
 cargo build -p model-core --target thumbv7em-none-eabihf --release --locked
 step "cargo test --workspace"
-cargo test --workspace --locked
+# In CI the station's browser test must run, not skip (chromium-headless-shell from setup).
+HIL_BROWSER_REQUIRED="${CI:+1}" cargo test --workspace --locked
 
 # --- firmware ---
 step "firmware: clippy for the board target"

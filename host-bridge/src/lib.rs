@@ -10,4 +10,6 @@ pub mod instructor;
 pub mod plot;
 pub mod range;
 pub mod scores;
+pub mod station;
 pub mod table;
+pub mod wbv;

@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
-use std::net::UdpSocket;
+use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -14,8 +14,10 @@ use host_bridge::can::Can;
 use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
 use host_bridge::files::{open_input, Output};
 use host_bridge::instructor::{parse_faults, Settings};
+use host_bridge::station::{self, CabExtras, Station, StationConfig, ToCab};
+use host_bridge::wbv::Exposure;
 use host_bridge::{plot, range, scores, table};
-use protocol::{CanMessage, HostHeartbeat, HostState, Msg, TxCounter};
+use protocol::{CanMessage, HostHeartbeat, HostState, InstructorCmd, Msg, TxCounter};
 
 #[derive(Parser)]
 #[command(version, about = "Crane-cab CAN bus bridge to the visual PC")]
@@ -66,6 +68,31 @@ enum Cmd {
         /// Send JSON lines instead of the binary datagram.
         #[arg(long)]
         json: bool,
+    },
+    /// Bridge a live bus as `run` does and serve the instructor station on --http (the
+    /// station is then the instructor console: do not `send` meanwhile).
+    Serve {
+        /// CAN interface, e.g. can0 or vcan0.
+        #[arg(long)]
+        can: String,
+        /// Address of the station (a non-loopback address needs --token-file).
+        #[arg(long, default_value = "127.0.0.1:8080", value_name = "ADDR")]
+        http: SocketAddr,
+        /// Visual PC address, e.g. 127.0.0.1:5005 (default: no UDP mirror).
+        #[arg(long)]
+        visual: Option<String>,
+        /// Record every frame (received and sent) in candump -L format.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Send JSON lines instead of the binary datagram.
+        #[arg(long)]
+        json: bool,
+        /// File holding the token every command needs.
+        #[arg(long, value_name = "FILE")]
+        token_file: Option<PathBuf>,
+        /// Stop after this many seconds, > 0 (default: run until killed).
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
+        duration: Option<f64>,
     },
     /// Send an instructor command (settings persist in --state between calls).
     Send {
@@ -265,7 +292,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Run { can, visual, record, json, duration } => {
-            run(&can, &visual, record.as_deref(), json, duration)
+            run(&can, Some(&visual), record.as_deref(), json, duration, None)
+        }
+        Cmd::Serve { can, http, visual, record, json, token_file, duration } => {
+            serve(&can, http, visual.as_deref(), record.as_deref(), json, token_file.as_deref(), duration)
         }
         Cmd::Replay { file, visual, speed, max_gap, json } => replay(&file, &visual, speed, max_gap, json),
         Cmd::Send { iface, what, state, repeat } => send(&iface, what, &state, repeat),
@@ -355,15 +385,61 @@ fn send_visual(sock: &UdpSocket, s: &VisualState, json: bool) {
     let _ = if json { sock.send(format!("{}\n", s.to_json()).as_bytes()) } else { sock.send(&s.to_bytes()) };
 }
 
+/// The station's side of `serve`: commands to send, states and scores to publish.
+struct Served {
+    st: std::sync::Arc<Station>,
+    rx: std::sync::mpsc::Receiver<ToCab>,
+    /// The seat's exposure from the cue acceleration of each 10 ms state.
+    seat: Exposure,
+    /// A command was sent: from then on the settings are re-sent every DBC period.
+    commanded: bool,
+    next_cmd: Instant,
+}
+
+fn serve(
+    iface: &str,
+    http: SocketAddr,
+    visual: Option<&str>,
+    record: Option<&Path>,
+    json: bool,
+    token_file: Option<&Path>,
+    duration: Option<f64>,
+) -> Result<ExitCode, Fail> {
+    let token = match token_file {
+        Some(p) => {
+            let t =
+                std::fs::read_to_string(p).map_err(|e| format!("--token-file {}: {e}", p.display())).bad()?;
+            let t = t.trim().to_string();
+            if t.is_empty() {
+                return Err(Fail::Input(format!("--token-file {}: empty", p.display())));
+            }
+            Some(t)
+        }
+        None => None,
+    };
+    station::check_bind(http, token.as_deref()).bad()?;
+    host_bridge::can::check_iface(iface).bad()?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let st = Station::new(
+        StationConfig { cab: iface.into(), levers: false, token, title: format!("bus {iface}") },
+        tx,
+    );
+    let served = station::spawn(st.clone(), http).bad()?;
+    eprintln!("serving http://{}", served.addr);
+    let link = Served { st, rx, seat: Exposure::new(100.0), commanded: false, next_cmd: Instant::now() };
+    run(iface, visual, record, json, duration, Some(link))
+}
+
 fn run(
     iface: &str,
-    visual: &str,
+    visual: Option<&str>,
     record: Option<&Path>,
     json: bool,
     duration: Option<f64>,
+    mut station: Option<Served>,
 ) -> Result<ExitCode, Fail> {
     let can = Can::open(iface).bad()?;
-    let out = udp(visual)?;
+    let out = visual.map(udp).transpose()?;
     // Written as it goes (flushed every heartbeat), so a killed bridge keeps its recording.
     let mut rec = match record {
         Some(p) => {
@@ -389,7 +465,11 @@ fn run(
     let mut moves: Vec<scores::MoveRow> = Vec::new();
     // Each out-of-range signal is named once; the stats line counts them all.
     let mut range_named: HashSet<(&'static str, &'static str)> = HashSet::new();
-    eprintln!("host-bridge: bridging {iface} -> {visual} ({})", if json { "JSON" } else { "binary v1" });
+    eprintln!(
+        "host-bridge: bridging {iface} -> {} ({})",
+        visual.unwrap_or("no visual PC"),
+        if json { "JSON" } else { "binary v1" }
+    );
     loop {
         if duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
             break;
@@ -405,7 +485,32 @@ fn run(
             }
             next_hb += hb_period;
         }
-        let wait = next_hb.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
+        if let Some(sv) = station.as_mut() {
+            let mut frames: Vec<protocol::Frame> = Vec::new();
+            for m in sv.rx.try_iter() {
+                if let ToCab::Frames(f) = m {
+                    frames.extend(f);
+                    sv.commanded = true;
+                    sv.next_cmd = Instant::now() + Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
+                }
+            }
+            // The settings are levels: re-sent every period, as the DBC's cycle time says.
+            if sv.commanded && frames.is_empty() && Instant::now() >= sv.next_cmd {
+                frames = sv.st.periodic_frame();
+                sv.next_cmd += Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
+            }
+            for f in &frames {
+                can.send(f).map_err(|e| format!("{iface}: send instructor command: {e}"))?;
+                if let Some(w) = rec.as_mut() {
+                    let _ = writeln!(w, "{}", format_line(now(), iface, f));
+                }
+            }
+        }
+        let mut wait = next_hb.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
+        if station.is_some() {
+            // Commands wait at most this long for the loop.
+            wait = wait.min(Duration::from_millis(5));
+        }
         match can.recv(wait).map_err(|e| format!("{iface}: receive: {e}"))? {
             None => {}
             Some(Err(what)) => {
@@ -432,11 +537,24 @@ fn run(
                         if let Msg::MoveScore(score) = msg {
                             moves.push(scores::MoveRow { line: 0, time: t, score });
                             print_move(&moves);
+                            if let Some(sv) = &station {
+                                sv.st.publish_score(t, &score);
+                            }
                         }
                     }
                 }
                 if let Some(s) = snap {
-                    send_visual(&out, &s, json);
+                    if let Some(out) = &out {
+                        send_visual(out, &s, json);
+                    }
+                    if let Some(sv) = station.as_mut() {
+                        sv.seat.push(f64::from(s.cue_acc));
+                        let extras = CabExtras {
+                            bus_errors: station::bus_errors(&mirror.stats) + other_bad,
+                            wbv: sv.seat.summary(),
+                        };
+                        sv.st.publish_state(s, extras);
+                    }
                 }
             }
         }

@@ -83,10 +83,7 @@ fn sections(w: [f64; 6]) -> [SSection; 4] {
         SSection { b: [1.0, 1.0 / w3, 0.0], a: [1.0, 1.0 / (Q4 * w4), 1.0 / (w4 * w4)] },
         // Upward step (s² + ω5 s/Q5 + ω5²) / (s² + ω6 s/Q6 + ω6²): unity at high frequency,
         // (ω5/ω6)² at low.
-        SSection {
-            b: [k, k / (Q5 * w5), k / (w5 * w5)],
-            a: [1.0, 1.0 / (Q6 * w6), 1.0 / (w6 * w6)],
-        },
+        SSection { b: [k, k / (Q5 * w5), k / (w5 * w5)], a: [1.0, 1.0 / (Q6 * w6), 1.0 / (w6 * w6)] },
     ]
 }
 

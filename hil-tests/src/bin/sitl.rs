@@ -80,6 +80,9 @@ enum Command {
         #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
         runs: u32,
     },
+    /// The crane flown from the browser: the Controller at 1 kHz real time with the
+    /// instructor station on --http; first stderr line `serving http://ADDR`.
+    Serve(hil_tests::sitl::serve::ServeOptions),
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
     PaperCase {
         #[command(flatten)]
@@ -190,6 +193,15 @@ fn main() -> ExitCode {
     }
     if let Some(Command::Shift { minutes, runs }) = &cli.command {
         return match shift(*minutes, *runs) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("sitl: error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    if let Some(Command::Serve(o)) = &cli.command {
+        return match hil_tests::sitl::serve::serve(o) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("sitl: error: {e}");
@@ -311,7 +323,7 @@ fn run(cli: Cli) -> Result<Summary, String> {
         return Err("no subcommand".into());
     };
     match command {
-        Command::Drill { .. } | Command::Shift { .. } => Err("handled in main".into()),
+        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => Err("handled in main".into()),
         Command::PaperCase { common } => {
             let (p, every) = (common.params()?, common.every_ticks()?);
             let mut out = open(&common.csv)?;

@@ -9,3 +9,4 @@ pub mod job;
 pub mod operator;
 pub mod rig;
 pub mod scenario;
+pub mod serve;

@@ -1,0 +1,264 @@
+//! The station page in a real browser: Debian's chromium-headless-shell loads it from
+//! `sitl serve` and is driven over the DevTools protocol (a small CDP client on a
+//! WebSocket). Checks that live values change, that a lever key moves the trolley, that
+//! freeze freezes the model, that fault injections show their fault and alarm; measures the
+//! display frame interval and the lever-key-to-state latency, and saves a screenshot.
+//!
+//! Skips with a message when the browser is missing, unless HIL_BROWSER_REQUIRED=1 (CI).
+
+use base64::Engine as _;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn browser() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("HIL_BROWSER") {
+        return Some(PathBuf::from(p));
+    }
+    ["/usr/bin/chromium-headless-shell", "/usr/lib/chromium/chromium-headless-shell", "/usr/bin/chromium"]
+        .iter()
+        .map(PathBuf::from)
+        .find(|p| p.exists())
+}
+
+/// The first stderr line starting with `prefix`, the rest of stderr drained meanwhile.
+fn line_with(child: &mut Child, prefix: &str) -> Result<String, String> {
+    let err = child.stderr.take().ok_or("no stderr")?;
+    let mut r = BufReader::new(err);
+    let mut seen = String::new();
+    loop {
+        let mut l = String::new();
+        if r.read_line(&mut l).map_err(|e| e.to_string())? == 0 {
+            return Err(format!("no {prefix:?} line; stderr was:\n{seen}"));
+        }
+        if let Some(i) = l.find(prefix) {
+            std::thread::spawn(move || {
+                let mut sink = String::new();
+                let _ = r.read_to_string(&mut sink);
+            });
+            return Ok(l[i + prefix.len()..].trim().to_string());
+        }
+        seen.push_str(&l);
+    }
+}
+
+type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// A CDP session on one page.
+struct Cdp {
+    ws: Ws,
+    id: u64,
+    session: Option<String>,
+}
+
+impl Cdp {
+    async fn call(&mut self, method: &str, params: Value) -> Value {
+        self.id += 1;
+        let mut msg = json!({"id": self.id, "method": method, "params": params});
+        if let Some(s) = &self.session {
+            msg["sessionId"] = json!(s);
+        }
+        self.ws.send(Message::Text(msg.to_string().into())).await.expect("CDP send");
+        loop {
+            let m = tokio::time::timeout(Duration::from_secs(20), self.ws.next())
+                .await
+                .unwrap_or_else(|_| panic!("CDP {method}: no answer in 20 s"));
+            let Some(Ok(Message::Text(t))) = m else { panic!("CDP connection ended during {method}") };
+            let v: Value = serde_json::from_str(&t).expect("CDP JSON");
+            if v["id"] == self.id {
+                assert!(v.get("error").is_none(), "CDP {method}: {v}");
+                return v["result"].clone();
+            }
+        }
+    }
+
+    async fn eval(&mut self, expr: &str) -> Value {
+        let r = self.call("Runtime.evaluate", json!({"expression": expr, "returnByValue": true})).await;
+        assert!(r.get("exceptionDetails").is_none(), "{expr}: {r}");
+        r["result"]["value"].clone()
+    }
+
+    async fn text(&mut self, id: &str) -> String {
+        self.eval(&format!("document.getElementById('{id}').textContent"))
+            .await
+            .as_str()
+            .unwrap_or("")
+            .to_string()
+    }
+
+    async fn number(&mut self, id: &str) -> f64 {
+        let t = self.text(id).await;
+        t.trim().parse().unwrap_or_else(|_| panic!("#{id} is {t:?}, not a number"))
+    }
+
+    async fn wait(&mut self, secs: f64, what: &str, expr: &str) {
+        let t0 = Instant::now();
+        // False, not an error, while the page is still loading.
+        let safe = format!("(() => {{ try {{ return !!({expr}); }} catch (e) {{ return false; }} }})()");
+        while t0.elapsed().as_secs_f64() < secs {
+            if self.eval(&safe).await == json!(true) {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        panic!("page: no {what} within {secs} s ({expr})");
+    }
+
+    async fn key(&mut self, kind: &str, key: &str, code: u32) {
+        let p = json!({"type": kind, "key": key, "code": key, "windowsVirtualKeyCode": code, "nativeVirtualKeyCode": code});
+        self.call("Input.dispatchKeyEvent", p).await;
+    }
+}
+
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.95))
+}
+
+#[test]
+fn the_station_page_flies_the_crane_in_a_real_browser() {
+    let Some(chrome) = browser() else {
+        assert!(
+            std::env::var("HIL_BROWSER_REQUIRED").as_deref() != Ok("1"),
+            "HIL_BROWSER_REQUIRED=1 but no chromium-headless-shell (apt-get install chromium-headless-shell)"
+        );
+        eprintln!("SKIP: no chromium-headless-shell; apt-get install chromium-headless-shell (HIL_BROWSER=path to choose one)");
+        return;
+    };
+    let t_start = Instant::now();
+    let mut sitl = Command::new(env!("CARGO_BIN_EXE_sitl"))
+        .args(["serve", "--http", "127.0.0.1:0"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let addr = line_with(&mut sitl, "serving http://").unwrap();
+    let _sitl = Kill(sitl);
+
+    let profile = std::env::temp_dir().join(format!("station-chrome-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&profile);
+    std::fs::create_dir_all(&profile).unwrap();
+    let mut c = Command::new(&chrome)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--remote-debugging-port=0",
+            "--window-size=1400,900",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("about:blank")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{}: {e}", chrome.display()));
+    let devtools = line_with(&mut c, "DevTools listening on ").unwrap();
+    let _chrome = Kill(c);
+
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let (ws, _) = tokio_tungstenite::connect_async(devtools.as_str()).await.expect("CDP connect");
+        let mut cdp = Cdp { ws, id: 0, session: None };
+        let target = cdp.call("Target.createTarget", json!({"url": format!("http://{addr}/")})).await;
+        let s =
+            cdp.call("Target.attachToTarget", json!({"targetId": target["targetId"], "flatten": true})).await;
+        cdp.session = Some(s["sessionId"].as_str().unwrap().to_string());
+        cdp.call(
+            "Emulation.setDeviceMetricsOverride",
+            json!({"width": 1400, "height": 900, "deviceScaleFactor": 1, "mobile": false}),
+        )
+        .await;
+
+        // Live values change.
+        cdp.wait(20.0, "mode Ready", "document.getElementById('mode').textContent === 'Ready'").await;
+        let t1 = cdp.number("time").await;
+        tokio::time::sleep(Duration::from_millis(700)).await;
+        let t2 = cdp.number("time").await;
+        assert!(t2 > t1 + 0.3, "time {t1} -> {t2}");
+        assert_eq!(cdp.text("link").await, "live");
+
+        // A lever key moves the trolley (held, the page repeats it), and each press is timed
+        // from the key to the first state whose lever moved.
+        let x0 = cdp.number("trolley").await;
+        cdp.key("keyDown", "ArrowRight", 39).await;
+        tokio::time::sleep(Duration::from_millis(2500)).await;
+        cdp.key("keyUp", "ArrowRight", 39).await;
+        cdp.wait(
+            5.0,
+            "trolley moved",
+            &format!("+document.getElementById('trolley').textContent > {x0} + 0.3"),
+        )
+        .await;
+        for k in 0..8 {
+            let (key, code) = if k % 2 == 0 { ("ArrowLeft", 37) } else { ("ArrowRight", 39) };
+            tokio::time::sleep(Duration::from_millis(400)).await;
+            cdp.key("keyDown", key, code).await;
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            cdp.key("keyUp", key, code).await;
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let lat: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.latencies").await).unwrap();
+        assert!(lat.len() >= 8, "lever-to-state latencies measured: {lat:?}");
+
+        // Freeze freezes the model: positions and swing stand still.
+        cdp.eval("document.getElementById('freeze').click()").await;
+        cdp.wait(3.0, "FROZEN", "document.getElementById('frozen').textContent === 'FROZEN'").await;
+        let probe = "['trolley','rope','swing'].map(i => document.getElementById(i).textContent).join(' ')";
+        let a = cdp.eval(probe).await;
+        tokio::time::sleep(Duration::from_millis(700)).await;
+        let b = cdp.eval(probe).await;
+        assert_eq!(a, b, "frozen");
+        cdp.eval("document.getElementById('freeze').click()").await;
+        cdp.wait(3.0, "unfrozen", "document.getElementById('frozen').textContent === ''").await;
+
+        // Frame interval while rendering, over the last 600 display frames.
+        let iv: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.intervals").await).unwrap();
+        assert!(iv.len() >= 100, "{} frames", iv.len());
+        let (fm, f50, f95) = stats(iv.clone());
+        let (lm, l50, l95) = stats(lat.clone());
+        eprintln!(
+            "station browser: frame interval mean {fm:.1} ms, median {f50:.1}, p95 {f95:.1} over {} frames; \
+             lever key to state: mean {lm:.1} ms, median {l50:.1}, p95 {l95:.1} over {} presses",
+            iv.len(),
+            lat.len()
+        );
+        assert!(f50 <= 40.0, "median frame interval {f50:.1} ms");
+        assert!(l50 <= 200.0, "median lever latency {l50:.1} ms");
+
+        let shot = cdp.call("Page.captureScreenshot", json!({"format": "png"})).await;
+        let png = base64::engine::general_purpose::STANDARD.decode(shot["data"].as_str().unwrap()).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "a PNG");
+        let out = std::env::var_os("STATION_SCREENSHOT")
+            .map_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("station.png"), PathBuf::from);
+        std::fs::write(&out, &png).unwrap();
+        eprintln!("station browser: screenshot {}", out.display());
+
+        // Fault injections by name show their fault and alarm.
+        cdp.eval("document.getElementById('inject-wind-sensor').click()").await;
+        cdp.wait(3.0, "the wind alarm", "document.getElementById('alarms').textContent.includes('wind')")
+            .await;
+        cdp.eval("document.getElementById('inject-estop').click()").await;
+        cdp.wait(3.0, "the estop fault", "document.getElementById('faults').textContent.includes('estop')")
+            .await;
+        assert_eq!(cdp.text("s-mode").await, "EStop");
+    });
+    let _ = std::fs::remove_dir_all(&profile);
+    assert!(t_start.elapsed() < Duration::from_secs(60), "took {:?}", t_start.elapsed());
+}

@@ -1,0 +1,37 @@
+//! `host-bridge serve` refuses what it must before touching the bus or the network: an
+//! address off loopback without a token, an empty token file, a missing interface. (Serving
+//! a live bus needs SocketCAN: the station itself is tested in the library and, through
+//! `sitl serve`, over a real socket in hil-tests.)
+
+use std::process::Command;
+
+fn serve(args: &[&str]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_host-bridge")).arg("serve").args(args).output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn serve_refuses_an_open_address_without_a_token_and_a_missing_interface() {
+    let (code, err) = serve(&["--can", "nosuchcan9", "--http", "0.0.0.0:0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a loopback address") && err.contains("--token-file"), "{err}");
+
+    let dir = std::env::temp_dir().join(format!("hb-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let empty = dir.join("empty");
+    std::fs::write(&empty, "\n").unwrap();
+    let (code, err) =
+        serve(&["--can", "nosuchcan9", "--http", "0.0.0.0:0", "--token-file", empty.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("empty"), "{err}");
+
+    let (code, err) = serve(&["--can", "nosuchcan9", "--http", "127.0.0.1:0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("\"nosuchcan9\" does not exist") && err.contains("modprobe vcan"), "{err}");
+    assert!(!err.contains("serving http://"), "nothing served for a missing bus: {err}");
+
+    let (code, err) = serve(&["--can", "vcan0", "--http", "not-an-address"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--http"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
