@@ -109,6 +109,9 @@ enum Command {
               value_parser = clap::value_parser!(u32).range(1..=100))]
         runs: u32,
     },
+    /// The crane flown from the browser: the Controller at 1 kHz real time with the
+    /// instructor station on --http; first stderr line `serving http://ADDR`.
+    Serve(hil_tests::sitl::serve::ServeOptions),
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
     PaperCase {
         #[command(flatten)]
@@ -300,6 +303,10 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
+        Command::Serve(o) => match hil_tests::sitl::serve::serve(&o) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => Failure::Run(e).exit(),
+        },
         other => match model_job(other) {
             Ok(summary) => {
                 eprintln!("sitl: {summary}");
@@ -404,7 +411,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
     let input = Failure::Input;
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
     match command {
-        Command::Drill { .. } | Command::Shift { .. } => Err(input("handled in main".into())),
+        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => Err(input("handled in main".into())),
         Command::PaperCase { common } => {
             let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
             let mut out = open(&common, &[])?;
