@@ -411,7 +411,9 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
     let input = Failure::Input;
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
     match command {
-        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => Err(input("handled in main".into())),
+        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => {
+            Err(input("handled in main".into()))
+        }
         Command::PaperCase { common } => {
             let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
             let mut out = open(&common, &[])?;
