@@ -706,6 +706,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
     fn flush_tx(&mut self) {
         // Only after a bus-off: on a merely slow bus a waiting frame is the newest there is.
         if self.link.take_backlog() && self.io.can.was_bus_off() {
+            self.link.supersede(self.tick);
             let n = self.io.can.abort_waiting(link::in_state_cycle);
             self.link.count_superseded(n, self.tick);
         }

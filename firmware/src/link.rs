@@ -3,10 +3,9 @@
 //! Out: the state broadcast at the DBC's rates (every `PERIOD_MS` of each message), latched at
 //! the period's first tick and encoded a few frames per tick (see [`Link::broadcast`]), queued
 //! in a bounded queue; when it is full the oldest frame is dropped and counted, the tick never
-//! waits. A new state cycle supersedes the frames of earlier ones still waiting (a bus-off,
-//! a backed-up bus): they are dropped from the queue and taken back out of the CAN
-//! controller's mailboxes, so the host never gets a stale state, and `CtrlStatus` goes
-//! first. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
+//! waits. After a bus-off a new state cycle supersedes the frames of earlier ones still
+//! waiting: they are dropped from the queue and taken back out of the CAN controller's
+//! mailboxes, so the host gets the current state first, `CtrlStatus` ahead. In: the host heartbeat and instructor commands, both checked by `protocol::RxGuard`
 //! (CRC, counter); a heartbeat missing for the timeout means the host is lost.
 
 use crate::schedule::{FRAMES_PER_TICK, STATE_FRAMES};
@@ -75,8 +74,10 @@ pub struct Link {
     last_score: Option<u64>,
     last_drop: Option<u64>,
     last_reject: Option<u64>,
-    /// Frames were still waiting when a cycle was latched: the mailboxes may hold stale ones.
+    /// Frames were still waiting when the last cycle was latched.
     backlog: bool,
+    /// The next `CtrlStatus` goes to the front of the queue (older cycles were superseded).
+    status_first: bool,
     /// Counters.
     pub counters: LinkCounters,
 }
@@ -106,6 +107,7 @@ impl Link {
             last_drop: None,
             last_reject: None,
             backlog: false,
+            status_first: false,
             counters: LinkCounters::default(),
         }
     }
@@ -240,7 +242,7 @@ impl Link {
             // Never the case at these rates (asserted in `schedule`): frames still
             // pending go out before the next cycle is latched.
             while self.encode_one(now) {}
-            self.supersede(now);
+            self.backlog = !self.tx.is_empty();
             self.latched = s.state_cycle(self.seq);
             self.next = 0;
             self.seq = self.seq.wrapping_add(1);
@@ -260,12 +262,10 @@ impl Link {
         }
     }
 
-    /// Drops the frames of earlier state cycles still queued, and notes the backlog.
-    fn supersede(&mut self, now: u64) {
-        if self.tx.is_empty() {
-            return;
-        }
-        self.backlog = true;
+    /// Drops the frames of earlier state cycles still queued (after a bus-off: a cycle merely
+    /// late on a busy bus still goes out whole); the next `CtrlStatus` goes first.
+    pub fn supersede(&mut self, now: u64) {
+        self.status_first = true;
         for _ in 0..self.tx.len() {
             let Some(f) = self.tx.pop_front() else { break };
             if in_state_cycle(f.id) {
@@ -277,8 +277,9 @@ impl Link {
         }
     }
 
-    /// Frames were waiting at the last latch (once): the Controller withdraws the state-cycle
-    /// frames still in the mailboxes ([`crate::io::TxAbort`]).
+    /// Frames were waiting when the last cycle was latched (once): after a bus-off the
+    /// Controller supersedes them and withdraws those still in the mailboxes
+    /// ([`crate::io::TxAbort`]).
     pub fn take_backlog(&mut self) -> bool {
         core::mem::take(&mut self.backlog)
     }
@@ -348,11 +349,11 @@ impl Link {
             6 => l.cylinder.encode(),
             _ => l.levers.encode(),
         };
-        let first = self.next == 0;
+        let first = self.next == 0 && core::mem::take(&mut self.status_first);
         self.next = self.next.saturating_add(1);
         self.enqueue(f, now);
         if first && self.tx.len() > 1 {
-            // `CtrlStatus` goes before whatever else is waiting.
+            // `CtrlStatus` goes before whatever else is still waiting.
             if let Some(f) = self.tx.pop_back() {
                 let _ = self.tx.push_front(f);
             }

@@ -8,9 +8,7 @@ use firmware::zones::Zone;
 use firmware::Config;
 use firmware::{Axes, Mechanism};
 use model_core::{Effective, State};
-use protocol::{
-    alarm, fault, inject, CanMessage, CtrlMode, CtrlStatus, CtrlTiming, Frame, LeverEcho, TrolleyState,
-};
+use protocol::{alarm, fault, inject, CtrlMode, CtrlStatus, CtrlTiming, Frame, LeverEcho, TrolleyState};
 
 const HOIST: Mechanism = Mechanism::Hoist;
 const TROLLEY: Mechanism = Mechanism::Trolley;
@@ -439,36 +437,28 @@ fn broadcast_runs_at_the_dbc_rates_with_consistent_cycle_counters() {
 }
 
 #[test]
-fn a_busy_bus_supersedes_old_cycles_drops_the_oldest_frames_and_never_blocks() {
+fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     let mut r = Rig::default();
     r.keep_tx = true;
     r.c.io_mut().can.busy = true;
     r.run(100);
     let s = *r.c.snapshot();
-    // 10 cycles × 8 frames + 1 timing + 2 spreader frames = 83 queued; each latch drops the
-    // frames of the cycle before, still waiting: cycles 0…8.
-    let link = s.counters.link;
-    assert_eq!(link.tx_queued, 83);
-    assert_eq!((link.tx_superseded, link.tx_dropped), (72, 72));
+    // 10 cycles × 8 frames + 1 timing + 2 spreader frames = 83 queued into 24 places.
+    let queued = s.counters.link.tx_queued;
+    assert_eq!(queued, 83);
+    assert_eq!(s.counters.link.tx_dropped, queued - firmware::link::TX_QUEUE as u32);
     assert_ne!(s.alarms & alarm::CAN_TX_DROP, 0);
     assert_eq!(r.c.ticks(), 100, "every tick completed");
-    // Bus free again: tick 100 latches cycle 10 (cycle 9 superseded), tick 101 encodes it
-    // with `CtrlStatus` first; no older state reaches the bus.
+    // Bus free again: the newest frames come out, oldest first, then the new cycle.
     r.c.io_mut().can.busy = false;
     r.step();
     r.step();
     let st: Vec<CtrlStatus> = decode(&r.c.io().can.tx);
     let seqs: Vec<u16> = st.iter().map(|s| s.state_seq).collect();
-    assert_eq!(seqs, [10]);
-    let first_state = r.c.io().can.tx.iter().position(|f| firmware::link::in_state_cycle(f.id));
-    assert_eq!(first_state.map(|i| r.c.io().can.tx[i].id), Some(CtrlStatus::ID));
-    // A whole second busy: the timing and spreader frames (not superseded) fill the queue,
-    // whose oldest frames are dropped and counted; the tick never waits.
-    r.c.io_mut().can.busy = true;
-    r.run(1000);
-    let link = r.c.snapshot().counters.link;
-    assert!(link.tx_dropped > link.tx_superseded, "{link:?}");
-    assert_eq!(r.c.ticks(), 1102);
+    assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
+    // 83 frames went into 24 places: the survivors are the last 24, from cycle 7's status
+    // frame on. Tick 100 latches cycle 10 and tick 101 encodes its first frames.
+    assert_eq!(seqs, [7, 8, 9, 10]);
 }
 
 #[test]

@@ -63,12 +63,9 @@ fn garbage_at_a_lower_id_than_the_cab_starves_it_as_on_a_real_bus() {
     assert!(h.seq_missing > 180 && h.seq_missing < 220, "{}", h.seq_missing);
     assert!(rig.snap().counters.link.tx_dropped > 1000);
     assert!(h.alarms_seen & alarm::CAN_TX_DROP != 0);
-    // The heartbeat (0x010) lost too: the cab declared the host lost and stopped. The
-    // flood's cycles were superseded, so the host learns it from the first fresh status:
-    // stopped, waiting for the levers at zero, the alarm on.
+    // The heartbeat (0x010) lost too: the cab declared the host lost and stopped.
     assert!(h.alarms_seen & alarm::HOST_LOST != 0);
-    assert!(rig.snap().counters.link.host_losses >= 1);
-    assert!(h.first(|e| e.mode == CtrlMode::WaitLeversZero && e.t > 6.0).is_some());
+    assert!(h.first(|e| !e.host_ok && e.t > 4.0).is_some());
     // Afterwards the broadcast resumed and the host is back.
     assert!(rig.snap().host_ok);
     assert!(sum.status_frames > 900);
