@@ -3,7 +3,7 @@
 use crate::emu::{self, Emu, Handles};
 use firmware::{Config, Controller, Snapshot};
 use model_core::ParamError;
-use protocol::{fault, CtrlMode, Frame};
+use protocol::{CtrlMode, Frame};
 
 /// The tick timer's period [µs].
 pub const TICK_US: u64 = 1000;
@@ -166,19 +166,7 @@ impl Rig {
 
     /// Latched faults, by `protocol::fault` bit, as a short text.
     pub fn fault_names(bits: u16) -> String {
-        const NAMES: [(u16, &str); 10] = [
-            (fault::ESTOP, "estop"),
-            (fault::LEVER_HOIST, "lever_hoist"),
-            (fault::LEVER_TROLLEY, "lever_trolley"),
-            (fault::LEVER_GANTRY, "lever_gantry"),
-            (fault::SERVO, "servo"),
-            (fault::CYL_END_SWITCH, "cyl_end_switch"),
-            (fault::CYL_FOLLOWING, "cyl_following"),
-            (fault::TIMING, "timing"),
-            (fault::FINAL_LIMIT, "final_limit"),
-            (fault::MODEL, "model"),
-        ];
-        let v: Vec<&str> = NAMES.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+        let v = host_bridge::station::names(bits, &host_bridge::station::FAULT_BITS);
         if v.is_empty() {
             "none".into()
         } else {
