@@ -90,11 +90,14 @@ pub struct Gusts<T: Real> {
     a_v: T,
     b_u: T,
     b_v: T,
+    /// The next step's two normal draws, drawn ahead (see [`Gusts::draw_ahead`]).
+    ahead: Option<(T, T)>,
 }
 
 impl<T: Real> Gusts<T> {
+    /// The first update's random numbers are drawn here (see [`Gusts::draw_ahead`]).
     pub fn new(seed: u64, params: GustParams) -> Self {
-        Gusts {
+        let mut g = Gusts {
             rng: Rng::new(seed),
             params,
             u: T::ZERO,
@@ -103,6 +106,20 @@ impl<T: Real> Gusts<T> {
             a_v: T::ONE,
             b_u: T::ZERO,
             b_v: T::ZERO,
+            ahead: None,
+        };
+        g.draw_ahead();
+        g
+    }
+
+    /// Draws the next step's random numbers now, if not drawn yet: a caller with a time
+    /// budget moves the draws (24 generator steps) off the tick that steps the filter. The
+    /// sequence is the same whenever (and whether) it is called.
+    pub fn draw_ahead(&mut self) {
+        if self.ahead.is_none() {
+            let nu: T = self.rng.normal();
+            let nv: T = self.rng.normal();
+            self.ahead = Some((nu, nv));
         }
     }
 
@@ -127,8 +144,10 @@ impl<T: Real> Gusts<T> {
 
     /// Advances one interval; returns (along, across) the mean wind [m/s].
     pub fn step(&mut self) -> (T, T) {
-        let nu: T = self.rng.normal();
-        let nv: T = self.rng.normal();
+        let (nu, nv): (T, T) = match self.ahead.take() {
+            Some(drawn) => drawn,
+            None => (self.rng.normal(), self.rng.normal()),
+        };
         self.u = self.a_u * self.u + self.b_u * nu;
         self.v = self.a_v * self.v + self.b_v * nv;
         (self.u, self.v)
@@ -166,6 +185,11 @@ impl<T: Real> Wind<T> {
         self.speed
     }
 
+    /// Draws the next interval's gust random numbers now ([`Gusts::draw_ahead`]).
+    pub fn draw_ahead(&mut self) {
+        self.gusts.draw_ahead();
+    }
+
     /// Advances the gusts one interval and returns the wind velocity (X, Y) [m/s].
     pub fn step(&mut self) -> [T; 2] {
         self.gusts.step();
@@ -178,5 +202,25 @@ impl<T: Real> Wind<T> {
         let along = self.speed + u;
         let (s, c) = self.dir;
         [along * c - v * s, along * s + v * c]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drawing_ahead_keeps_the_gust_sequence() {
+        let mut plain = Wind::<f32>::new(7);
+        let mut ahead = Wind::<f32>::new(7);
+        plain.set(12.0, 0.5, 0.2, 0.01);
+        ahead.set(12.0, 0.5, 0.2, 0.01);
+        for k in 0..500 {
+            if k % 3 != 0 {
+                ahead.draw_ahead();
+                ahead.draw_ahead();
+            }
+            assert_eq!(plain.step(), ahead.step(), "step {k}");
+        }
     }
 }
