@@ -258,6 +258,7 @@ mod tests {
             collisions: 0,
             kind,
             hard_landing: false,
+            ..MoveScore::default()
         }
     }
 

@@ -26,6 +26,7 @@ fn moves() -> [MoveScore; 3] {
             collisions: 0,
             kind: MoveKind::Pick,
             hard_landing: false,
+            ..MoveScore::default()
         },
         MoveScore {
             cycle_time: 78.2,
@@ -37,6 +38,7 @@ fn moves() -> [MoveScore; 3] {
             collisions: 1,
             kind: MoveKind::Place,
             hard_landing: true,
+            ..MoveScore::default()
         },
         // Out of range on purpose: the encoder saturates (alignment 0.255 = "no target").
         MoveScore {
@@ -49,6 +51,7 @@ fn moves() -> [MoveScore; 3] {
             collisions: 0,
             kind: MoveKind::Pick,
             hard_landing: false,
+            ..MoveScore::default()
         },
     ]
 }
