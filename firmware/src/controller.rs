@@ -13,6 +13,7 @@
 //! (snapshot, CAN out) → [`end`](Controller::end) (overruns, watchdog). The model's tension
 //! and positions are the crane logic's sensors; the periodic slots are in [`crate::schedule`].
 
+use crate::assists::{self, AssistSet, Travel, TravelInputs};
 use crate::config::Config;
 use crate::cueing::{Washout, WashoutParams};
 use crate::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder};
@@ -24,7 +25,8 @@ use crate::limits::{Axis, Limits};
 use crate::link::{self, Link, RX_PER_TICK};
 use crate::safety::{self, Safety, Window};
 use crate::schedule::{
-    self, QUIET_PHASE, SCORE_DIVIDER, SCORE_PHASE, TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
+    self, ASSIST_PHASE, GANTRY_ASSIST_PHASE, GUST_DRAW_PHASE, QUIET_PHASE, SCORE_DIVIDER, SCORE_PHASE,
+    TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
 };
 use crate::scoring::{MoveScore, ScoreSample, Scorer};
 use crate::snapshot::{Counters, CylinderSnapshot, InputSnapshot, Snapshot};
@@ -73,6 +75,10 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     link: Link,
     spreader: Spreader,
     scorer: Scorer,
+    /// The travel assists: trolley, gantry.
+    travel: [Travel; 2],
+    /// Soft landing's cap on the lowering speed [m/s].
+    lower_cap: f32,
     /// Lock state at the last score sample.
     sampled_locked: bool,
     tick: u64,
@@ -102,6 +108,8 @@ struct Host {
     frozen: bool,
     /// Fault-injection bits in force.
     inject: u16,
+    /// The assists switched on.
+    assists: AssistSet,
 }
 
 /// [`Controller::read_inputs`]: the pins and ADC after fault injection, and the feedback.
@@ -221,6 +229,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
                 cfg.loaded,
             ),
             scorer: Scorer::default(),
+            travel: [Travel::default(); 2],
+            lower_cap: f32::INFINITY,
             sampled_locked: cfg.loaded,
             tick: 0,
             snap: Snapshot::default(),
@@ -246,8 +256,9 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let lever = self.read_levers(sensed.pins.raw);
         let sensors = self.sense(host.inject);
         let sup = self.supervise(&sensed.pins, host.permit, &lever, &sensors);
-        let demands = self.demands(&sensors, &lever, &sup, host.frozen);
+        let demands = self.demands(&sensors, &lever, &sup, &host);
         let step = self.step_model(now, host.frozen, demands.modes);
+        self.assist(now, &step, &lever, &sup, host.assists);
         let training = self.train(now, &sensed.pins);
         let cyl = self.drive_cylinder(&step, &sensed, &sup, &host);
         let (alarms, io_ok) = self.annunciate(now, &sensors, &sup, &demands, &lever, &host);
@@ -286,8 +297,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         }
         let ok = self.link.supervise(now);
         let permit = ok || !self.cfg.require_host;
-        let (frozen, inject) = self.apply_instructor();
-        Host { ok, permit, frozen, inject }
+        let (frozen, inject, assists) = self.apply_instructor();
+        Host { ok, permit, frozen, inject, assists }
     }
 
     /// The ADC and the pins, with injected faults. A pin that cannot be read reads as its
@@ -389,7 +400,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
 
     /// Speed targets after every limit, and each drive's model mode. While frozen the drives
     /// hold their state (an emergency still drops the brakes).
-    fn demands(&mut self, s: &Sensors, lever: &LeverState, sup: &Supervision, frozen: bool) -> Demands {
+    fn demands(&mut self, s: &Sensors, lever: &LeverState, sup: &Supervision, host: &Host) -> Demands {
+        let frozen = host.frozen;
         let contact = *self.model.contact();
         let st = &s.state;
         let mut hoist_limit = self.lim.hoist_speed_for_load(self.overload.estimate());
@@ -413,6 +425,19 @@ impl<B: Board, C: Cue> Controller<B, C> {
         if s.wind_stop {
             v.gantry = 0.0;
         }
+        // The assists act on what the interlocks left; everything below acts on them.
+        let set = host.assists;
+        if set.soft_landing && v.hoist < -self.lower_cap {
+            v.hoist = -self.lower_cap;
+        }
+        let [trolley, gantry] = self.travel;
+        if trolley.holds() {
+            v.trolley = 0.0;
+        }
+        if gantry.holds() {
+            v.gantry = 0.0;
+        }
+        let accel = Axes::new(None, trolley.accel(), gantry.accel());
         let mut d = Demands {
             targets: Axes::splat(0.0),
             zones: Axes::splat(Zone::Free),
@@ -436,8 +461,13 @@ impl<B: Board, C: Cue> Controller<B, C> {
             d.targets[m] = r.target;
             d.zones[m] = r.zone;
             d.modes[m] = if !frozen || emergency {
+                // An assist shapes only free travel of an axis that follows its lever.
+                let accel = if r.zone == Zone::Free && follow[m] { accel[m] } else { None };
                 let cmd = Command { target: r.target, speed: speed[m], hold_rpm: hold[m], emergency };
-                drive.update(&cmd)
+                match accel {
+                    Some(a) => drive.update_with(&cmd, a),
+                    None => drive.update(&cmd),
+                }
             } else {
                 match drive.brake() {
                     Brake::Open => Mode::Motor { n0: drive.n0() },
@@ -454,6 +484,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         if !frozen {
             if now.is_multiple_of(WIND_DIVIDER) {
                 self.wind_vel = self.wind.step();
+            } else if schedule::at(now, SCORE_DIVIDER, GUST_DRAW_PHASE) {
+                self.wind.draw_ahead();
             }
             match self.model.step(&Inputs::new(modes, self.wind_vel)) {
                 Ok(o) => out = Some(o),
@@ -464,6 +496,60 @@ impl<B: Board, C: Cue> Controller<B, C> {
             }
         }
         Step { out, tension: out.map_or(self.snap.tension, |o| o.tension) }
+    }
+
+    /// The assists at 100 Hz, from the state after this tick's step: the trolley's
+    /// acceleration in one slot, the gantry's and soft landing's cap in another. Switched off, they keep
+    /// only the steady-deflection estimate (no probe, no cap).
+    fn assist(&mut self, now: u64, step: &Step, lever: &LeverState, sup: &Supervision, set: AssistSet) {
+        // The gantry's in a slot of its own: both in one tick would make it the worst tick.
+        let gantry = schedule::at(now, SCORE_DIVIDER, GANTRY_ASSIST_PHASE);
+        if !(gantry || schedule::at(now, SCORE_DIVIDER, ASSIST_PHASE)) {
+            return;
+        }
+        let st = *self.model.state();
+        let contact = *self.model.contact();
+        let acc = step.out.map_or([0.0; 5], |o| o.acc);
+        let target = self.spreader.active_target();
+        let (m, k) = if gantry { (Mechanism::Gantry, 1) } else { (Mechanism::Trolley, 0) };
+        let follow = sup.armed[m] && sup.permitted;
+        let i = TravelInputs {
+            l: st.l(),
+            ld: st.ld(),
+            lever: if follow { lever.demand[m] } else { 0.0 },
+            v_lim: if gantry { self.lim.gantry.v_max } else { self.lim.trolley.v_max },
+            pos: if gantry { st.y() } else { st.x() },
+            speed: if gantry { st.yd() } else { st.xd() },
+            angle: if gantry { st.theta() } else { st.phi() },
+            rate: if gantry { st.thetad() } else { st.phid() },
+            angle_acc: if gantry { acc[4] } else { acc[3] },
+            drive_acc: if gantry { acc[1] } else { acc[0] },
+            target: target.and_then(|t| t.get(k).copied()),
+            hanging: !(contact.landed || contact.slack),
+        };
+        if let Some(t) = self.travel.get_mut(k) {
+            t.update(set, &i, self.lim.g);
+        }
+        if gantry {
+            // Only while lowering: from rest the first 10 ms reach 6 mm/s at the hoist's ramp.
+            let lowering = st.ld() > 0.0;
+            self.lower_cap = if set.soft_landing && lowering {
+                assists::landing_cap(self.clearance())
+            } else {
+                f32::INFINITY
+            };
+        }
+    }
+
+    /// Height of the spreader's underside over the support under it [m], looked ahead by
+    /// one assist period at the present lowering speed.
+    fn clearance(&self) -> Option<f32> {
+        let cc = self.model.coefficients().contact;
+        let p = self.model.payload_position();
+        let bottom = p[2] - cc.bottom;
+        let probe = self.model.layout().probe(p[0], p[1], cc.half, bottom, cc.collision_margin);
+        let lowering = (self.model.state().ld()).max(0.0);
+        probe.support.map(|(_, top)| bottom - top - lowering * assists::PERIOD_S)
     }
 
     /// Twistlocks and the move score at 100 Hz, on a tick that encodes no frame: a button
@@ -492,6 +578,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
                 spreader.align_err
             },
             collision: contact.collision,
+            assists: self.snap.assists,
         };
         self.sampled_locked = spreader.locked;
         let score = self.scorer.update(&sample);
@@ -606,7 +693,12 @@ impl<B: Board, C: Cue> Controller<B, C> {
         self.counters.resets_refused = self.safety.resets_refused();
         self.counters.link = self.link.counters;
         let drives = self.drives.each_ref();
-        let prev = self.snap;
+        // The values carried from the last snapshot (a copy of the whole snapshot would cost
+        // every tick its size in loads and stores).
+        let prev = &self.snap;
+        let (modes, moves, last_score) = (prev.modes, prev.moves, prev.last_score);
+        let (tick_time_us, tick_time_max_us, cpu_load_percent) =
+            (prev.tick_time_us, prev.tick_time_max_us, prev.cpu_load_percent);
         self.snap = Snapshot {
             tick: now,
             mode: sup.state,
@@ -621,7 +713,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             n0: drives.map(|d| d.n0()),
             brakes: drives.map(|d| d.brake()),
             brake_open: drives.map(|d| d.brake() == Brake::Open),
-            modes: step.out.map_or(prev.modes, |o| o.modes),
+            modes: step.out.map_or(modes, |o| o.modes),
             zones: d.zones,
             model: *self.model.state(),
             payload: self.model.payload_position(),
@@ -629,8 +721,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
             slack: step.tension < 0.1 * self.lim.spreader_mass * self.lim.g,
             landed: t.contact.down,
             spreader: t.spreader,
-            moves: prev.moves + u32::from(t.score.is_some()),
-            last_score: t.score.or(prev.last_score),
+            moves: moves + u32::from(t.score.is_some()),
+            last_score: t.score.or(last_score),
             load_estimate: self.overload.estimate(),
             hoist_speed_limit: d.hoist_limit,
             wind: self.wind_vel,
@@ -640,6 +732,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             host_ok: host.ok,
             frozen: host.frozen,
             inject: host.inject,
+            assists: host.assists,
             cylinder: CylinderSnapshot {
                 cmd: self.cylinder.cmd(),
                 vel: self.cylinder.vel(),
@@ -652,9 +745,9 @@ impl<B: Board, C: Cue> Controller<B, C> {
                 mode: self.cylinder.mode(),
             },
             counters: self.counters,
-            tick_time_us: prev.tick_time_us,
-            tick_time_max_us: prev.tick_time_max_us,
-            cpu_load_percent: prev.cpu_load_percent,
+            tick_time_us,
+            tick_time_max_us,
+            cpu_load_percent,
         };
         self.link.broadcast(now, &self.snap);
         self.flush_tx();
@@ -688,10 +781,10 @@ impl<B: Board, C: Cue> Controller<B, C> {
         self.tick = now.wrapping_add(1);
     }
 
-    /// Applies the latest instructor command; returns (frozen, injection bits).
-    fn apply_instructor(&mut self) -> (bool, u16) {
+    /// Applies the latest instructor command; returns (frozen, injection bits, assists).
+    fn apply_instructor(&mut self) -> (bool, u16, AssistSet) {
         let Some(cmd) = self.link.instructor().copied() else {
-            return (false, 0);
+            return (false, 0, AssistSet::NONE);
         };
         let setting = (cmd.wind_mean, cmd.wind_dir, cmd.gust);
         if setting != self.wind_setting {
@@ -699,7 +792,9 @@ impl<B: Board, C: Cue> Controller<B, C> {
             self.wind.set(cmd.wind_mean, cmd.wind_dir, cmd.gust, WIND_DIVIDER as f32 * crate::TICK_S);
             self.wind_setting = setting;
         }
-        (cmd.freeze, cmd.fault_inject & inject::ALL)
+        let assists =
+            AssistSet { sway: cmd.sway, positioning: cmd.positioning, soft_landing: cmd.soft_landing };
+        (cmd.freeze, cmd.fault_inject & inject::ALL, assists)
     }
 
     /// Hands queued frames to the CAN controller until it is busy.
@@ -780,6 +875,11 @@ impl<B: Board, C: Cue> Controller<B, C> {
     /// The motion cue.
     pub fn cue(&self) -> &C {
         &self.cue
+    }
+    /// The travel assists (trolley, gantry): positioning engaged, its error (what the cab's
+    /// target display shows), the steady deflection.
+    pub fn travel_assists(&self) -> &[Travel; 2] {
+        &self.travel
     }
     /// The CAN link (queues and counters).
     pub fn link(&self) -> &Link {

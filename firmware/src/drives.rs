@@ -111,6 +111,22 @@ impl Drive {
         }
     }
 
+    /// One tick with an assist's acceleration for the reference to follow [m/s²], within
+    /// the ramp and ±v_max, instead of the ramp to `c.target`; it keeps the brake open. Only
+    /// with the brake open and a finite acceleration: otherwise [`Drive::update`].
+    pub fn update_with(&mut self, c: &Command, accel: f32) -> Mode<f32> {
+        if c.emergency || self.brake != Brake::Open || !accel.is_finite() {
+            return self.update(c);
+        }
+        let step = self.axis.ramp * TICK_S;
+        let v = self.v_ref + (accel * TICK_S).limit(-step, step);
+        self.v_ref = v.limit(-self.axis.v_max, self.axis.v_max);
+        self.timer = 0;
+        let hold = if c.hold_rpm.is_finite() { c.hold_rpm } else { 0.0 };
+        self.n0 = (self.axis.kappa * self.v_ref + hold).limit(-self.axis.n0_max, self.axis.n0_max);
+        Mode::Motor { n0: self.n0 }
+    }
+
     /// Drops the brake now, whatever the speed, with the reference at zero.
     pub fn brake_now(&mut self) {
         self.brake = Brake::Set;
@@ -242,6 +258,36 @@ mod tests {
         let m = d.update(&Command { emergency: true, speed: 0.5, ..cmd(1.0) });
         assert_eq!(m, Mode::Braking);
         assert_eq!(d.brake(), Brake::Set);
+        assert_eq!(d.v_ref(), 0.0);
+    }
+
+    #[test]
+    fn an_assist_acceleration_is_followed_within_the_ramp_and_keeps_the_brake_open() {
+        let (mut d, l) = drive();
+        // Not while the brake is set: an assist never releases it.
+        d.update_with(&cmd(0.0), 0.3);
+        assert_eq!(d.brake(), Brake::Set);
+        open(&mut d, &l);
+        let v0 = d.v_ref();
+        for _ in 0..100 {
+            d.update_with(&cmd(0.0), 0.2);
+        }
+        assert!((d.v_ref() - v0 - 0.02).abs() < 1e-5, "{}", d.v_ref());
+        let v1 = d.v_ref();
+        for _ in 0..100 {
+            d.update_with(&cmd(0.0), -50.0);
+        }
+        assert!((v1 - d.v_ref() - 100.0 * l.trolley.ramp * TICK_S).abs() < 1e-5, "limited to the ramp");
+        for _ in 0..l.brake_set_ticks + 10 {
+            d.update_with(&cmd(0.0), 0.0);
+        }
+        assert_eq!(d.brake(), Brake::Open, "the assist's demand keeps the brake open");
+        for _ in 0..20_000 {
+            d.update_with(&cmd(0.0), 1.0);
+        }
+        assert_eq!(d.v_ref(), l.trolley.v_max, "clamped to v_max");
+        let m = d.update_with(&Command { emergency: true, ..cmd(0.0) }, 1.0);
+        assert_eq!(m, Mode::Braking, "the emergency overrides the assist");
         assert_eq!(d.v_ref(), 0.0);
     }
 

@@ -13,6 +13,7 @@
 //! | [`limits`] | the one table of ratings and limits, derived from model-core's parameters |
 //! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
 //! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
+//! | [`assists`] | sway control, target positioning and soft landing, as the instructor switches them |
 //! | [`zero_interlock`] | per axis: after an automatic stop, motion only from the lever back at zero |
 //! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
 //! | [`interlocks`] | overload and wind supervision |
@@ -34,6 +35,7 @@
 )]
 #![warn(missing_docs)]
 
+pub mod assists;
 pub mod board_adapters;
 pub mod config;
 pub mod controller;

@@ -6,8 +6,11 @@
 //! |---|---|
 //! | 0 | latch the state cycle; gust update ([`WIND_DIVIDER`]) |
 //! | 1 ..= [`CYCLE_SPREAD_TICKS`] | encode [`FRAMES_PER_TICK`] latched frames |
+//! | [`GANTRY_ASSIST_PHASE`] | (the last encoding tick, two short frames) the gantry's assists and soft landing |
+//! | [`ASSIST_PHASE`] | no frame: the trolley's assists |
 //! | [`QUIET_PHASE`] | no frame: the cab vibration model's coefficient update (every [`VIBRATION_EVERY`]) |
 //! | [`SCORE_PHASE`] | twistlocks and the move score ([`SCORE_DIVIDER`]) |
+//! | [`GUST_DRAW_PHASE`] | the next gust update's random numbers (slot 0 only filters them) |
 //!
 //! Spreading the periodic work over the period bounds the worst tick's time.
 
@@ -24,12 +27,21 @@ pub const FRAMES_PER_TICK: u8 = 2;
 /// Ticks from a cycle's latch to its last frame queued (encoding starts the tick after the
 /// latch), the timing and spreader frames included.
 pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 2).div_ceil(FRAMES_PER_TICK as u32);
+/// The tick of each period that updates the trolley's assists: the first after the encoding
+/// ticks.
+pub const ASSIST_PHASE: u32 = CYCLE_SPREAD_TICKS + 1;
+/// The tick that updates the gantry's assists and soft landing: the last encoding tick,
+/// whose frames (timing, spreader) are the cheapest.
+pub const GANTRY_ASSIST_PHASE: u32 = CYCLE_SPREAD_TICKS;
 /// A tick of each broadcast period that neither latches nor encodes a frame.
 pub const QUIET_PHASE: u32 = CYCLE_SPREAD_TICKS + 2;
 /// Ticks between move-score samples (100 Hz).
 pub const SCORE_DIVIDER: u32 = 10;
 /// The tick of each score period: one after the quiet tick, which encodes no frame either.
 pub const SCORE_PHASE: u32 = QUIET_PHASE + 1;
+/// The last tick of each period: draws the random numbers of the next period's gust update,
+/// which would otherwise cost slot 0 (the latch) about 350 instructions.
+pub const GUST_DRAW_PHASE: u32 = PERIOD - 1;
 /// Ticks between the cab vibration model's coefficient updates (an exp and a sin/cos; the
 /// trolley moves ≤ 28 mm in between), at [`QUIET_PHASE`].
 pub const VIBRATION_EVERY: u32 = 2 * PERIOD;
@@ -37,7 +49,9 @@ pub const VIBRATION_EVERY: u32 = 2 * PERIOD;
 pub const TICK_TIME_WINDOW: u64 = 100;
 
 const _: () = assert!(
-    QUIET_PHASE < PERIOD
+    ASSIST_PHASE < QUIET_PHASE
+        && QUIET_PHASE < PERIOD
+        && SCORE_PHASE < GUST_DRAW_PHASE
         && SCORE_PHASE < SCORE_DIVIDER
         && SCORE_DIVIDER == PERIOD
         && FRAMES_PER_TICK > 0

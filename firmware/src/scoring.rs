@@ -24,7 +24,8 @@
 //! | residual swing | \|`swing`\| on the sample of the move's last touchdown (0 without a touchdown) |
 //! | alignment error | Euclidean norm of `align_err` on the end sample (the lock/unlock tick); `None` if there is no target then |
 //! | attempts | touchdowns in the move (1 = a clean landing, 0 = none seen) |
-//! | collisions | rising edges of `collision` in the move |
+//! | collisions | rising edges of `collision` in the move (the frame saturates at 7) |
+//! | assists | each assist on at some sample of the move |
 //!
 //! Within one sample the order is: airborne metrics, touchdown, collision, end of move; so a
 //! touchdown or a collision on the lock tick belongs to the move that ends there.
@@ -40,6 +41,7 @@
 //! sample gives `align_error: None`. No metric can become NaN or infinite.
 //! All counters saturate; nothing panics.
 
+use crate::assists::AssistSet;
 use crate::Limit;
 use protocol::{CanMessage, Frame, MoveKind};
 
@@ -63,6 +65,8 @@ pub struct ScoreSample {
     pub align_err: Option<[f32; 2]>,
     /// Side collision with a stack or obstacle present this tick.
     pub collision: bool,
+    /// The assists switched on.
+    pub assists: AssistSet,
 }
 
 /// Scoring parameters.
@@ -103,6 +107,8 @@ pub struct MoveScore {
     pub attempts: u32,
     /// Collisions (rising edges) in the move.
     pub collisions: u32,
+    /// The assists that were on at any sample of the move.
+    pub assists: AssistSet,
 }
 
 impl MoveScore {
@@ -135,6 +141,9 @@ impl MoveScore {
             collisions: count("collisions", self.collisions),
             kind: self.kind,
             hard_landing: self.hard_landing,
+            sway: self.assists.sway,
+            positioning: self.assists.positioning,
+            soft_landing: self.assists.soft_landing,
         }
     }
 
@@ -162,6 +171,7 @@ struct Acc {
     hard_landing: bool,
     attempts: u32,
     collisions: u32,
+    assists: AssistSet,
 }
 
 /// Levels of the previous sample and the values carried between samples.
@@ -260,7 +270,7 @@ impl Scorer {
     /// The first sample: levels only, the first move starts here.
     fn start(&mut self, s: &ScoreSample, v: &Valid, swing: f32) {
         let t = if v.t { s.t } else { 0.0 };
-        self.acc = Acc { t_start: t, ..Acc::default() };
+        self.acc = Acc { t_start: t, assists: s.assists, ..Acc::default() };
         if !s.landed && v.swing {
             self.acc.max_swing = swing;
         }
@@ -277,6 +287,7 @@ impl Scorer {
     /// Airborne metrics, touchdowns and collisions of the move in progress.
     fn accumulate(&mut self, p: &mut Prev, s: &ScoreSample, v: &Valid, swing: f32) {
         let a = &mut self.acc;
+        a.assists = a.assists.union(s.assists);
         if !s.landed {
             if v.swing && swing > a.max_swing {
                 a.max_swing = swing;
@@ -319,6 +330,7 @@ impl Scorer {
             align_error,
             attempts: a.attempts,
             collisions: a.collisions,
+            assists: a.assists,
         };
         *a = Acc { t_start: p.t, ..Acc::default() };
         score
@@ -386,6 +398,7 @@ mod tests {
                     payload_vz: vz(i),
                     align_err: self.align,
                     collision: false,
+                    assists: AssistSet::NONE,
                 });
                 self.k += 1;
             }
@@ -596,6 +609,19 @@ mod tests {
     }
 
     #[test]
+    fn a_move_reports_every_assist_that_was_on_during_it() {
+        let mut sc = Scorer::default();
+        let sway = AssistSet { sway: true, ..AssistSet::NONE };
+        sc.update(&ScoreSample { t: 1.0, ..Default::default() });
+        sc.update(&ScoreSample { t: 1.1, assists: sway, ..Default::default() });
+        sc.update(&ScoreSample { t: 1.2, ..Default::default() });
+        let m = sc.update(&ScoreSample { t: 1.3, locked: true, landed: true, ..Default::default() });
+        assert_eq!(m.map(|m| m.assists), Some(sway), "on for one sample of the move");
+        let m = sc.update(&ScoreSample { t: 1.4, locked: false, landed: true, ..Default::default() });
+        assert_eq!(m.map(|m| m.assists), Some(AssistSet::NONE), "the next move starts without");
+    }
+
+    #[test]
     fn reset_starts_a_new_move() {
         let mut sc = Scorer::default();
         sc.update(&ScoreSample { t: 1.0, ..Default::default() });
@@ -621,6 +647,7 @@ mod tests {
             align_error: None,
             attempts: 20, // 20 = 0b10100: wrapping to 4 bits would give 4
             collisions: 300,
+            assists: AssistSet { sway: true, positioning: false, soft_landing: true },
         };
         let msg = m.to_msg();
         assert!(!msg.encode_checked().1.any(), "to_msg already in range");
@@ -630,8 +657,9 @@ mod tests {
         assert!(close(d.residual_swing, 0.2046));
         assert!(close(d.landing_speed, 2.55));
         assert!(close(d.align_error, 0.255), "None is sent as the maximum");
-        assert_eq!((d.attempts, d.collisions), (15, 15));
+        assert_eq!((d.attempts, d.collisions), (15, 7));
         assert_eq!((d.kind, d.hard_landing), (MoveKind::Place, true));
+        assert_eq!((d.sway, d.positioning, d.soft_landing), (true, false, true));
 
         // In range: round trip within half a resolution step.
         let m = MoveScore {

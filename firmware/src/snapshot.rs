@@ -1,6 +1,7 @@
 //! The [`Snapshot`]: everything a test, the SITL CSV or the broadcast wants to see of one
 //! tick, by value; and the broadcast's frames made from it.
 
+use crate::assists::AssistSet;
 use crate::cylinder::CylMode;
 use crate::drives::Brake;
 use crate::link::{Broadcast, LinkCounters, StateCycle, NO_TARGET};
@@ -141,6 +142,8 @@ pub struct Snapshot {
     pub frozen: bool,
     /// Fault-injection bits in force.
     pub inject: u16,
+    /// The assists the instructor has switched on.
+    pub assists: AssistSet,
     /// Cylinder.
     pub cylinder: CylinderSnapshot,
     /// Counters.
@@ -167,6 +170,9 @@ impl Broadcast for Snapshot {
                 frozen: s.frozen,
                 host_ok: s.host_ok,
                 state_seq: seq,
+                sway: s.assists.sway,
+                positioning: s.assists.positioning,
+                soft_landing: s.assists.soft_landing,
             },
             trolley: TrolleyState {
                 x: st.x(),

@@ -159,7 +159,8 @@ impl Spreader {
         &self.status
     }
 
-    fn active(&self) -> Option<[f32; 2]> {
+    /// The active target's centre (x, y) [m], `None` when all are done.
+    pub fn active_target(&self) -> Option<[f32; 2]> {
         if self.next < self.n_targets {
             self.targets.get(self.next).copied()
         } else {
@@ -176,7 +177,7 @@ impl Spreader {
         let unlock_edge = self.unlock.update(unlock_raw) && !unlock_was;
         let contact = *model.contact();
         let p = model.payload_position();
-        let err = self.active().map(|t| [p[0] - t[0], p[1] - t[1]]);
+        let err = self.active_target().map(|t| [p[0] - t[0], p[1] - t[1]]);
         let within = err.is_some_and(|e| e[0].abs() <= self.tolerance && e[1].abs() <= self.tolerance);
         let landed = contact.landed;
         let mut event = None;

@@ -166,6 +166,7 @@ fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
         align_error: Some(0.01),
         attempts: 1,
         collisions: 0,
+        assists: firmware::assists::AssistSet::NONE,
     };
     let mut link = Link::new(100);
     // Three moves 10 ms apart: the first goes at once, the others 1 s after each other.

@@ -1,0 +1,387 @@
+//! The drive assists of a ship-to-shore crane, each switched on by the instructor: sway
+//! control and target positioning on the travel drives, soft landing on the hoist.
+//!
+//! They only shape motion the operator asks for. Sway control and positioning give a
+//! travel drive an acceleration to follow instead of its fixed ramp, and soft landing caps
+//! the lowering speed. Every interlock, zone and the e-stop act as before: an axis that may not follow
+//! its lever, a zone other than free travel, an emergency or a landed spreader hands the
+//! drive back to its ramp (see `Controller::demands`).
+//!
+//! **Sway control** is state feedback on the linearised pendulum `l ψ̈ + g ψ = −ẍ`, with the
+//! rope length and angles the crane's sway sensor gives (here the model's): the speed loop
+//! puts its closed-loop poles at `(s + p)(s² + 2ζω₀s + ω₀²)`, ω₀ = √(g/l), which gives
+//! `ẍ = −p (v − v_lever) + 2ζω₀ l (p ψ + ψ̇)`. Full state feedback, not input shaping: a ZV
+//! shaper needs the lever's history over half a period (5.5 s at a 30 m rope) and only
+//! prevents swing, where the feedback also damps a swing that is already there (a gust, a
+//! plain-lever start) and follows the rope length as it changes. The angle is taken from
+//! the load's steady deflection ψ = φ − φ̄: φ̄ is the low-passed disturbance acceleration
+//! `l φ̈ + 2 l̇ φ̇ + ẍ + g φ` over g (the wind on the load), so a steady wind does not read
+//! as swing and the trolley does not creep.
+//!
+//! **Target positioning** closes a position loop on where the load hangs when still,
+//! `x + l φ̄`, with all four poles at the pendulum's frequency ω₀ (ζ 1 and 0.7):
+//! `ẍ = −(ω₀² e + 3.4 ω₀ v − 2.8 g ψ)`, the error clamped so that the cruise speed is the
+//! lever's. It engages when the lever is pushed towards the active target and keeps the load
+//! over it, gusts or not, for as long as the lever is held; the lever back at zero ends it.
+//! While the spreader stands (landed or slack) an engaged axis holds still: a lever held for
+//! positioning never becomes a plain speed demand under a landed load.
+//!
+//! **Soft landing** caps the lowering speed at `√(v_land² + 2 a (h − 1 m))` at a height h of
+//! the spreader's underside over the support under it, and at `v_land` in the last metre.
+
+use crate::Limit;
+use model_core::Real;
+
+/// Which assists are switched on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AssistSet {
+    /// Sway control on the travel drives.
+    pub sway: bool,
+    /// Target positioning on the travel drives.
+    pub positioning: bool,
+    /// Soft landing on the hoist.
+    pub soft_landing: bool,
+}
+
+impl AssistSet {
+    /// Every assist on.
+    pub const ALL: AssistSet = AssistSet { sway: true, positioning: true, soft_landing: true };
+    /// Every assist off.
+    pub const NONE: AssistSet = AssistSet { sway: false, positioning: false, soft_landing: false };
+
+    /// The assists on in either set.
+    pub fn union(self, o: AssistSet) -> AssistSet {
+        AssistSet {
+            sway: self.sway || o.sway,
+            positioning: self.positioning || o.positioning,
+            soft_landing: self.soft_landing || o.soft_landing,
+        }
+    }
+}
+
+/// Touchdown speed soft landing aims for [m/s] (0.15 is the goal; the drive lags its cap).
+pub const LANDING_SPEED: f32 = 0.12;
+/// Height over the support from which soft landing holds [`LANDING_SPEED`] [m].
+pub const LANDING_HEIGHT: f32 = 1.0;
+/// Deceleration soft landing plans with above that [m/s²]: half the hoist's ramp, so the
+/// ramp follows the cap.
+pub const LANDING_DECEL: f32 = 0.3;
+/// Pole of the speed loop [1/s]: the load reaches the lever's speed in about 3/p.
+pub const SWAY_POLE: f32 = 0.5;
+/// Damping ratio sway control gives the pendulum.
+pub const SWAY_DAMPING: f32 = 0.7;
+/// Time constant of the low-pass that finds the load's steady deflection [s].
+pub const DEFLECTION_TAU: f32 = 2.0;
+/// The load is still: its swing about the steady deflection, at the load, is within this
+/// [m], and its swing speed within this [m/s].
+pub const STILL: f32 = 0.02;
+/// Lever deflection that engages positioning (and below which it disengages).
+pub const ENGAGE: f32 = 0.05;
+/// Update period of the assists [s] (they run in one slot of each 10 ms period).
+pub const PERIOD_S: f32 = 0.01;
+
+/// One travel axis as the sway sensor and the drive see it, at an assist update.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TravelInputs {
+    /// Rope length [m].
+    pub l: f32,
+    /// Rope length rate [m/s].
+    pub ld: f32,
+    /// Lever demand −1…1, 0 while the axis may not follow its lever.
+    pub lever: f32,
+    /// The axis's speed limit [m/s].
+    pub v_lim: f32,
+    /// Trolley (or gantry) position [m].
+    pub pos: f32,
+    /// Its speed [m/s].
+    pub speed: f32,
+    /// Rope angle in this axis's direction [rad].
+    pub angle: f32,
+    /// Its rate [rad/s].
+    pub rate: f32,
+    /// Its acceleration [rad/s²], the last model step's.
+    pub angle_acc: f32,
+    /// The drive's acceleration [m/s²], the last model step's.
+    pub drive_acc: f32,
+    /// The active target's centre on this axis [m].
+    pub target: Option<f32>,
+    /// The load hangs on the rope (not landed, not slack).
+    pub hanging: bool,
+}
+
+/// The assists of one travel axis.
+#[derive(Clone, Copy, Debug)]
+pub struct Travel {
+    /// The load's steady deflection [rad].
+    deflection: f32,
+    engaged: bool,
+    /// Where the load hangs when still, minus the target [m] (NaN: no target).
+    error: f32,
+    /// The acceleration the drive follows until the next update [m/s²]; `None`: its ramp
+    /// to the lever's speed.
+    accel: Option<f32>,
+}
+
+impl Default for Travel {
+    fn default() -> Self {
+        Travel { deflection: 0.0, engaged: false, error: f32::NAN, accel: None }
+    }
+}
+
+impl Travel {
+    /// One update: the deflection estimate always, and the drive's acceleration for `set`.
+    pub fn update(&mut self, set: AssistSet, i: &TravelInputs, g: f32) -> Option<f32> {
+        let finite = [i.l, i.ld, i.lever, i.pos, i.speed, i.angle, i.rate, i.angle_acc, i.drive_acc]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite || i.l <= 0.0 || i.v_lim <= 0.0 {
+            // A sensor that cannot be trusted: no assist, the plain drive.
+            *self = Travel::default();
+            return None;
+        }
+        let d = i.l * i.angle_acc + 2.0 * i.ld * i.rate + i.drive_acc + g * i.angle;
+        self.deflection += (d / g - self.deflection) * (PERIOD_S / DEFLECTION_TAU);
+        let lever_zero = i.lever.abs() < ENGAGE;
+        self.error = i.target.map_or(f32::NAN, |t| i.pos + i.l * self.deflection - t);
+        if lever_zero || !set.positioning || i.target.is_none() {
+            self.engaged = false;
+        }
+        self.accel = None;
+        if !i.hanging {
+            return None;
+        }
+        let w2 = g / i.l;
+        let w0 = Real::sqrt(w2);
+        let psi = i.angle - self.deflection;
+        let still = (i.l * psi).abs() < STILL && (i.l * i.rate).abs() < STILL;
+        if set.positioning && i.target.is_some() {
+            let e = self.error;
+            if !self.engaged && !lever_zero && i.lever * e <= 0.0 {
+                self.engaged = true;
+            }
+            if self.engaged {
+                let k1 = 3.4 * w0;
+                let e_max = i.lever.abs() * i.v_lim * k1 / w2;
+                let e = e.limit(-e_max, e_max);
+                self.accel = Some(-(w2 * e + k1 * i.speed - 2.8 * g * psi));
+                return self.accel;
+            }
+        }
+        if set.sway {
+            let v_t = i.lever * i.v_lim;
+            if !(v_t == 0.0 && still && i.speed.abs() < STILL) {
+                let c = 2.0 * SWAY_DAMPING * w0 * i.l;
+                self.accel = Some(-SWAY_POLE * (i.speed - v_t) + c * (SWAY_POLE * psi + i.rate));
+            }
+        }
+        self.accel
+    }
+
+    /// The acceleration of the last update.
+    pub fn accel(&self) -> Option<f32> {
+        self.accel
+    }
+    /// The load's steady deflection [rad].
+    pub fn deflection(&self) -> f32 {
+        self.deflection
+    }
+    /// Positioning is driving the axis to the target (or holding it while the load stands).
+    pub fn engaged(&self) -> bool {
+        self.engaged
+    }
+    /// Positioning holds the axis still: engaged under a standing load.
+    pub fn holds(&self) -> bool {
+        self.engaged && self.accel.is_none()
+    }
+    /// Where the load hangs when still, minus the active target [m]; NaN without one.
+    pub fn error(&self) -> f32 {
+        self.error
+    }
+}
+
+/// Soft landing's cap on the lowering speed [m/s] at a height `h` of the spreader's
+/// underside over the support under it [m] (`None`: nothing under it).
+pub fn landing_cap(h: Option<f32>) -> f32 {
+    match h {
+        Some(h) if h.is_finite() => {
+            let above = (h - LANDING_HEIGHT).max(0.0);
+            Real::sqrt(LANDING_SPEED * LANDING_SPEED + 2.0 * LANDING_DECEL * above)
+        }
+        // Nothing known under the spreader, or a height that cannot be trusted: land slowly.
+        Some(_) => LANDING_SPEED,
+        None => f32::INFINITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::vec::Vec;
+
+    const G: f32 = 9.81;
+
+    /// The linearised pendulum under a drive that follows the assist's acceleration within
+    /// `ramp` (or ramps at `ramp` to the lever's speed without it), at 1 kHz with the
+    /// assists updated every 10 ms. Returns the time series (t, x, v, φ).
+    fn fly(
+        set: AssistSet,
+        l: f32,
+        lever: impl Fn(f32) -> f32,
+        target: Option<f32>,
+        t_end: f32,
+    ) -> Vec<[f32; 4]> {
+        let (ramp, v_lim) = (0.5, 1.35);
+        let mut a = Travel::default();
+        let (mut x, mut v, mut phi, mut om, mut acc, mut alpha) =
+            (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        let mut out = None;
+        let mut hist = Vec::new();
+        let dt = 0.001;
+        for k in 0..(t_end / dt) as u32 {
+            let t = k as f32 * dt;
+            let lv = lever(t);
+            if k % 10 == 0 {
+                let i = TravelInputs {
+                    l,
+                    ld: 0.0,
+                    lever: lv,
+                    v_lim,
+                    pos: x,
+                    speed: v,
+                    angle: phi,
+                    rate: om,
+                    angle_acc: alpha,
+                    drive_acc: acc,
+                    target,
+                    hanging: true,
+                };
+                out = a.update(set, &i, G);
+            }
+            let step = ramp * dt;
+            let dv = match out {
+                Some(ac) => (ac * dt).limit(-step, step),
+                None => (lv * v_lim - v).limit(-step, step),
+            };
+            let vn = (v + dv).limit(-v_lim, v_lim);
+            acc = (vn - v) / dt;
+            v = vn;
+            alpha = -(G * phi.sin() + acc * phi.cos()) / l;
+            om += alpha * dt;
+            phi += om * dt;
+            x += v * dt;
+            hist.push([t, x, v, phi]);
+        }
+        hist
+    }
+
+    /// Largest |φ| once the trolley has stopped (|v| < 5 mm/s from then on) after `after`.
+    fn residual(h: &[[f32; 4]], after: f32) -> f32 {
+        let last_moving = h.iter().rposition(|s| s[2].abs() >= 0.005).unwrap_or(0);
+        assert!(h[last_moving][0] > after, "the trolley moved after the lever came back");
+        assert!(last_moving + 1 < h.len(), "the trolley never stopped");
+        h[last_moving + 1..].iter().map(|s| s[3].abs()).fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn sway_control_stops_a_full_speed_run_without_residual_swing() {
+        let lever = |t: f32| if t < 20.0 { 1.0 } else { 0.0 };
+        let plain = residual(&fly(AssistSet::NONE, 30.0, lever, None, 80.0), 20.0);
+        let sway = residual(&fly(AssistSet { sway: true, ..AssistSet::NONE }, 30.0, lever, None, 80.0), 20.0);
+        // Without it a 0.5 m/s² ramp leaves several hundredths of a radian.
+        assert!(plain > 0.03, "plain {plain}");
+        assert!(sway < 0.002, "sway control {sway}");
+    }
+
+    #[test]
+    fn sway_control_damps_a_swing_it_did_not_cause() {
+        let mut a = Travel::default();
+        let set = AssistSet { sway: true, ..AssistSet::NONE };
+        let i = TravelInputs { l: 30.0, v_lim: 1.35, angle: 0.05, hanging: true, ..TravelInputs::default() };
+        let acc = a.update(set, &i, G).expect("a swing at standstill engages the damping");
+        // The trolley moves under the load: towards +x for a load out at +x.
+        assert!(acc > 0.0, "{acc}");
+        // Without the assist the drive keeps its ramp.
+        let mut b = Travel::default();
+        assert_eq!(b.update(AssistSet::NONE, &i, G), None);
+    }
+
+    #[test]
+    fn a_settled_load_at_standstill_hands_the_drive_back_to_its_ramp() {
+        let mut a = Travel::default();
+        let set = AssistSet { sway: true, ..AssistSet::NONE };
+        let i = TravelInputs { l: 30.0, v_lim: 1.35, hanging: true, ..TravelInputs::default() };
+        assert_eq!(a.update(set, &i, G), None);
+        // A landed load is not swung about.
+        let swinging = TravelInputs { angle: 0.05, hanging: false, ..i };
+        assert_eq!(a.update(set, &swinging, G), None);
+    }
+
+    #[test]
+    fn a_steady_wind_does_not_read_as_swing() {
+        // The load hangs 0.01 rad out in a steady wind: l φ̈ = 0, g φ = F/m.
+        let mut a = Travel::default();
+        let set = AssistSet { sway: true, ..AssistSet::NONE };
+        let i = TravelInputs { l: 30.0, v_lim: 1.35, angle: 0.01, hanging: true, ..TravelInputs::default() };
+        for _ in 0..3000 {
+            a.update(set, &i, G);
+        }
+        assert!((a.deflection() - 0.01).abs() < 1e-4, "{}", a.deflection());
+        assert_eq!(a.update(set, &i, G), None, "no creep in a steady wind");
+    }
+
+    #[test]
+    fn positioning_puts_the_load_over_the_target_and_keeps_it_there_while_the_lever_is_held() {
+        let set = AssistSet { positioning: true, sway: true, ..AssistSet::NONE };
+        for (l, target) in [(30.0, 30.0), (16.0, 8.0), (40.0, -3.0)] {
+            let sign = if target > 0.0 { 1.0 } else { -1.0 };
+            let h = fly(set, l, |_| sign, Some(target), 90.0);
+            let end = h.last().unwrap();
+            let load = end[1] + l * end[3].sin();
+            assert!((load - target).abs() < 0.015, "l {l}: load at {load}, target {target}");
+            assert!(end[2].abs() < 1e-3, "l {l}: stopped with the lever held, v {}", end[2]);
+            let over = h.iter().map(|s| (s[1] + l * s[3].sin() - target) * sign).fold(f32::MIN, f32::max);
+            assert!(over < 0.05, "l {l}: overshoot {over}");
+        }
+    }
+
+    #[test]
+    fn positioning_engages_only_with_the_lever_towards_the_target() {
+        let set = AssistSet { positioning: true, ..AssistSet::NONE };
+        let mut a = Travel::default();
+        let away = TravelInputs {
+            l: 20.0,
+            v_lim: 1.35,
+            lever: -1.0,
+            target: Some(10.0),
+            hanging: true,
+            ..TravelInputs::default()
+        };
+        assert_eq!(a.update(set, &away, G), None, "lever away from the target: plain drive");
+        assert!(!a.engaged());
+        let towards = TravelInputs { lever: 1.0, ..away };
+        assert!(a.update(set, &towards, G).is_some_and(|acc| acc > 0.0));
+        assert!(a.engaged());
+    }
+
+    #[test]
+    fn soft_landing_cap_is_the_landing_speed_in_the_last_metre() {
+        assert_eq!(landing_cap(Some(0.5)), LANDING_SPEED);
+        assert_eq!(landing_cap(Some(LANDING_HEIGHT)), LANDING_SPEED);
+        let at_9 = landing_cap(Some(9.0));
+        assert!((at_9 - (LANDING_SPEED * LANDING_SPEED + 2.0 * LANDING_DECEL * 8.0).sqrt()).abs() < 1e-6);
+        assert_eq!(landing_cap(None), f32::INFINITY);
+        assert_eq!(landing_cap(Some(f32::NAN)), LANDING_SPEED);
+    }
+
+    #[test]
+    fn bad_sensor_values_give_the_plain_drive() {
+        let mut a = Travel::default();
+        let set = AssistSet::ALL;
+        let i =
+            TravelInputs { l: 30.0, v_lim: 1.35, angle: f32::NAN, hanging: true, ..TravelInputs::default() };
+        assert_eq!(a.update(set, &i, G), None);
+        let zero_rope = TravelInputs { l: 0.0, angle: 0.01, ..i };
+        assert_eq!(a.update(set, &zero_rope, G), None);
+    }
+}
