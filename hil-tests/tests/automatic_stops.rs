@@ -1,8 +1,10 @@
 //! Every automatic stop as a scenario file a user can run (`hil-tests/scenarios/stops/`),
 //! the levers held through it: the stopped axes come to rest, stay at rest after the cause
 //! has cleared, and move again only after their lever has been back at zero. Axes the cause
-//! does not stop keep going.
+//! does not stop keep going. Each case runs twice: as the file is, and with every crane
+//! assist switched on from the start (the interlocks override every assist).
 
+use firmware::assists::AssistSet;
 use hil_tests::sitl::{cycle, scenario};
 use protocol::CtrlMode;
 use std::path::Path;
@@ -41,10 +43,13 @@ struct Sample {
     seat_enabled: bool,
 }
 
-fn run(case: &Case) -> Vec<Sample> {
+fn run(case: &Case, assists: bool) -> Vec<Sample> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/stops").join(case.file);
     let text = std::fs::read_to_string(&path).unwrap();
-    let setup = scenario::parse(&path, &text).unwrap();
+    let mut setup = scenario::parse(&path, &text).unwrap();
+    if assists {
+        setup.events.push(cycle::Event { t: 0.0, action: cycle::Action::Assists(AssistSet::ALL) });
+    }
     let mut out = Vec::new();
     cycle::run(&setup, |r| {
         let s = r.snap();
@@ -60,11 +65,16 @@ fn run(case: &Case) -> Vec<Sample> {
 }
 
 fn check(case: &Case) {
-    let trace = run(case);
+    check_run(case, false);
+    check_run(case, true);
+}
+
+fn check_run(case: &Case, assists: bool) {
+    let trace = run(case, assists);
     let at =
         |t: f64| trace.iter().find(|s| s.t >= t).unwrap_or_else(|| panic!("{}: no sample at {t}", case.file));
     let span = |a: f64, b: f64| trace.iter().filter(move |s| s.t >= a && s.t < b);
-    let f = case.file;
+    let f = &format!("{}{}", case.file, if assists { " (assists on)" } else { "" });
     for (i, name) in NAMES.iter().enumerate() {
         let before = at(case.cause - 0.05).v[i].abs();
         assert!(before > MOVING, "{f}: {name} not moving before the cause ({before} m/s)");

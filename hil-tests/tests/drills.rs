@@ -1,7 +1,8 @@
 //! Every alignment drill in hil-tests/drills, flown by the scripted expert through the whole
 //! Controller: it must finish aligned (within the ±30 mm lock tolerance), soft-landed (no hard
 //! landing), without a collision or a fault, and with the 1 ms seat command within ±50 mm,
-//! 0.3 m/s and 5 m/s². The score tables are printed (the baseline).
+//! 0.3 m/s and 5 m/s². With every assist on it must also need at most 3 touch-downs per
+//! move. The score tables, both ways, are printed (the baseline).
 
 use hil_tests::seat::Envelope;
 use hil_tests::sitl::drill;
@@ -18,11 +19,11 @@ fn drills() -> Vec<PathBuf> {
     v
 }
 
-fn fly(path: &Path) -> drill::DrillResult {
+fn fly(path: &Path, assists: bool) -> drill::DrillResult {
     let d = drill::load(path).unwrap();
     let mut seat = Envelope::default();
     let mut lim = None;
-    let r = drill::run(&d, |rig| {
+    let r = drill::run(&d, assists, |rig| {
         seat.push(rig.snap());
         lim.get_or_insert(rig.c.limits().cylinder);
     })
@@ -40,6 +41,13 @@ fn fly(path: &Path) -> drill::DrillResult {
         assert!(m.landing_speed > 0.0, "{}: a touch-down was measured", d.name);
         assert_eq!(m.collisions, 0, "{}", d.name);
         assert!(m.attempts >= 1);
+        let all = m.assists.sway && m.assists.positioning && m.assists.soft_landing;
+        let none = !(m.assists.sway || m.assists.positioning || m.assists.soft_landing);
+        assert!(if assists { all } else { none }, "{}: the score's assists {:?}", d.name, m.assists);
+        if assists {
+            assert!(m.attempts <= 3, "{}: {} touch-downs with the assists", d.name, m.attempts);
+            assert!(e <= tol, "{}: alignment {e} m with the assists", d.name);
+        }
     }
     assert!(r.max_penetration < 0.005, "{}: penetration {}", d.name, r.max_penetration);
     assert_eq!(r.faults, 0, "{}", d.name);
@@ -51,7 +59,14 @@ fn the_expert_flies_every_drill_aligned_and_soft() {
     let files = drills();
     assert!(files.len() >= 5, "{files:?}");
     for f in &files {
-        fly(f);
+        fly(f, false);
+    }
+}
+
+#[test]
+fn with_the_assists_every_drill_takes_at_most_three_landings_per_move() {
+    for f in &drills() {
+        fly(f, true);
     }
 }
 

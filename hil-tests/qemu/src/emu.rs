@@ -153,10 +153,12 @@ impl CylinderFeedback for Feedback {
 /// The last cylinder command, as bits (single-threaded use only).
 static mut CYL_CMD: u32 = 0;
 
-/// A bus with nobody else on it: nothing received, every frame sent.
+/// A bus with nobody else on it but, at most, one instructor command: every frame sent.
 #[derive(Default)]
 pub struct Bus {
     pub sent: u32,
+    /// A frame the cab receives on its first read.
+    pub rx: Option<protocol::Frame>,
 }
 /// The bus never fails.
 #[derive(Debug)]
@@ -174,7 +176,7 @@ impl embedded_can::nb::Can for Bus {
         Ok(None)
     }
     fn receive(&mut self) -> nb::Result<Self::Frame, BusError> {
-        Err(nb::Error::WouldBlock)
+        self.rx.take().ok_or(nb::Error::WouldBlock)
     }
 }
 
@@ -225,11 +227,34 @@ impl Board for Emu {
 
 /// The scripted controller: the default crane, no host needed.
 pub fn scripted_controller() -> Controller<Emu> {
+    scripted_controller_with(false)
+}
+
+/// Target of the run with the assists [m]: ahead of the trolley's travel, so positioning
+/// stops it there.
+pub const SCRIPT_TARGET: [f32; 2] = [3.0, 50.0];
+
+/// The scripted controller; with `assists`, an instructor command switches every assist on at
+/// the first tick and the bay has a target ([`SCRIPT_TARGET`]).
+pub fn scripted_controller_with(assists: bool) -> Controller<Emu> {
     let mut cfg = Config { require_host: false, ..Config::default_crane() };
     let stack =
         model_core::Support { x: [-1.3, 1.3], y: [43.0, 57.0], top: SCRIPT_STACK_TOP, container: false };
     if cfg.bay.push_support(stack).is_err() {
         panic!("stack support rejected");
+    }
+    let mut can = Bus::default();
+    if assists {
+        if cfg.bay.push_target(SCRIPT_TARGET).is_err() {
+            panic!("target rejected");
+        }
+        let cmd = protocol::InstructorCmd {
+            sway: true,
+            positioning: true,
+            soft_landing: true,
+            ..Default::default()
+        };
+        can.rx = Some(protocol::TxCounter::new().encode(&cmd));
     }
     let io = Io::<Emu> {
         adc: Adc(cfg.levers),
@@ -244,7 +269,7 @@ pub fn scripted_controller() -> Controller<Emu> {
         lamp: Out::default(),
         pwm: Pwm::default(),
         feedback: Feedback,
-        can: Bus::default(),
+        can,
         watchdog: Dog::default(),
         clock: TickClock,
     };

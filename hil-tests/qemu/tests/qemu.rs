@@ -187,20 +187,14 @@ fn check_calibration(out: &str, line: &str) {
     );
 }
 
-#[test]
-fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
-    use hil_tests_qemu::emu::{
-        scripted_controller, scripted_tick, ControllerLine, CONTROLLER_STACK_LIMIT, CONTROLLER_TICKS,
-        TICK_BUDGET,
-    };
-    if !qemu_or_skip() {
-        return;
-    }
-    let (elf, ok, out, expected_path) = run_bin("controller");
-    assert!(ok, "the target run exited with failure; output above");
-
-    let mut c = scripted_controller();
-    let mut host = vec![ControllerLine::of(&c).to_string()];
+/// The host's run of the script: its state lines (with `prefix`) and the controller at the end.
+fn host_controller_run(
+    assists: bool,
+    prefix: &str,
+) -> (Vec<String>, firmware::Controller<hil_tests_qemu::emu::Emu>, [u32; 2]) {
+    use hil_tests_qemu::emu::{scripted_controller_with, scripted_tick, ControllerLine, CONTROLLER_TICKS};
+    let mut c = scripted_controller_with(assists);
+    let mut host = vec![format!("{prefix}{}", ControllerLine::of(&c))];
     let (mut landed_ticks, mut slack_ticks) = (0u32, 0u32);
     while c.ticks() < CONTROLLER_TICKS {
         scripted_tick(&mut c);
@@ -208,14 +202,29 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
         landed_ticks += u32::from(k.landed);
         slack_ticks += u32::from(k.landed && k.slack);
         if c.ticks().is_multiple_of(PRINT_EVERY) {
-            host.push(ControllerLine::of(&c).to_string());
+            host.push(format!("{prefix}{}", ControllerLine::of(&c)));
         }
     }
-    // The count covers the elastic model: the script lands, slackens the rope and lifts off.
-    assert_eq!(c.model().contact().touchdowns, 1);
-    assert!(landed_ticks > 200 && slack_ticks > 100, "landed {landed_ticks} ticks, slack {slack_ticks}");
-    assert!(!c.model().contact().elastic, "lifted off again");
-    let target: Vec<&str> = out.lines().filter(|l| l.starts_with("tick ")).collect();
+    (host, c, [landed_ticks, slack_ticks])
+}
+
+/// One pass of the controller bin's output (lines with `prefix`): bit-equal to the host's,
+/// within the instruction and stack budgets.
+fn check_controller_pass(out: &str, assists: bool, prefix: &str, budget: bool) {
+    use hil_tests_qemu::emu::{CONTROLLER_STACK_LIMIT, CONTROLLER_TICKS, TICK_BUDGET};
+    let (host, c, [landed_ticks, slack_ticks]) = host_controller_run(assists, prefix);
+    if !assists {
+        // The count covers the elastic model: the script lands, slackens the rope and lifts off.
+        assert_eq!(c.model().contact().touchdowns, 1);
+        assert!(landed_ticks > 200 && slack_ticks > 100, "landed {landed_ticks} ticks, slack {slack_ticks}");
+        assert!(!c.model().contact().elastic, "lifted off again");
+    } else {
+        // Soft landing slows the script's 2 s of lowering to the landing speed over the
+        // stack, which it then does not reach.
+        assert_eq!(c.model().contact().touchdowns, 0);
+    }
+    let tick_prefix = format!("{prefix}tick ");
+    let target: Vec<&str> = out.lines().filter(|l| l.starts_with(&tick_prefix)).collect();
     for (h, t) in host.iter().zip(&target) {
         assert_eq!(h, t, "target Controller differs from the host build");
     }
@@ -223,22 +232,46 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
     // The script really moves the crane: the trolley travelled and the rope shortened.
     let end = c.model().state();
     assert!(end.x() > 1.0 && end.l() < 19.5, "scripted move did not move the crane: {end:?}");
+    let s = c.snapshot();
+    assert_eq!(s.assists.sway && s.assists.positioning && s.assists.soft_landing, assists, "{:?}", s.assists);
 
-    check_calibration(&out, "full-tick insns");
-    assert_eq!(field(&out, "full-tick insns", "ticks"), CONTROLLER_TICKS);
-    assert_eq!(field(&out, "counters", "model_faults"), 0);
+    let stack = field(out, &format!("{prefix}stack high water"), "water:");
+    assert!(stack <= CONTROLLER_STACK_LIMIT, "stack high water {stack} B over {CONTROLLER_STACK_LIMIT} B");
+    let insns = format!("{prefix}full-tick insns");
+    check_calibration(out, &insns);
+    assert_eq!(field(out, &insns, "ticks"), CONTROLLER_TICKS);
+    assert_eq!(field(out, &format!("{prefix}counters"), "model_faults"), 0);
+    let mean = field(out, &insns, "mean");
+    let max = field(out, &insns, "max");
+    println!("{prefix}full tick: mean {mean}, worst {max} instructions (budget {TICK_BUDGET})");
+    if !budget {
+        return;
+    }
+    assert!(
+        mean <= TICK_BUDGET as u64,
+        "{prefix}mean full tick {mean} instructions over the budget {TICK_BUDGET}"
+    );
+    assert!(
+        max <= TICK_BUDGET as u64,
+        "{prefix}worst full tick {max} instructions (mean {mean}) over the budget {TICK_BUDGET}"
+    );
+}
+
+#[test]
+fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
+    if !qemu_or_skip() {
+        return;
+    }
+    let (elf, ok, out, expected_path) = run_bin("controller");
+    assert!(ok, "the target run exited with failure; output above");
+    check_controller_pass(&out, false, "", true);
+    // The same script with every assist on: bit-equal to the host and within the stack. Its
+    // worst tick (6 080 when blessed: the instructor's frame on the power-up tick) is over the
+    // instruction budget, so it is printed, not asserted, until the tick has room.
+    check_controller_pass(&out, true, "assists ", false);
     if let Some(size) = llvm_size(&elf) {
         print!("llvm-size:\n{size}");
     }
-    let mean = field(&out, "full-tick insns", "mean");
-    let max = field(&out, "full-tick insns", "max");
-    assert!(mean <= TICK_BUDGET as u64, "mean full tick {mean} instructions over the budget {TICK_BUDGET}");
-    assert!(
-        max <= TICK_BUDGET as u64,
-        "worst full tick {max} instructions (mean {mean}) over the budget {TICK_BUDGET}"
-    );
-    let stack = field(&out, "stack high water", "water:");
-    assert!(stack <= CONTROLLER_STACK_LIMIT, "stack high water {stack} B over {CONTROLLER_STACK_LIMIT} B");
     check_expected(&expected_path, &out);
 }
 

@@ -93,6 +93,10 @@ enum Command {
         /// Drill files.
         #[arg(required = true, value_name = "DRILL.toml")]
         files: Vec<PathBuf>,
+        /// Fly with every crane assist on (sway control, target positioning, soft landing),
+        /// switched on by the instructor at the start; without it, none.
+        #[arg(long)]
+        assists: bool,
         #[command(flatten)]
         limit: Limit,
     },
@@ -277,7 +281,7 @@ fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => Failure::Run(e).exit(),
         },
-        Command::Drill { files, limit } => {
+        Command::Drill { files, assists, limit } => {
             use hil_tests::sitl::drill;
             // Every file is checked before the first is flown.
             let mut drills = Vec::new();
@@ -289,7 +293,7 @@ fn main() -> ExitCode {
             }
             let mut ok = true;
             for d in &drills {
-                match drill::run(d, |_| {}) {
+                match drill::run(d, assists, |_| {}) {
                     Ok(r) => {
                         println!("{}", r.table());
                         ok &= r.finished;

@@ -46,6 +46,8 @@ pub enum Action {
     Bus(crate::emu::bus::BusFaults),
     /// Emulated tick execution time [µs] (above 1000 is an overrun).
     TickCost(u32),
+    /// Instructor assists on/off.
+    Assists(firmware::assists::AssistSet),
 }
 
 /// Servo drive and cylinder faults.
@@ -141,6 +143,8 @@ pub struct ExpertPlan {
     pub targets: Vec<DrillTarget>,
     /// Park position (x, y) after the last target.
     pub park: Option<[f32; 2]>,
+    /// Fly with the Controller's assists (switch them on with [`Action::Assists`]).
+    pub assists: bool,
 }
 
 /// Top of the vessel's hatch covers [m].
@@ -195,7 +199,7 @@ impl CycleSetup {
         s.cfg.initial = State::at_rest(VESSEL_X, 50.0, 16.0);
         s.cfg.bay = bay;
         s.cfg.loaded = false;
-        s.expert = Some(ExpertPlan { targets, park: Some([VESSEL_X, 50.0]) });
+        s.expert = Some(ExpertPlan { targets, park: Some([VESSEL_X, 50.0]), assists: false });
         s
     }
 
@@ -463,6 +467,12 @@ fn apply(rig: &mut Rig, a: &Action) {
         Action::Heartbeat(on) => rig.host.heartbeat = *on,
         Action::Bus(f) => rig.hw.bus.set_faults(*f),
         Action::TickCost(us) => rig.hw.clock.set_tick_cost(*us),
+        Action::Assists(a) => {
+            let c = rig.host.instructor();
+            c.sway = a.sway;
+            c.positioning = a.positioning;
+            c.soft_landing = a.soft_landing;
+        }
     }
 }
 
@@ -496,6 +506,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     };
     let mut expert = setup.expert.as_ref().map(|plan| {
         let e = Expert::new(plan.targets.clone(), geo);
+        let e = if plan.assists { e.with_assists() } else { e };
         match plan.park {
             Some(k) => e.with_park(k),
             None => e,
@@ -548,7 +559,8 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
             // The expert and the trainee look and move every 10 ms once the cab is Ready;
             // the expert's buttons are held between looks.
             (None, Some(ex)) if look => {
-                let (d, (lock, unlock)) = ex.decide(s, &lim, 0.01);
+                let display = rig.c.travel_assists().map(|t| t.error());
+                let (d, (lock, unlock)) = ex.decide(s, display, &lim, 0.01);
                 for (i, v) in d.iter().enumerate() {
                     rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
                 }

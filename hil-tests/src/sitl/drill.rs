@@ -26,6 +26,7 @@ use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
 use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
 use super::scenario::{line_col, toml_error, Start};
+use firmware::assists::AssistSet;
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
 use firmware::Config;
@@ -293,14 +294,17 @@ pub struct DrillResult {
     pub time: f64,
     /// Faults latched at the end.
     pub faults: u16,
+    /// Flown with every assist on.
+    pub assists: bool,
 }
 
 impl DrillResult {
     /// The score table.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "drill: {}  ({}, {:.1} s simulated, {} refusals, max penetration {:.2} mm, faults {})\n",
+            "drill: {}{}  ({}, {:.1} s simulated, {} refusals, max penetration {:.2} mm, faults {})\n",
             self.name,
+            if self.assists { ", with assists" } else { "" },
             if self.finished { "finished" } else { "NOT finished" },
             self.time,
             self.refused,
@@ -315,26 +319,30 @@ impl DrillResult {
 }
 
 impl Drill {
-    /// The drill as a SITL run of the expert (wind from the first tick).
-    pub fn setup(&self) -> CycleSetup {
+    /// The drill as a SITL run of the expert (wind from the first tick), with every assist
+    /// on from the first tick or without any.
+    pub fn setup(&self, assists: bool) -> CycleSetup {
         let mut s = CycleSetup::trainee_cycle();
         s.cfg = self.cfg;
         s.seed = self.seed;
         s.targets.clear();
-        s.expert = Some(ExpertPlan { targets: self.targets.clone(), park: None });
+        s.expert = Some(ExpertPlan { targets: self.targets.clone(), park: None, assists });
         s.events = self
             .wind
             .map(|(mean, dir, gust)| Event { t: 0.0, action: CycleAction::Wind { mean, dir, gust } })
             .into_iter()
             .collect();
+        if assists {
+            s.events.push(Event { t: 0.0, action: CycleAction::Assists(AssistSet::ALL) });
+        }
         s.max_time = self.max_time;
         s
     }
 }
 
-/// Flies `drill` with the expert through the SITL runner.
-pub fn run(drill: &Drill, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
-    let (rig, sum) = cycle::run(&drill.setup(), each_tick)?;
+/// Flies `drill` with the expert through the SITL runner, with every assist or none.
+pub fn run(drill: &Drill, assists: bool, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
+    let (rig, sum) = cycle::run(&drill.setup(assists), each_tick)?;
     Ok(DrillResult {
         name: drill.name.clone(),
         finished: sum.completed,
@@ -343,5 +351,6 @@ pub fn run(drill: &Drill, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, St
         max_penetration: sum.max_penetration,
         time: rig.time(),
         faults: sum.final_faults,
+        assists,
     })
 }

@@ -67,6 +67,12 @@ pub struct Expert {
     aligned_ticks: u32,
     refusals_at_press: u32,
     close_s: f32,
+    /// Flies with the Controller's assists: travel levers held towards the target
+    /// (positioning), hoist at full down (soft landing).
+    assists: bool,
+    /// Travel lever directions held while the assists position the load; `None` until
+    /// chosen for the present approach.
+    dir: Option<[f32; 2]>,
 }
 
 /// Alignment the expert aims for before lowering the last metre [m] (the lock tolerance is
@@ -76,6 +82,10 @@ pub const AIM: f32 = 0.012;
 pub const TOUCH_SPEED: f32 = 0.12;
 /// Clearance over the highest support while travelling [m].
 pub const TRAVEL_CLEARANCE: f32 = 2.0;
+/// With the assists: the clearance band [m] in which the expert holds the spreader until it
+/// is over the target (below it, it lands).
+pub const HOVER: f32 = 0.3;
+pub const HOVER_LOW: f32 = 0.1;
 
 impl Expert {
     pub fn new(targets: Vec<DrillTarget>, geo: Geometry) -> Expert {
@@ -92,7 +102,14 @@ impl Expert {
             aligned_ticks: 0,
             refusals_at_press: 0,
             close_s: 0.0,
+            assists: false,
+            dir: None,
         }
+    }
+    /// Fly with the Controller's assists (the instructor must switch them on).
+    pub fn with_assists(mut self) -> Expert {
+        self.assists = true;
+        self
     }
     /// After the last target, return the spreader over `park` (x, y) at travel height.
     pub fn with_park(mut self, park: [f32; 2]) -> Expert {
@@ -118,7 +135,15 @@ impl Expert {
 
     /// Lever demands (hoist + = up, trolley, gantry) in −1…1 of each axis' speed, and the
     /// (lock, unlock) buttons, after looking at the crane every `dt` seconds.
-    pub fn decide(&mut self, s: &Snapshot, lim: &Limits, dt: f32) -> ([f32; 3], (bool, bool)) {
+    /// `target_display` is the cab's positioning display: where the load hangs when still
+    /// minus the active target (x, y) [m] (used with the assists).
+    pub fn decide(
+        &mut self,
+        s: &Snapshot,
+        target_display: [f32; 2],
+        lim: &Limits,
+        dt: f32,
+    ) -> ([f32; 3], (bool, bool)) {
         let st = &s.model;
         let (x, y, l) = (st.x(), st.y(), st.l());
         let p = s.payload;
@@ -165,8 +190,14 @@ impl Expert {
             }
             Phase::Travel => {
                 v[0] = profile(l - l_travel, v_h * 0.98, 0.35, 1.0);
-                v[1] = travel(e[0], v_tr, chase[0]);
-                v[2] = travel(e[1], v_ga, chase[1]);
+                if self.assists {
+                    let [dx, dy] = self.hold_towards(target_display);
+                    v[1] = dx * v_tr;
+                    v[2] = dy * v_ga;
+                } else {
+                    v[1] = travel(e[0], v_tr, chase[0]);
+                    v[2] = travel(e[1], v_ga, chase[1]);
+                }
                 let still = st.xd().abs() < 0.03 && st.yd().abs() < 0.03;
                 // In gusts the load never settles fully: the longer it has been close, the
                 // more the expert accepts (up to 25 mm and 5 cm of swing, inside the ±30 mm).
@@ -190,9 +221,22 @@ impl Expert {
                 // Fast to 1 m above the support, then the touch-down speed.
                 let speed =
                     if clearance > 1.0 { profile(clearance - 0.8, v_h, 0.35, 0.8) } else { TOUCH_SPEED };
-                v[0] = -speed.max(TOUCH_SPEED);
-                v[1] = fine(e[0], v_tr, chase[0]);
-                v[2] = fine(e[1], v_ga, chase[1]);
+                if self.assists {
+                    // Full down: soft landing slows it, positioning holds the load over the
+                    // target (and the axis still once the spreader stands). Just above the
+                    // support it hovers until a gust has let the spreader come over the
+                    // target, as an operator waits for the moment.
+                    let over = spreader_err[0].abs() < AIM * 1.5 && spreader_err[1].abs() < AIM * 1.5;
+                    let hover = (HOVER_LOW..HOVER).contains(&clearance) && !over;
+                    v[0] = if hover { 0.0 } else { -v_h };
+                    let [dx, dy] = self.hold_towards(target_display);
+                    v[1] = dx * v_tr;
+                    v[2] = dy * v_ga;
+                } else {
+                    v[0] = -speed.max(TOUCH_SPEED);
+                    v[1] = fine(e[0], v_tr, chase[0]);
+                    v[2] = fine(e[1], v_ga, chase[1]);
+                }
                 if s.landed && s.slack {
                     v = [0.0; 3];
                     let aligned = s.spreader.aligned;
@@ -241,10 +285,20 @@ impl Expert {
             }
             Phase::Return | Phase::Done => {}
         }
+        if !matches!(self.phase, Phase::Travel | Phase::Lower) {
+            self.dir = None;
+        }
         if self.phase == Phase::Done {
             return ([0.0; 3], (false, false));
         }
         ([v[0] / v_h, v[1] / v_tr, v[2] / v_ga], buttons)
+    }
+
+    /// The travel levers for positioning: full towards the target as the cab's target
+    /// display shows it, chosen once per approach and held.
+    fn hold_towards(&mut self, e: [f32; 2]) -> [f32; 2] {
+        let pick = |e: f32| if e > 0.0 { -1.0 } else { 1.0 };
+        *self.dir.get_or_insert([pick(e[0]), pick(e[1])])
     }
 
     /// After the last target: hoist to travel height, travel over the park position with the

@@ -21,7 +21,8 @@
 //! inject = ["estop"]        # host-bridge's fault names; [] clears
 //! ```
 //!
-//! Other events: `estop_open`, `reset`, `key`, `freeze` (bools); `estop_chatter = {
+//! Other events: `estop_open`, `reset`, `key`, `freeze` (bools); `assists = ["sway",
+//! "positioning", "soft-landing"]` (the instructor's assists; `[]` switches them off); `estop_chatter = {
 //! duration, open_ms, period_ms }`; `wiring = { axis, fault }`; `heartbeat`; `bus = {
 //! loss_to_host, loss_to_cab, corrupt_to_host, corrupt_to_cab, delay_us, bus_off, tx_error
 //! }`; `flood = { id, len, duration, period_us }`; `stall_us`; `tick_cost_us`; `servo = {
@@ -206,6 +207,24 @@ struct EventRow {
     stall_us: Option<Sp<u64>>,
     flood: Option<Sp<FloodRow>>,
     servo: Option<Sp<ServoRow>>,
+    assists: Option<Sp<Vec<String>>>,
+}
+
+/// The instructor's assists by name.
+pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
+
+/// Assist names into the set; an unknown name is the error's text.
+pub fn parse_assists(names: &[String]) -> Result<firmware::assists::AssistSet, String> {
+    let mut set = firmware::assists::AssistSet::NONE;
+    for n in names {
+        match n.as_str() {
+            "sway" => set.sway = true,
+            "positioning" => set.positioning = true,
+            "soft-landing" => set.soft_landing = true,
+            _ => return Err(format!("unknown assist {n:?}; known: {}", ASSIST_NAMES.join(", "))),
+        }
+    }
+    Ok(set)
 }
 
 pub(crate) use crate::files::line_col;
@@ -465,6 +484,10 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
         }
         if let Some(fr) = e.freeze {
             push(Action::Freeze(fr));
+        }
+        if let Some(a) = &e.assists {
+            let set = parse_assists(a.get_ref()).map_err(|m| place(a.span(), &format!("assists: {m}")))?;
+            push(Action::Assists(set));
         }
         if let Some(c) = e.estop_chatter {
             let span = c.span();
