@@ -278,3 +278,57 @@ fn files_that_are_not_text_files_are_refused() {
     let e = refused(&["paper-case", "--params", &params, "--csv", "-"], &["p2.toml:2:1:", "structure.l_min"]);
     one_line(&e);
 }
+
+/// `sitl serve`'s bad input: refused with 2 and one line before anything is served.
+fn serve_refused(args: &[&str], want: &[&str], one: bool) {
+    let mut all = vec!["serve", "--http", "127.0.0.1:0", "--duration", "30"];
+    all.extend_from_slice(args);
+    let e = refused(&all, want);
+    assert!(!e.contains("serving http://"), "{args:?}: served anyway: {e}");
+    if one {
+        one_line(&e);
+    }
+}
+
+#[test]
+fn serve_refuses_bad_files_options_and_addresses_before_serving() {
+    let d = dir();
+    let missing = d.join("missing.toml");
+    let missing = missing.to_str().unwrap();
+    serve_refused(&["--scenario", missing], &["missing.toml:1:1:"], true);
+    serve_refused(&["--drill", missing], &["missing.toml:1:1:"], true);
+    let s = write(&d, "s.toml", "max_time = 10.0\nkk = 1\n");
+    serve_refused(&["--scenario", &s], &["s.toml:2:1:", "unknown field"], true);
+    let s = write(&d, "wind.toml", "max_time = 10.0\n[[event]]\nt = 1\nwind = { mean = 80 }\n");
+    serve_refused(&["--scenario", &s], &["wind.toml:4:", "0..=50"], true);
+    let dr = write(&d, "d.toml", &DRILL.replace("x = [43.7, 46.3]", "x = [30]"));
+    serve_refused(&["--drill", &dr], &["d.toml:9:5:"], true);
+    serve_refused(&["--drill", d.to_str().unwrap()], &["is a directory"], true);
+    let empty = write(&d, "token", "\n");
+    serve_refused(&["--token-file", &empty], &["--token-file", "empty"], true);
+    serve_refused(&["--token-file", missing], &["--token-file"], true);
+    // Options: clap's own message, several lines.
+    serve_refused(&["--scenario", &s, "--drill", &dr], &["--drill", "cannot be used with"], false);
+    for bad in ["-1", "0", "nan"] {
+        refused(&["serve", "--http", "127.0.0.1:0", "--duration", bad], &["--duration", "> 0"]);
+    }
+    serve_refused(&["--bogus"], &["--bogus"], false);
+    for bad in ["not-an-address", "127.0.0.1:99999"] {
+        let e = refused(&["serve", "--http", bad, "--duration", "30"], &["--http"]);
+        assert!(!e.contains("serving http://"), "{e}");
+    }
+    // Addresses that cannot be served: off loopback without a token, one already taken.
+    let e = refused(&["serve", "--http", "0.0.0.0:0", "--duration", "30"], &["--http", "--token-file"]);
+    one_line(&e);
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let e = refused(&["serve", "--http", &addr, "--duration", "30"], &[&format!("--http {addr}"), "in use"]);
+    one_line(&e);
+    // An address of no interface here, with a token so the bind itself is tried.
+    let tok = write(&d, "tok", "s3cret\n");
+    let e = refused(
+        &["serve", "--http", "192.0.2.1:8080", "--token-file", &tok, "--duration", "30"],
+        &["--http 192.0.2.1:8080"],
+    );
+    one_line(&e);
+}

@@ -305,7 +305,8 @@ fn main() -> ExitCode {
         }
         Command::Serve(o) => match hil_tests::sitl::serve::serve(&o) {
             Ok(()) => ExitCode::SUCCESS,
-            Err(e) => Failure::Run(e).exit(),
+            Err(JobError::Input(e)) => Failure::Input(e).exit(),
+            Err(JobError::Run(e)) => Failure::Run(e).exit(),
         },
         other => match model_job(other) {
             Ok(summary) => {

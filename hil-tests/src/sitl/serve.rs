@@ -8,6 +8,7 @@
 //! visual PC.
 
 use super::cycle::CycleSetup;
+use super::job::JobError;
 use super::operator::lever_for;
 use super::rig::Rig;
 use host_bridge::bridge::Mirror;
@@ -34,9 +35,17 @@ pub struct ServeOptions {
     /// File holding the token every command needs (required off loopback).
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
-    /// Stop after this many seconds of wall time (default: run until killed).
-    #[arg(long, value_name = "S")]
+    /// Stop after this many seconds of wall time, > 0 (default: run until killed).
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = seconds)]
     pub duration: Option<f64>,
+}
+
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} s: expected a finite number of seconds > 0")),
+        Err(e) => Err(format!("not a number of seconds: {e}")),
+    }
 }
 
 /// A run falling this far behind the wall clock skips ahead instead of racing to catch up.
@@ -101,17 +110,27 @@ fn setup(o: &ServeOptions) -> Result<(CycleSetup, String, Events), String> {
 }
 
 /// Serves until killed (or `duration`). The first stderr line is `serving http://ADDR`.
-pub fn serve(o: &ServeOptions) -> Result<(), String> {
-    let (setup, title, mut events) = setup(o)?;
+/// Every input (files, token, the address) is checked before anything is served: those
+/// errors are [`JobError::Input`].
+pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
+    let (setup, title, mut events) = setup(o).map_err(JobError::Input)?;
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut events = events.into_iter().peekable();
-    let token = o.token_file.as_ref().map(read_token).transpose()?;
+    let token = o.token_file.as_ref().map(read_token).transpose().map_err(JobError::Input)?;
+    let mut rig =
+        Rig::new(setup.cfg, setup.seed).map_err(|e| JobError::Input(format!("crane parameters: {e:?}")))?;
     let (tx, rx) = mpsc::channel();
     let st = Station::new(StationConfig { cab: "sitl".into(), levers: true, token, title }, tx);
-    let served = station::spawn(st.clone(), o.http)?;
+    // The address's own errors are bad input; the rest (a runtime, a thread) the system's.
+    let served = station::spawn(st.clone(), o.http).map_err(|e| {
+        if e.starts_with("--http") {
+            JobError::Input(e)
+        } else {
+            JobError::Run(e)
+        }
+    })?;
     eprintln!("serving http://{}", served.addr);
 
-    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
     rig.hw.servo.force_position(setup.servo_start);
     // The station is the instructor console: its frames replace the emulated host's own.
     rig.host.instructor = None;
@@ -128,6 +147,9 @@ pub fn serve(o: &ServeOptions) -> Result<(), String> {
         let t = rig.time();
         if o.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
             return Ok(());
+        }
+        if served.thread.is_finished() {
+            return Err(JobError::Run("the station's server stopped".into()));
         }
         while events.peek().is_some_and(|e| e.0 <= t) {
             if let Some((_, cmd)) = events.next() {
