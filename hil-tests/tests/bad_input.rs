@@ -307,6 +307,12 @@ fn serve_refuses_bad_files_options_and_addresses_before_serving() {
     let empty = write(&d, "token", "\n");
     serve_refused(&["--token-file", &empty], &["--token-file", "empty"], true);
     serve_refused(&["--token-file", missing], &["--token-file"], true);
+    serve_refused(&["--library", missing], &["--library", "missing.toml"], true);
+    serve_refused(
+        &["--library", d.to_str().unwrap()],
+        &["--library", "neither scenarios/ nor drills/"],
+        true,
+    );
     // Options: clap's own message, several lines.
     serve_refused(&["--scenario", &s, "--drill", &dr], &["--drill", "cannot be used with"], false);
     for bad in ["-1", "0", "nan"] {

@@ -1,7 +1,8 @@
 //! The station page in a real browser: Debian's chromium-headless-shell loads it from
 //! `sitl serve` and is driven over the DevTools protocol (a small CDP client on a
 //! WebSocket). Checks that live values change, that a lever key moves the trolley, that
-//! freeze freezes the model, that fault injections show their fault and alarm; measures the
+//! freeze freezes the model, that fault injections show their fault and alarm, that the run
+//! choice restarts the cab with a drill; measures the
 //! display frame interval and the lever-key-to-state latency, and saves a screenshot.
 //!
 //! Skips with a message when the browser is missing, unless HIL_BROWSER_REQUIRED=1 (CI).
@@ -260,6 +261,17 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         cdp.wait(3.0, "the estop fault", "document.getElementById('faults').textContent.includes('estop')")
             .await;
         assert_eq!(cdp.text("s-mode").await, "EStop");
+
+        // The run choice offers the library's files; a drill restarts the cab with its start.
+        cdp.wait(3.0, "the run choice", "!document.getElementById('run-choice').hidden").await;
+        let pick = r#"(() => { const s = document.getElementById('run');
+            const o = [...s.options].find(o => o.textContent === 'stack-top.toml');
+            if (!o) return false; s.value = o.value; document.getElementById('start-run').click(); return true; })()"#;
+        assert_eq!(cdp.eval(pick).await, json!(true), "stack-top.toml among the drills");
+        cdp.wait(5.0, "the drill's title", "document.getElementById('cab').textContent.includes('stack-top.toml')")
+            .await;
+        cdp.wait(5.0, "the drill's start", "document.getElementById('trolley').textContent === '34.00'").await;
+        assert_eq!(cdp.text("faults").await, "none", "a fresh cab: the estop was the old run's");
     });
     let _ = std::fs::remove_dir_all(&profile);
     assert!(t_start.elapsed() < Duration::from_secs(60), "took {:?}", t_start.elapsed());

@@ -1,7 +1,7 @@
 //! `sitl serve` over a real socket on 127.0.0.1: the state API and its fields, the
 //! WebSocket rate, each instructor command reaching the cab as a valid `InstructorCmd`,
-//! 400 on bad commands, 401 without the token off loopback; and the page in a real
-//! browser (chromium-headless-shell over CDP).
+//! 400 on bad commands, 401 without the token off loopback, the runs on offer and a run
+//! chosen restarting the cab with it (names kept inside the library).
 
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
@@ -280,5 +280,108 @@ fn off_loopback_commands_need_the_token_and_state_stays_readable() {
     let (code, text) = http(&a, "POST", "/api/command", body, Some("s3cret-token"));
     assert_eq!(code, 200, "{text}");
     wait_for(&a, 2.0, "frozen", |s| s["frozen"] == true);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn runs_are_listed_and_a_choice_restarts_the_cab_with_it() {
+    // A library of its own: names, a bad file, a link and a file outside it.
+    let dir = std::env::temp_dir().join(format!("station-lib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let lib = dir.join("lib");
+    for d in ["scenarios/sub", "drills"] {
+        std::fs::create_dir_all(lib.join(d)).unwrap();
+    }
+    let start = |x: f64| format!("max_time = 60.0\n[start]\nx = {x}\ny = 50.0\nl = 20.0\n");
+    std::fs::write(lib.join("scenarios/a.toml"), start(12.0)).unwrap();
+    std::fs::write(lib.join("scenarios/sub/b.toml"), start(30.0)).unwrap();
+    std::fs::write(lib.join("scenarios/bad.toml"), "max_time = 60.0\nkk = 1\n").unwrap();
+    std::fs::write(dir.join("outside.toml"), start(20.0)).unwrap();
+    std::os::unix::fs::symlink(dir.join("outside.toml"), lib.join("scenarios/link.toml")).unwrap();
+    let drill =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/drills/stack-top.toml")).unwrap();
+    std::fs::write(lib.join("drills/stack.toml"), drill).unwrap();
+
+    let sitl = serve(&["--http", "127.0.0.1:0", "--library", lib.to_str().unwrap()]).unwrap();
+    let a = sitl.addr.as_str();
+    ready(a);
+    let (code, body) = http(a, "GET", "/api/runs", "", None);
+    assert_eq!(code, 200, "{body}");
+    let runs: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(runs["choosable"], true);
+    assert_eq!(runs["scenarios"], json!(["a.toml", "bad.toml", "sub/b.toml"]), "the link out is not offered");
+    assert_eq!(runs["drills"], json!(["stack.toml"]));
+    let (_, page) = http(a, "GET", "/", "", None);
+    assert!(page.contains("\"runs\":true") && page.contains("id=\"run\""), "the page offers the runs");
+
+    // Refused with the reason, the run going on.
+    let t_before = state(a).unwrap()["t"].as_f64().unwrap();
+    for (body, why) in [
+        (json!({"run": {"scenario": "../outside.toml"}}), "no `..`"),
+        (json!({"run": {"scenario": dir.join("outside.toml")}}), "no absolute path"),
+        (json!({"run": {"scenario": "link.toml"}}), "not a file inside"),
+        (json!({"run": {"scenario": "missing.toml"}}), "no such file"),
+        (json!({"run": {"scenario": "bad.toml"}}), "bad.toml:2:1: unknown field"),
+        (json!({"run": {"drill": "../scenarios/a.toml"}}), "no `..`"),
+        (json!({"run": {"drill": "a.toml"}}), "no such file"),
+        (json!({"run": {"movie": "a.toml"}}), "unknown variant"),
+        (json!({"run": "default", "freeze": true}), "alone"),
+    ] {
+        let (code, text) = http(a, "POST", "/api/command", &body.to_string(), None);
+        assert_eq!(code, 400, "{body}: {text}");
+        assert!(text.contains(why), "{body}: {text}");
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let s = state(a).unwrap();
+    assert!(s["t"].as_f64().unwrap() > t_before + 0.1, "the run went on from {t_before}: {s}");
+
+    // Frozen, then a scenario: the new cab starts from its own start, unfrozen (the
+    // station's settings start afresh too), its clock from zero.
+    command(a, json!({"freeze": true}));
+    wait_for(a, 2.0, "frozen", |s| s["frozen"] == true);
+    let old_t = state(a).unwrap()["t"].as_f64().unwrap();
+    command(a, json!({"run": {"scenario": "sub/b.toml"}}));
+    let s = wait_for(a, 10.0, "the new run at x = 30", |s| {
+        s["t"].as_f64().unwrap() < old_t && (s["trolley_x"].as_f64().unwrap() - 30.0).abs() < 0.01
+    });
+    assert!(s["t"].as_f64().unwrap() < 2.0, "{s}");
+    std::thread::sleep(Duration::from_millis(400));
+    let s = state(a).unwrap();
+    assert_eq!(s["frozen"], false, "the old run's freeze is not re-sent: {s}");
+    assert_eq!(s["bus_errors"], 0, "{s}");
+    let (_, page) = http(a, "GET", "/", "", None);
+    assert!(page.contains("scenario sub/b.toml"), "the page's title");
+    let (code, scores) = http(a, "GET", "/api/scores", "", None);
+    assert_eq!((code, scores.trim()), (200, "[]"));
+
+    // A drill over the WebSocket: every page hears of the new run, then its states follow.
+    let a2 = a.to_string();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async move {
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{a2}/ws")).await.unwrap();
+        ws.send(Message::Text(json!({"run": {"drill": "stack.toml"}}).to_string().into())).await.unwrap();
+        let (mut told, mut x) = (None, None);
+        let t0 = Instant::now();
+        while x.is_none() && t0.elapsed() < Duration::from_secs(10) {
+            let Some(Ok(Message::Text(m))) = ws.next().await else { panic!("stream ended") };
+            let v: Value = serde_json::from_str(&m).unwrap();
+            if v["type"] == "run" {
+                told = Some(v["title"].as_str().unwrap().to_string());
+            } else if v["type"] == "state" && told.is_some() {
+                x = v["trolley_x"].as_f64();
+            } else if v["type"] == "reply" {
+                assert_eq!(v["ok"], true, "{v}");
+            }
+        }
+        let told = told.expect("the run message");
+        assert!(told.contains("stack top") && told.contains("stack.toml"), "{told}");
+        assert!((x.unwrap() - 34.0).abs() < 0.01, "the drill's start x = 34: {x:?}");
+    });
+    // And back to the built-in bay.
+    let t = state(a).unwrap()["t"].as_f64().unwrap();
+    command(a, json!({"run": "default"}));
+    wait_for(a, 10.0, "the default bay's start", |s| s["t"].as_f64().unwrap() < t);
+    let (_, page) = http(a, "GET", "/", "", None);
+    assert!(page.contains("default ship-to-shore bay"), "title back");
     let _ = std::fs::remove_dir_all(&dir);
 }

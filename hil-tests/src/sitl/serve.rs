@@ -6,17 +6,23 @@
 //! the host node, with the current settings re-sent every DBC period as the host does. The
 //! station's state comes from every bus frame through host-bridge's mirror, as on the
 //! visual PC.
+//!
+//! The page may restart the run with a scenario or drill file of the library (`--library`):
+//! the files are listed afresh on each request, a name is looked up there, relative and
+//! inside it, and the file is checked whole before the running cab is replaced.
 
 use super::cycle::CycleSetup;
 use super::job::JobError;
 use super::operator::lever_for;
 use super::rig::Rig;
 use host_bridge::bridge::Mirror;
-use host_bridge::station::{self, CabExtras, Levers, Station, StationConfig, ToCab, LEVER_HOLD_S};
+use host_bridge::station::{
+    self, CabExtras, Levers, RunChoice, RunList, Runs, Station, StationConfig, ToCab, LEVER_HOLD_S,
+};
 use host_bridge::wbv::Exposure;
 use protocol::{CanMessage, InstructorCmd, Msg};
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Component, Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -32,6 +38,12 @@ pub struct ServeOptions {
     /// A drill file: its bay, start and wind.
     #[arg(long, value_name = "FILE.toml")]
     pub drill: Option<PathBuf>,
+    /// Where the page's choice of runs comes from: DIR/scenarios/**/*.toml and
+    /// DIR/drills/*.toml, named relative to those two directories (default: the hil-tests
+    /// directory of the source tree this binary was built from, when it is there). The
+    /// --scenario or --drill file is offered too.
+    #[arg(long, value_name = "DIR")]
+    pub library: Option<PathBuf>,
     /// File holding the token every command needs (required off loopback).
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
@@ -63,11 +75,40 @@ fn read_token(p: &PathBuf) -> Result<String, String> {
 /// Instructor commands at their times [s].
 type Events = Vec<(f64, station::CommandMsg)>;
 
-/// The setup, its title and the instructor events to apply.
-fn setup(o: &ServeOptions) -> Result<(CycleSetup, String, Events), String> {
+/// A run to start: its setup, title and the instructor events to apply.
+struct Run {
+    setup: CycleSetup,
+    title: String,
+    events: Events,
+}
+
+/// Which kind of file.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Scenario,
+    Drill,
+}
+
+impl Kind {
+    fn word(self) -> &'static str {
+        match self {
+            Kind::Scenario => "scenario",
+            Kind::Drill => "drill",
+        }
+    }
+    fn dir(self) -> &'static str {
+        match self {
+            Kind::Scenario => "scenarios",
+            Kind::Drill => "drills",
+        }
+    }
+}
+
+/// The run of a scenario or drill file (`name` titles it), the file checked whole.
+fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
     let mut events = Vec::new();
-    if let Some(p) = &o.drill {
-        let d = super::drill::load(p)?;
+    if kind == Kind::Drill {
+        let d = super::drill::load(path)?;
         let mut s = CycleSetup::trainee_cycle();
         s.cfg = d.cfg;
         s.seed = d.seed;
@@ -75,52 +116,224 @@ fn setup(o: &ServeOptions) -> Result<(CycleSetup, String, Events), String> {
             let wind = station::Wind { mean: Some(mean), dir_deg: Some(dir.to_degrees()), gust: Some(gust) };
             events.push((0.0, station::CommandMsg { wind: Some(wind), ..Default::default() }));
         }
-        return Ok((s, format!("drill {}", d.name), events));
+        return Ok(Run { setup: s, title: format!("drill {} ({name})", d.name), events });
     }
-    if let Some(p) = &o.scenario {
-        let s = super::scenario::load(p)?;
-        for e in super::cycle::expand(&s.events) {
-            use super::cycle::Action;
-            let cmd = match e.action {
-                Action::Wind { mean, dir, gust } => station::CommandMsg {
-                    wind: Some(station::Wind {
-                        mean: Some(mean),
-                        dir_deg: Some(dir.to_degrees().clamp(-360.0, 360.0)),
-                        gust: Some(gust),
-                    }),
-                    ..Default::default()
-                },
-                Action::Inject(bits) => {
-                    let names = host_bridge::instructor::FAULT_NAMES
-                        .iter()
-                        .filter(|(_, b)| bits & b != 0)
-                        .map(|(n, _)| n.to_string())
-                        .collect();
-                    station::CommandMsg { inject: Some(names), ..Default::default() }
+    let s = super::scenario::load(path)?;
+    for e in super::cycle::expand(&s.events) {
+        use super::cycle::Action;
+        let cmd = match e.action {
+            Action::Wind { mean, dir, gust } => station::CommandMsg {
+                wind: Some(station::Wind {
+                    mean: Some(mean),
+                    dir_deg: Some(dir.to_degrees().clamp(-360.0, 360.0)),
+                    gust: Some(gust),
+                }),
+                ..Default::default()
+            },
+            Action::Inject(bits) => {
+                let names = host_bridge::instructor::FAULT_NAMES
+                    .iter()
+                    .filter(|(_, b)| bits & b != 0)
+                    .map(|(n, _)| n.to_string())
+                    .collect();
+                station::CommandMsg { inject: Some(names), ..Default::default() }
+            }
+            Action::Freeze(on) => station::CommandMsg { freeze: Some(on), ..Default::default() },
+            // The rest is the cab's wiring and bus, not the instructor's: not replayed here.
+            _ => continue,
+        };
+        events.push((e.t, cmd));
+    }
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(Run { setup: s, title: format!("scenario {name}"), events })
+}
+
+fn default_run() -> Run {
+    Run { setup: CycleSetup::default_cycle(), title: "default ship-to-shore bay".into(), events: Vec::new() }
+}
+
+/// The cab with `setup`, wired as `serve` needs it.
+fn fresh_rig(setup: &CycleSetup) -> Result<Rig, String> {
+    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
+    rig.hw.servo.force_position(setup.servo_start);
+    // The station is the instructor console: its frames replace the emulated host's own.
+    rig.host.instructor = None;
+    rig.hw.bus.enable_log();
+    Ok(rig)
+}
+
+/// The files the page may choose from, and the way to the bus loop.
+struct Library {
+    /// The library directory, canonical.
+    dir: Option<PathBuf>,
+    /// The --scenario or --drill file, by its name.
+    given: Option<(Kind, String, PathBuf)>,
+    to_loop: std::sync::Mutex<mpsc::Sender<Run>>,
+}
+
+/// The default library: this source tree's hil-tests directory, when it is there.
+fn default_library() -> Option<PathBuf> {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    (d.join("scenarios").is_dir() || d.join("drills").is_dir()).then_some(d)
+}
+
+/// `--library DIR` checked: a directory with scenarios/ or drills/ in it.
+fn library_dir(o: &ServeOptions) -> Result<Option<PathBuf>, String> {
+    let Some(d) = o.library.clone().or_else(default_library) else { return Ok(None) };
+    let c = d.canonicalize().map_err(|e| format!("--library {}: {e}", d.display()))?;
+    if !c.is_dir() {
+        return Err(format!("--library {}: not a directory", d.display()));
+    }
+    if !(c.join("scenarios").is_dir() || c.join("drills").is_dir()) {
+        return Err(format!("--library {}: has neither scenarios/ nor drills/ in it", d.display()));
+    }
+    Ok(Some(c))
+}
+
+/// `rel`'s parts joined with `/`.
+fn slashed(rel: &Path) -> String {
+    let parts: Vec<_> = rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+    parts.join("/")
+}
+
+/// The `.toml` files in `dir` (and its subdirectories with `deep`), by their path relative
+/// to `dir`, sorted: those [`Library::resolve`] accepts. Symbolic links to directories are
+/// not followed, links to files only when the file is inside `dir`.
+fn toml_files(dir: &Path, deep: bool) -> Vec<String> {
+    fn walk(root: &Path, d: &Path, deep: bool, out: &mut Vec<String>) {
+        let Ok(rd) = std::fs::read_dir(d) else { return };
+        for e in rd.flatten() {
+            let p = e.path();
+            let Ok(t) = e.file_type() else { continue };
+            if t.is_dir() {
+                if deep {
+                    walk(root, &p, deep, out);
                 }
-                Action::Freeze(on) => station::CommandMsg { freeze: Some(on), ..Default::default() },
-                // The rest is the cab's wiring and bus, not the instructor's: not replayed here.
-                _ => continue,
-            };
-            events.push((e.t, cmd));
+            } else if p.extension().is_some_and(|x| x == "toml")
+                && p.is_file()
+                && p.canonicalize().is_ok_and(|c| c.starts_with(root))
+            {
+                if let Ok(rel) = p.strip_prefix(root) {
+                    out.push(slashed(rel));
+                }
+            }
         }
-        return Ok((s, format!("scenario {}", p.display()), events));
     }
-    Ok((CycleSetup::default_cycle(), "default ship-to-shore bay".into(), events))
+    let mut out = Vec::new();
+    if let Ok(root) = dir.canonicalize() {
+        walk(&root, &root, deep, &mut out);
+    }
+    out.sort();
+    out
+}
+
+impl Library {
+    /// The file of `name`: the given file by its name, or a file inside the library.
+    fn resolve(&self, kind: Kind, name: &str) -> Result<PathBuf, String> {
+        if let Some((k, n, p)) = &self.given {
+            if *k == kind && n == name {
+                return Ok(p.clone());
+            }
+        }
+        let (word, sub) = (kind.word(), kind.dir());
+        let rel = Path::new(name);
+        if name.is_empty()
+            || name.contains('\\')
+            || !rel.components().all(|c| matches!(c, Component::Normal(_)))
+        {
+            return Err(format!(
+                "{word} {name:?}: expected a name relative to the library's {sub}/ (no `..`, no absolute \
+                 path); GET /api/runs lists them"
+            ));
+        }
+        if kind == Kind::Drill && rel.components().count() != 1 {
+            return Err(format!("drill {name:?}: drills are the files of the library's drills/ itself"));
+        }
+        if rel.extension().is_none_or(|x| x != "toml") {
+            return Err(format!("{word} {name:?}: expected a .toml file"));
+        }
+        let Some(dir) = &self.dir else {
+            return Err(format!("{word} {name:?}: no library here (start sitl serve with --library DIR)"));
+        };
+        let base = dir.join(sub).canonicalize().unwrap_or_else(|_| dir.join(sub));
+        let p = base.join(rel).canonicalize().map_err(|_| {
+            format!("{word} {name:?}: no such file in {}; GET /api/runs lists them", base.display())
+        })?;
+        // A symbolic link may point anywhere: the file itself must be inside.
+        if !p.starts_with(&base) || !p.is_file() {
+            return Err(format!("{word} {name:?}: not a file inside {}", base.display()));
+        }
+        Ok(p)
+    }
+}
+
+impl Runs for Library {
+    fn list(&self) -> RunList {
+        let mut l = RunList { choosable: true, ..Default::default() };
+        match &self.dir {
+            Some(d) => {
+                l.library = d.display().to_string();
+                l.scenarios = toml_files(&d.join("scenarios"), true);
+                l.drills = toml_files(&d.join("drills"), false);
+            }
+            None => l.library = "none (sitl serve --library DIR)".into(),
+        }
+        if let Some((k, n, _)) = &self.given {
+            let v = if *k == Kind::Scenario { &mut l.scenarios } else { &mut l.drills };
+            if !v.contains(n) {
+                v.insert(0, n.clone());
+            }
+        }
+        l
+    }
+
+    fn start(&self, choice: &RunChoice) -> Result<(), String> {
+        let run = match choice {
+            RunChoice::Default => default_run(),
+            RunChoice::Scenario(n) => load_run(Kind::Scenario, &self.resolve(Kind::Scenario, n)?, n)?,
+            RunChoice::Drill(n) => load_run(Kind::Drill, &self.resolve(Kind::Drill, n)?, n)?,
+        };
+        // Its crane is checked here, so the bus loop's restart cannot fail.
+        fresh_rig(&run.setup)?;
+        let tx = self.to_loop.lock().unwrap_or_else(|e| e.into_inner());
+        tx.send(run).map_err(|_| "the cab's side has stopped".to_string())
+    }
+}
+
+/// The library's name of `p` (relative to DIR/scenarios or DIR/drills) when it is in it,
+/// else `p` as given.
+fn name_of(dir: Option<&Path>, kind: Kind, p: &Path) -> Option<String> {
+    let c = p.canonicalize().ok()?;
+    let rel = c.strip_prefix(dir?.join(kind.dir())).ok()?;
+    (kind == Kind::Scenario || rel.components().count() == 1).then(|| slashed(rel))
 }
 
 /// Serves until killed (or `duration`). The first stderr line is `serving http://ADDR`.
 /// Every input (files, token, the address) is checked before anything is served: those
 /// errors are [`JobError::Input`].
 pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
-    let (setup, title, mut events) = setup(o).map_err(JobError::Input)?;
-    events.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut events = events.into_iter().peekable();
+    let dir = library_dir(o).map_err(JobError::Input)?;
+    let given = match (&o.scenario, &o.drill) {
+        (Some(p), _) => Some((Kind::Scenario, p)),
+        (None, Some(p)) => Some((Kind::Drill, p)),
+        (None, None) => None,
+    };
+    let given = given.map(|(k, p)| {
+        (k, name_of(dir.as_deref(), k, p).unwrap_or_else(|| p.display().to_string()), p.clone())
+    });
+    let run = match &given {
+        Some((k, n, p)) => load_run(*k, p, n).map_err(JobError::Input)?,
+        None => default_run(),
+    };
     let token = o.token_file.as_ref().map(read_token).transpose().map_err(JobError::Input)?;
-    let mut rig =
-        Rig::new(setup.cfg, setup.seed).map_err(|e| JobError::Input(format!("crane parameters: {e:?}")))?;
+    let mut rig = fresh_rig(&run.setup).map_err(JobError::Input)?;
     let (tx, rx) = mpsc::channel();
-    let st = Station::new(StationConfig { cab: "sitl".into(), levers: true, token, title }, tx);
+    let (run_tx, run_rx) = mpsc::channel();
+    let library = Library { dir, given, to_loop: std::sync::Mutex::new(run_tx) };
+    let cfg = StationConfig { cab: "sitl".into(), levers: true, token, title: run.title };
+    let st = Station::with_runs(cfg, tx, Some(Box::new(library)));
+    let mut events = run.events.into_iter().peekable();
+    let mut setup = run.setup;
     // The address's own errors are bad input; the rest (a runtime, a thread) the system's.
     let served = station::spawn(st.clone(), o.http).map_err(|e| {
         if e.starts_with("--http") {
@@ -131,11 +344,7 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     })?;
     eprintln!("serving http://{}", served.addr);
 
-    rig.hw.servo.force_position(setup.servo_start);
-    // The station is the instructor console: its frames replace the emulated host's own.
-    rig.host.instructor = None;
-    rig.hw.bus.enable_log();
-    let cal = setup.cfg.levers.into_array();
+    let mut cal = setup.cfg.levers.into_array();
     let mut mirror = Mirror::new();
     let mut seat = Exposure::new(1000.0);
     let mut levers = Levers::default();
@@ -150,6 +359,21 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
         }
         if served.thread.is_finished() {
             return Err(JobError::Run("the station's server stopped".into()));
+        }
+        // A run chosen on the page: the newest replaces the cab, from power-on.
+        if let Some(run) = run_rx.try_iter().last() {
+            rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
+            setup = run.setup;
+            cal = setup.cfg.levers.into_array();
+            events = run.events.into_iter().peekable();
+            mirror = Mirror::new();
+            seat = Exposure::new(1000.0);
+            (levers, levers_at) = (Levers::default(), f64::NEG_INFINITY);
+            // What the old run's side sent is dropped; the station starts the new run afresh.
+            rx.try_iter().for_each(drop);
+            st.begin_run(&run.title);
+            sim_origin = start.elapsed();
+            continue;
         }
         while events.peek().is_some_and(|e| e.0 <= t) {
             if let Some((_, cmd)) = events.next() {

@@ -206,7 +206,50 @@ pub struct CommandMsg {
     /// Levers (emulated cab only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub levers: Option<Levers>,
+    /// Restart the emulated cab with another run (`sitl serve` only; given alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunChoice>,
 }
+
+/// A run to restart an emulated cab with: `"default"`, `{"scenario": NAME}` or
+/// `{"drill": NAME}`, NAME as [`RunList`] gives it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum RunChoice {
+    /// The built-in run.
+    Default,
+    /// A scenario file.
+    Scenario(String),
+    /// A drill file.
+    Drill(String),
+}
+
+/// The runs on offer (`GET /api/runs`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RunList {
+    /// Whether runs can be chosen here at all.
+    pub choosable: bool,
+    /// Where the names are found, or why nothing can be chosen.
+    pub library: String,
+    /// Scenario names.
+    pub scenarios: Vec<String>,
+    /// Drill names.
+    pub drills: Vec<String>,
+}
+
+/// The runs an emulated cab can be restarted with (`sitl serve`'s files).
+pub trait Runs: Send + Sync {
+    /// What can be chosen now.
+    fn list(&self) -> RunList;
+    /// Checks `choice` and hands the run to the cab's side, which restarts with it and
+    /// calls [`Station::begin_run`]; the reason on refusal.
+    fn start(&self, choice: &RunChoice) -> Result<(), String>;
+}
+
+/// Why a file cannot be chosen where the cab is real.
+pub const NO_RUN_FILES: &str =
+    "a run file is chosen in sitl serve only; on a bus the cab runs its own program: \
+                                set its scenario number instead ({\"scenario\": N}, InstructorCmd)";
 
 /// What the station hands to the cab's side.
 #[derive(Debug, Clone, PartialEq)]
@@ -258,6 +301,9 @@ pub(crate) struct Record {
 /// The station of one cab.
 pub struct Station {
     cfg: StationConfig,
+    runs: Option<Box<dyn Runs>>,
+    /// The run's title now (`cfg.title` until a run is chosen).
+    title: Mutex<String>,
     console: Mutex<Settings>,
     to_cab: Mutex<mpsc::Sender<ToCab>>,
     state: watch::Sender<Option<Arc<str>>>,
@@ -273,7 +319,18 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 impl Station {
     /// A station sending to `to_cab`.
     pub fn new(cfg: StationConfig, to_cab: mpsc::Sender<ToCab>) -> Arc<Station> {
+        Station::with_runs(cfg, to_cab, None)
+    }
+
+    /// A station whose cab can be restarted with the runs of `runs`.
+    pub fn with_runs(
+        cfg: StationConfig,
+        to_cab: mpsc::Sender<ToCab>,
+        runs: Option<Box<dyn Runs>>,
+    ) -> Arc<Station> {
         Arc::new(Station {
+            title: Mutex::new(cfg.title.clone()),
+            runs,
             cfg,
             console: Mutex::new(Settings::default()),
             to_cab: Mutex::new(to_cab),
@@ -286,6 +343,36 @@ impl Station {
     /// The setup.
     pub fn config(&self) -> &StationConfig {
         &self.cfg
+    }
+
+    /// The run's title now.
+    pub fn title(&self) -> String {
+        lock(&self.title).clone()
+    }
+
+    /// The runs on offer.
+    pub fn runs(&self) -> RunList {
+        match &self.runs {
+            Some(r) => r.list(),
+            None => RunList { library: NO_RUN_FILES.into(), ..Default::default() },
+        }
+    }
+
+    /// A new run starts (called by the cab's side between the old run's last state and
+    /// the new one's first): scores, history and the instructor settings start afresh,
+    /// and every page is told.
+    pub fn begin_run(&self, title: &str) {
+        *lock(&self.title) = title.to_string();
+        *lock(&self.record) = Record::default();
+        {
+            let mut c = lock(&self.console);
+            // The counter goes on: the cab accepts any first counter, a page may still send.
+            *c = Settings { counter: c.counter, ..Settings::default() };
+        }
+        self.state.send_replace(None);
+        let msg = serde_json::json!({"type": "run", "cab": self.cfg.cab, "title": title});
+        // No subscriber is not an error.
+        let _ = self.scores.send(msg.to_string().into());
     }
 
     /// Takes one state from the bus.
@@ -393,13 +480,25 @@ impl Station {
                 return Err(format!("cab {c:?} is not served here (this is {:?})", self.cfg.cab));
             }
         }
+        if let Some(run) = &cmd.run {
+            let alone = CommandMsg { cab: cmd.cab.clone(), run: Some(run.clone()), ..Default::default() };
+            if *cmd != alone {
+                return Err("a run restarts the cab: give it alone, not with other keys".into());
+            }
+            return match &self.runs {
+                Some(r) => r.start(run),
+                None => Err(NO_RUN_FILES.into()),
+            };
+        }
         let instructor = cmd.freeze.is_some()
             || cmd.reset.is_some()
             || cmd.wind.is_some()
             || cmd.inject.is_some()
             || cmd.scenario.is_some();
         if !instructor && cmd.levers.is_none() {
-            return Err("empty command; give one of freeze, reset, wind, inject, scenario, levers".into());
+            return Err(
+                "empty command; give one of freeze, reset, wind, inject, scenario, levers, run".into()
+            );
         }
         if let Some(l) = &cmd.levers {
             if !self.cfg.levers {
@@ -455,7 +554,8 @@ impl Station {
 
     /// The printable debrief report.
     pub fn report_html(&self) -> String {
-        report::html(&self.cfg, &lock(&self.record))
+        let cfg = StationConfig { title: self.title(), ..self.cfg.clone() };
+        report::html(&cfg, &lock(&self.record))
     }
 }
 
@@ -531,6 +631,64 @@ mod tests {
             rx.try_recv(),
             Ok(ToCab::Levers(Levers { trolley: 0.5, lock: true, ..Default::default() }))
         );
+    }
+
+    /// Runs that accept the name "ok.toml" only and record what they started.
+    struct Fake(Arc<Mutex<Vec<RunChoice>>>);
+    impl Runs for Fake {
+        fn list(&self) -> RunList {
+            RunList { choosable: true, scenarios: vec!["ok.toml".into()], ..Default::default() }
+        }
+        fn start(&self, c: &RunChoice) -> Result<(), String> {
+            match c {
+                RunChoice::Scenario(n) if n != "ok.toml" => Err(format!("no scenario {n:?}")),
+                _ => {
+                    lock(&self.0).push(c.clone());
+                    Ok(())
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_run_choice_needs_runs_and_goes_alone_and_a_new_run_starts_afresh() {
+        let (st, rx) = station(false);
+        let e = st.command_json(br#"{"run":{"scenario":"a.toml"}}"#).unwrap_err();
+        assert!(e.contains("sitl serve only") && e.contains("scenario number"), "{e}");
+        assert!(!st.runs().choosable);
+        assert!(rx.try_recv().is_err(), "nothing reached the cab");
+
+        let started = Arc::new(Mutex::new(Vec::new()));
+        let (tx, rx) = mpsc::channel();
+        let cfg =
+            StationConfig { cab: "c".into(), levers: true, title: "first".into(), ..Default::default() };
+        let st = Station::with_runs(cfg, tx, Some(Box::new(Fake(started.clone()))));
+        assert!(st.runs().choosable);
+        st.command_json(br#"{"run":{"scenario":"ok.toml"}}"#).unwrap();
+        st.command_json(br#"{"run":"default"}"#).unwrap();
+        for (body, why) in [
+            (&br#"{"run":{"scenario":"no.toml"}}"#[..], "no scenario"),
+            (br#"{"run":"default","freeze":true}"#, "alone"),
+            (br#"{"run":{"file":"x"}}"#, "unknown variant"),
+        ] {
+            let e = st.command_json(body).unwrap_err();
+            assert!(e.contains(why), "{e}");
+        }
+        assert_eq!(*lock(&started), [RunChoice::Scenario("ok.toml".into()), RunChoice::Default]);
+
+        // The cab's side restarts: settings, scores and the title start afresh.
+        st.command_json(br#"{"freeze":true,"wind":{"mean":10}}"#).unwrap();
+        st.publish_score(1.0, &MoveScore::default());
+        let (_, mut pages) = st.subscribe();
+        st.begin_run("second");
+        assert_eq!(st.settings(), Settings { counter: st.settings().counter, ..Settings::default() });
+        assert_eq!(st.scores_json(), "[]");
+        assert!(st.state_json().is_none());
+        assert_eq!(st.title(), "second");
+        assert!(st.report_html().contains("second"));
+        let m: serde_json::Value = serde_json::from_str(&pages.try_recv().unwrap()).unwrap();
+        assert_eq!((m["type"].as_str(), m["title"].as_str()), (Some("run"), Some("second")));
+        drop(rx);
     }
 
     #[test]

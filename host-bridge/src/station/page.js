@@ -15,7 +15,8 @@
   const hist = []; // one state per 50 ms over the last minute, for the plots
   let ws = null;
 
-  $("cab").textContent = "cab " + (cfg.cab || "?") + (cfg.title ? " · " + cfg.title : "");
+  function title(t) { $("cab").textContent = "cab " + (cfg.cab || "?") + (t ? " · " + t : ""); }
+  title(cfg.title);
 
   function connect() {
     const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws" + (token ? "?token=" + encodeURIComponent(token) : "");
@@ -28,6 +29,7 @@
       if (m.type === "state") onState(m);
       else if (m.type === "score") addScore(m);
       else if (m.type === "scores") m.scores.forEach(addScore);
+      else if (m.type === "run") newRun(m);
       else if (m.type === "reply" && !m.ok) say(m.error);
     };
   }
@@ -35,6 +37,8 @@
   function onState(s) {
     perf.states++;
     const now = performance.now() / 1000;
+    // Time going back is a new run (or a restarted cab): the old states are not its past.
+    if (last && s.t < last.t - 0.5) { states.length = 0; offset = null; }
     const off = now - s.t;
     if (offset === null || off < offset || off - offset > 1.0) offset = off;
     states.push(s);
@@ -50,6 +54,14 @@
     }
     last = s;
     status(s);
+  }
+
+  // Another run started: its states start from t = 0, its scores from none.
+  function newRun(m) {
+    title(m.title);
+    states.length = 0; hist.length = 0; offset = null; last = null; pending = null;
+    while ($("scores").rows.length > 1) $("scores").deleteRow(-1);
+    say("");
   }
 
   function status(s) {
@@ -230,6 +242,29 @@
   $("clear").onclick = () => post({ inject: [], reset: true });
   $("wind").onclick = () => post({ wind: { mean: +$("w-mean").value, dir_deg: +$("w-dir").value, gust: +$("w-gust").value } });
   $("set-scn").onclick = () => post({ scenario: +$("scn").value });
+  // The runs on offer (sitl serve): each option's value is the command's `run`.
+  function listRuns() {
+    fetch("/api/runs").then((r) => r.json()).then((l) => {
+      if (!l.choosable) return;
+      const sel = $("run"), keep = sel.value;
+      sel.textContent = "";
+      const add = (group, label, run) => {
+        const o = document.createElement("option");
+        o.textContent = label; o.value = JSON.stringify(run); group.appendChild(o);
+      };
+      add(sel, "default bay", "default");
+      for (const [kind, names] of [["scenario", l.scenarios], ["drill", l.drills]]) {
+        if (!names.length) continue;
+        const g = document.createElement("optgroup"); g.label = kind + "s";
+        names.forEach((n) => add(g, n, { [kind]: n }));
+        sel.appendChild(g);
+      }
+      if (keep) sel.value = keep;
+      $("run-choice").hidden = false;
+    }).catch((e) => say(String(e)));
+  }
+  $("start-run").onclick = () => post({ run: JSON.parse($("run").value) });
+  if (cfg.runs) listRuns();
   (cfg.faults || []).forEach((n) => {
     const b = document.createElement("button");
     b.textContent = n; b.id = "inject-" + n;

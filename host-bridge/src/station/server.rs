@@ -35,6 +35,7 @@ pub fn router(st: Arc<Station>) -> Router {
         .route("/station.js", get(script))
         .route("/api/state", get(state))
         .route("/api/scores", get(scores))
+        .route("/api/runs", get(runs))
         .route("/api/command", post(command))
         .route("/ws", get(ws))
         .route("/report", get(report))
@@ -45,10 +46,11 @@ async fn page(State(st): State<Arc<Station>>) -> Html<String> {
     let c = st.config();
     let faults = serde_json::to_string(&super::fault_names()).unwrap_or_default();
     let cfg = format!(
-        "{{\"cab\":{},\"levers\":{},\"title\":{},\"faults\":{faults},\"token\":{}}}",
+        "{{\"cab\":{},\"levers\":{},\"runs\":{},\"title\":{},\"faults\":{faults},\"token\":{}}}",
         serde_json::Value::from(c.cab.as_str()),
         c.levers,
-        serde_json::Value::from(c.title.as_str()),
+        st.runs().choosable,
+        serde_json::Value::from(st.title()),
         // The page asks for the token itself where one is needed.
         c.token.is_some()
     );
@@ -72,6 +74,10 @@ async fn state(State(st): State<Arc<Station>>) -> Response {
 
 async fn scores(State(st): State<Arc<Station>>) -> Response {
     json(st.scores_json())
+}
+
+async fn runs(State(st): State<Arc<Station>>) -> Response {
+    json(serde_json::to_string(&st.runs()).unwrap_or_default())
 }
 
 async fn report(State(st): State<Arc<Station>>) -> Html<String> {
