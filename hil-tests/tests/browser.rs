@@ -123,10 +123,11 @@ impl Cdp {
     }
 }
 
-fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+/// Mean, median, 90th and 95th percentile.
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.95))
+    (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.9), q(0.95))
 }
 
 #[test]
@@ -195,8 +196,10 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         assert!(t2 > t1 + 0.3, "time {t1} -> {t2}");
         assert_eq!(cdp.text("link").await, "live");
 
-        // A lever key moves the trolley (held, the page repeats it), and each press is timed
-        // from the key to the first state whose lever moved.
+        // A lever key moves the trolley (held, the page repeats it), and each press and release
+        // is timed by the page from the key event to the first display frame showing the
+        // cab's lever echo moved (the whole way: page, WebSocket, station, emulated cab,
+        // Controller, bus, mirror, WebSocket, display).
         let x0 = cdp.number("trolley").await;
         cdp.key("keyDown", "ArrowRight", 39).await;
         tokio::time::sleep(Duration::from_millis(2500)).await;
@@ -216,6 +219,8 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         }
         tokio::time::sleep(Duration::from_millis(500)).await;
         let lat: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.latencies").await).unwrap();
+        let arr: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.arrivals").await).unwrap();
+        let inp: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.inputs").await).unwrap();
         assert!(lat.len() >= 8, "lever-to-state latencies measured: {lat:?}");
 
         // Freeze freezes the model: positions and swing stand still.
@@ -232,11 +237,15 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         // Frame interval while rendering, over the last 600 display frames.
         let iv: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.intervals").await).unwrap();
         assert!(iv.len() >= 100, "{} frames", iv.len());
-        let (fm, f50, f95) = stats(iv.clone());
-        let (lm, l50, l95) = stats(lat.clone());
+        let (fm, f50, _, f95) = stats(iv.clone());
+        let (lm, l50, l90, l95) = stats(lat.clone());
+        let (_, a50, a90, _) = stats(arr.clone());
+        let (_, i50, i90, _) = stats(inp.clone());
         eprintln!(
             "station browser: frame interval mean {fm:.1} ms, median {f50:.1}, p95 {f95:.1} over {} frames; \
-             lever key to state: mean {lm:.1} ms, median {l50:.1}, p95 {l95:.1} over {} presses",
+             lever key to the frame showing it: mean {lm:.1} ms, median {l50:.1}, p90 {l90:.1}, p95 {l95:.1} \
+             over {} key events (to its handler: median {i50:.1}, p90 {i90:.1}; to the state's arrival: median \
+             {a50:.1}, p90 {a90:.1})",
             iv.len(),
             lat.len()
         );

@@ -1,13 +1,17 @@
 // The station page: the state stream over a WebSocket, drawn each display frame from the
 // last states (interpolated), with plots, status, instructor controls and the trainee's
 // keyboard/gamepad levers. Plain Canvas, no libraries (the machines are offline).
+// Everything shown (drawing and figures) is the one state of the display frame.
 "use strict";
 (function () {
   const cfg = window.STATION || {};
   const token = new URLSearchParams(location.search).get("token");
   const $ = (id) => document.getElementById(id);
-  // Measured here, read by the browser test: display frame intervals and lever-to-state latency.
-  const perf = (window.stationPerf = { frames: 0, intervals: [], latencies: [], states: 0 });
+  // Measured here, read by the browser test: display frame intervals, and the latency from a
+  // lever key's event to the display frame that first shows the cab's lever echo moved.
+  // Its parts: `inputs` from the key event to its handler (the browser's input path),
+  // `arrivals` to the arrival of that state, before it is displayed.
+  const perf = (window.stationPerf = { frames: 0, intervals: [], latencies: [], inputs: [], arrivals: [], states: 0 });
 
   const states = []; // recent states, oldest first
   let offset = null; // local clock − sim time [s], smallest seen
@@ -45,15 +49,17 @@
     while (states.length > 50) states.shift();
     if (!hist.length || s.t - hist[hist.length - 1].t >= 0.05 || s.t < hist[hist.length - 1].t) hist.push(s);
     while (hist.length && (hist[hist.length - 1].t - hist[0].t > 60 || hist[0].t > s.t)) hist.shift();
-    if (pending) {
-      const v = s["lever_" + pending.axis];
-      if ((pending.sign > 0 && v > pending.from + 0.02) || (pending.sign < 0 && v < pending.from - 0.02)) {
-        perf.latencies.push(performance.now() - pending.t0);
-        pending = null;
-      }
+    if (pending && pending.arrived === undefined && moved(pending, s)) {
+      pending.arrived = performance.now();
+      perf.arrivals.push(pending.arrived - pending.t0);
     }
     last = s;
-    status(s);
+  }
+
+  // The lever echo of `s` has moved the way the pending key did.
+  function moved(p, s) {
+    const v = s["lever_" + p.axis];
+    return (p.sign > 0 && v > p.from + 0.02) || (p.sign < 0 && v < p.from - 0.02);
   }
 
   // Another run started: its states start from t = 0, its scores from none.
@@ -64,27 +70,36 @@
     say("");
   }
 
+  // Only what changed is written: the display frame's main-thread work stays small, so
+  // input and stream messages wait less for it.
+  const shownText = {};
+  function set(id, prop, v) {
+    const k = id + "." + prop;
+    if (shownText[k] === v) return;
+    shownText[k] = v; $(id)[prop] = v;
+  }
+
   function status(s) {
-    $("mode").textContent = s.mode_name;
-    $("s-mode").textContent = s.mode_name;
-    $("s-mode").className = s.mode_name === "Ready" || s.mode_name === "Running" ? "ok" : "bad";
-    $("frozen").innerHTML = s.frozen ? '<b class="bad">FROZEN</b>' : "";
-    $("freeze").className = s.frozen ? "on" : "";
-    $("time").textContent = s.t.toFixed(1);
-    $("trolley").textContent = s.trolley_x.toFixed(2);
-    $("rope").textContent = s.hoist_l.toFixed(2);
-    $("swing").textContent = Math.hypot(s.phi, s.theta).toFixed(3);
-    $("faults").textContent = s.fault_names.length ? s.fault_names.join(", ") : "none";
-    $("faults").className = s.fault_names.length ? "bad" : "ok";
-    $("alarms").textContent = s.alarm_names.length ? s.alarm_names.join(", ") : "none";
-    $("alarms").className = s.alarm_names.length ? "bad" : "ok";
-    $("host").textContent = s.host_ok ? "ok" : "LOST";
-    $("host").className = s.host_ok ? "ok" : "bad";
-    $("cpu").textContent = s.cpu_load + " %";
-    $("buserr").textContent = s.bus_errors;
-    $("levers").textContent = [s.lever_hoist, s.lever_trolley, s.lever_gantry].map((v) => v.toFixed(2)).join(" / ");
+    set("mode", "textContent", s.mode_name);
+    set("s-mode", "textContent", s.mode_name);
+    set("s-mode", "className", s.mode_name === "Ready" || s.mode_name === "Running" ? "ok" : "bad");
+    set("frozen", "innerHTML", s.frozen ? '<b class="bad">FROZEN</b>' : "");
+    set("freeze", "className", s.frozen ? "on" : "");
+    set("time", "textContent", s.t.toFixed(1));
+    set("trolley", "textContent", s.trolley_x.toFixed(2));
+    set("rope", "textContent", s.hoist_l.toFixed(2));
+    set("swing", "textContent", Math.hypot(s.phi, s.theta).toFixed(3));
+    set("faults", "textContent", s.fault_names.length ? s.fault_names.join(", ") : "none");
+    set("faults", "className", s.fault_names.length ? "bad" : "ok");
+    set("alarms", "textContent", s.alarm_names.length ? s.alarm_names.join(", ") : "none");
+    set("alarms", "className", s.alarm_names.length ? "bad" : "ok");
+    set("host", "textContent", s.host_ok ? "ok" : "LOST");
+    set("host", "className", s.host_ok ? "ok" : "bad");
+    set("cpu", "textContent", s.cpu_load + " %");
+    set("buserr", "textContent", s.bus_errors);
+    set("levers", "textContent", [s.lever_hoist, s.lever_trolley, s.lever_gantry].map((v) => v.toFixed(2)).join(" / "));
     const w = s.wbv;
-    $("wbv").textContent = w.rms.toFixed(3) + " m/s² / " + w.vdv.toFixed(3) + " / " + w.a8.toFixed(3) + " m/s²";
+    set("wbv", "textContent", w.rms.toFixed(3) + " m/s² / " + w.vdv.toFixed(3) + " / " + w.a8.toFixed(3) + " m/s²");
   }
 
   function addScore(m) {
@@ -95,11 +110,14 @@
   }
 
   // The state at display time, linear between the two around it (the stream arrives at
-  // 100 Hz, the display runs at its own rate).
+  // 100 Hz, the display runs at its own rate). Display time is one state period behind the
+  // earliest a state can arrive (offset), so the newest state is shown as soon as it is here
+  // and the motion between two states is still interpolated; other fields are the newer one's.
   const KEYS = ["trolley_x", "gantry_y", "hoist_l", "phi", "theta", "payload_x", "payload_y", "payload_z", "cyl_pos"];
+  const BEHIND = 0.01;
   function at(now) {
     if (!states.length) return null;
-    const t = now - offset - 0.03;
+    const t = now - offset - BEHIND;
     let i = states.length - 1;
     while (i > 0 && states[i - 1].t > t) i--;
     const b = states[i], a = states[i - 1];
@@ -208,7 +226,7 @@
     });
   }
 
-  let prevFrame = null;
+  let prevFrame = null, plotted;
   function frame(ts) {
     if (prevFrame !== null) {
       perf.intervals.push(ts - prevFrame);
@@ -218,12 +236,19 @@
     perf.frames++;
     const s = at(ts / 1000);
     if (s) {
+      status(s);
+      if (pending && moved(pending, s)) {
+        perf.latencies.push(performance.now() - pending.t0);
+        pending = null;
+      }
       const vert = Math.sqrt(Math.max(0, s.hoist_l * s.hoist_l - (s.payload_x - s.trolley_x) ** 2 - (s.payload_y - s.gantry_y) ** 2));
       height += 0.05 * (s.payload_z + vert - height);
       drawSide(s);
       drawPlan(s);
     }
-    drawPlots();
+    // The plots change with the history (a point per 50 ms), not with every frame.
+    const h = hist.length ? hist[hist.length - 1] : null;
+    if (h !== plotted) { plotted = h; drawPlots(); }
     pollPad();
     requestAnimationFrame(frame);
   }
@@ -288,7 +313,8 @@
     };
     return l;
   }
-  function sendLevers(force) {
+  // `since`: when the input that changed the levers happened (an event's timeStamp).
+  function sendLevers(force, since) {
     if (!cfg.levers || !ws || ws.readyState !== 1) return;
     const l = levers();
     const js = JSON.stringify({ levers: l });
@@ -297,8 +323,9 @@
     if (js === sent && !(force && active && now - lastSend > 200)) return;
     if (sent !== null && last) {
       const prev = JSON.parse(sent).levers;
+      if (since !== undefined) perf.inputs.push(now - since);
       for (const axis of ["hoist", "trolley", "gantry"]) {
-        if (l[axis] !== prev[axis]) pending = { axis, sign: Math.sign(l[axis] - prev[axis]), from: last["lever_" + axis], t0: now };
+        if (l[axis] !== prev[axis]) pending = { axis, sign: Math.sign(l[axis] - prev[axis]), from: last["lever_" + axis], t0: since === undefined ? now : since };
       }
     }
     ws.send(js); sent = js; lastSend = now;
@@ -309,9 +336,9 @@
     const k = norm(e);
     if (k === " ") { held.clear(); e.preventDefault(); }
     else if (["ArrowLeft", "ArrowRight", "ArrowUp", "ArrowDown", "w", "s", "l", "u", "Shift"].includes(k)) { held.add(k); e.preventDefault(); }
-    sendLevers(false);
+    sendLevers(false, e.timeStamp);
   });
-  addEventListener("keyup", (e) => { held.delete(norm(e)); sendLevers(false); });
+  addEventListener("keyup", (e) => { held.delete(norm(e)); sendLevers(false, e.timeStamp); });
   addEventListener("blur", () => { held.clear(); sendLevers(false); });
   setInterval(() => sendLevers(true), 100);
 

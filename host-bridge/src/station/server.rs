@@ -8,6 +8,7 @@ use axum::extract::{Query, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
+use axum::serve::ListenerExt;
 use axum::Router;
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -193,6 +194,11 @@ pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, String> {
             rt.block_on(async move {
                 match tokio::net::TcpListener::from_std(l) {
                     Ok(l) => {
+                        // Without it a state pushed while the page's ACK of the last one is
+                        // delayed waits for it (Nagle): 40 ms on Linux.
+                        let l = l.tap_io(|tcp| {
+                            let _ = tcp.set_nodelay(true);
+                        });
                         if let Err(e) = axum::serve(l, router(st)).await {
                             eprintln!("station: {e}");
                         }
