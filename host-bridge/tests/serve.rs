@@ -1,7 +1,8 @@
 //! `host-bridge serve` refuses what it must before touching the bus or the network: an
 //! address off loopback without a token, an empty token file, a missing interface. (Serving
-//! a live bus needs SocketCAN: the station itself is tested in the library and, through
-//! `sitl serve`, over a real socket in hil-tests.)
+//! a live bus needs SocketCAN: `tests/socketcan.rs` does it where vcan0 exists, as in the VM
+//! test; the station itself is tested in the library and, through `sitl serve`, over a
+//! real socket in hil-tests.)
 
 use std::process::Command;
 

@@ -3,8 +3,13 @@
 //!
 //! Env: `HOST_BRIDGE_BIN` overrides the bridge binary (the VM has no cargo tree);
 //! `CANDUMP_LOG` names a file a background `candump -L` writes, to be checked too.
+//!
+//! Two tests, run one after the other in the VM: `bridge_on_real_socketcan` (`run`, `send`)
+//! and `station_on_real_socketcan` (`serve`: its HTTP API over a real socket, its commands
+//! as sealed `InstructorCmd` frames on the bus, seen by candump when it is there).
 
-use std::net::UdpSocket;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{TcpStream, UdpSocket};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -189,4 +194,141 @@ fn bridge_on_real_socketcan() {
         println!("candump saw {} heartbeats", hbs.len());
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// One HTTP/1.1 request to the station; (status, body).
+fn http(addr: &str, method: &str, path: &str, body: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).expect("connect to the station");
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    write!(
+        s,
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/json\r\n\
+         Content-Length: {}\r\n\r\n{body}",
+        body.len()
+    )
+    .unwrap();
+    let mut resp = Vec::new();
+    let _ = s.read_to_end(&mut resp);
+    let text = String::from_utf8_lossy(&resp).to_string();
+    let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = text.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_string();
+    (status, body)
+}
+
+/// The value of `"key":` in a JSON object's text (numbers, `true`/`false`).
+fn field<'a>(json: &'a str, key: &str) -> Option<&'a str> {
+    let rest = &json[json.find(&format!("\"{key}\":"))? + key.len() + 3..];
+    Some(rest.split([',', '}']).next()?.trim())
+}
+
+#[test]
+fn station_on_real_socketcan() {
+    let Some(iface) = iface() else { return };
+    let use_cansend = have_cansend();
+    let can = Can::open(&iface).expect("open CAN");
+    let mut child = Command::new(bridge_bin())
+        .args(["serve", "--can", &iface, "--http", "127.0.0.1:0", "--duration", "120"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start host-bridge serve");
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let _bridge = Bridge(Some(child));
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    let addr = line.trim().strip_prefix("serving http://").unwrap_or_else(|| panic!("{line}")).to_string();
+    std::thread::spawn(move || {
+        let mut rest = String::new();
+        let _ = err.read_to_string(&mut rest);
+        print!("serve stderr:\n{rest}");
+    });
+
+    // 1. State frames in (cansend, as the cab would), the state out of /api/state.
+    let (code, _) = http(&addr, "GET", "/api/state", "");
+    assert_eq!(code, 503, "no state before the cab sent one");
+    for c in 0..3u8 {
+        for f in cycle_frames(c, f32::from(c) * 0.01) {
+            send(&can, &f, use_cansend);
+        }
+    }
+    let t0 = Instant::now();
+    let state = loop {
+        let (code, body) = http(&addr, "GET", "/api/state", "");
+        if code == 200 && field(&body, "cycle") == Some("2") {
+            break body;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "no state of cycle 2: {code} {body}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let x: f64 = field(&state, "trolley_x").unwrap().parse().unwrap();
+    assert!((x - 20.02).abs() < 0.001, "trolley_x {x} in {state}");
+    assert_eq!(field(&state, "cab"), Some(format!("\"{iface}\"").as_str()), "{state}");
+    assert_eq!(field(&state, "bus_errors"), Some("0"), "{state}");
+    let (code, runs) = http(&addr, "GET", "/api/runs", "");
+    assert_eq!((code, field(&runs, "choosable")), (200, Some("false")), "{runs}");
+
+    // 2. Refused commands: 400 with the reason, nothing on the bus.
+    while let Ok(Some(_)) = can.recv(Duration::from_millis(1)) {}
+    for (body, why) in [
+        (r#"{"run":{"scenario":"stops/host-loss.toml"}}"#, "scenario number"),
+        (r#"{"levers":{"trolley":0.5}}"#, "sitl serve only"),
+        (r#"{"wind":{"mean":80}}"#, "outside"),
+    ] {
+        let (code, text) = http(&addr, "POST", "/api/command", body);
+        assert_eq!(code, 400, "{body}: {text}");
+        assert!(text.contains(why), "{body}: {text}");
+    }
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(300) {
+        if let Some(Ok(f)) = can.recv(Duration::from_millis(50)).unwrap() {
+            assert_ne!(f.id, InstructorCmd::ID, "a refused command reached the bus: {f:?}");
+        }
+    }
+
+    // 3. A command becomes sealed InstructorCmd frames on the bus: the command, then the
+    //    settings every 100 ms, the counter advancing; candump sees the same frames.
+    let dump = Command::new("candump")
+        .args(["-L", "-n", "3", &format!("{iface},{:03X}:7FF", InstructorCmd::ID)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .ok();
+    std::thread::sleep(Duration::from_millis(300)); // candump's socket is open
+    let (code, text) = http(&addr, "POST", "/api/command", r#"{"freeze":true,"wind":{"mean":12.5}}"#);
+    assert_eq!(code, 200, "{text}");
+    let mut guard = RxGuard::for_msg::<InstructorCmd>();
+    let mut cmds = Vec::new();
+    let t0 = Instant::now();
+    while cmds.len() < 3 && t0.elapsed() < Duration::from_secs(10) {
+        if let Some(Ok(f)) = can.recv(Duration::from_millis(100)).unwrap() {
+            if f.id == InstructorCmd::ID {
+                guard.check(&f).expect("the station's InstructorCmd passes CRC and counter checks");
+                cmds.push(InstructorCmd::decode(&f).unwrap());
+            }
+        }
+    }
+    assert_eq!(cmds.len(), 3, "the command and two periodic repeats");
+    for c in &cmds {
+        assert!(c.freeze && (c.wind_mean - 12.5).abs() < 0.05, "{c:?}");
+    }
+    if let Some(mut d) = dump {
+        let t0 = Instant::now();
+        while d.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = d.kill();
+        let out = d.wait_with_output().unwrap();
+        let (entries, errs) = read_log(&out.stdout[..]);
+        assert!(errs.is_empty(), "candump output unreadable: {errs:?}");
+        assert_eq!(entries.len(), 3, "candump saw {} InstructorCmd frames", entries.len());
+        let mut g = RxGuard::for_msg::<InstructorCmd>();
+        for e in &entries {
+            g.check(&e.1.frame).expect("InstructorCmd as candump saw it");
+            let c = InstructorCmd::decode(&e.1.frame).unwrap();
+            assert!(c.freeze, "{c:?}");
+        }
+        println!("candump saw the station's InstructorCmd: {} sealed frames, freeze set", entries.len());
+    } else {
+        println!("no candump here: the frames were checked on the test's own socket only");
+    }
+    println!("station on {iface}: PASS");
 }

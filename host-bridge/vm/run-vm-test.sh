@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
 # Real SocketCAN test for kernels without CAN (like CI's): boots a Debian kernel under
 # qemu (TCG, no KVM) with a busybox initramfs, loads can/can-raw/can-dev/vcan, creates
-# vcan0 and runs host-bridge's SocketCAN integration test there, with candump/cansend.
+# vcan0 and runs host-bridge's SocketCAN integration tests there, with candump/cansend: the
+# bridge (`run`, `send`) and the station (`serve --can vcan0 --http 127.0.0.1:0`: its state
+# from cansend's frames over HTTP, a POSTed command as sealed InstructorCmd frames in candump).
 # Prints the VM console; exits 0 only if the VM printed the PASS marker in time.
 #
-# Env: VM_TIMEOUT (s, default 180), CARGO_TARGET_DIR (cache lives in $CARGO_TARGET_DIR/vm-cache).
+# Env: VM_TIMEOUT (s, default 300), CARGO_TARGET_DIR (cache lives in $CARGO_TARGET_DIR/vm-cache).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 target_dir=${CARGO_TARGET_DIR:-$root/target}
 cache=$target_dir/vm-cache
-timeout_s=${VM_TIMEOUT:-180}
+timeout_s=${VM_TIMEOUT:-300}
 triple=x86_64-unknown-linux-musl
 t_start=$(date +%s)
 work=$(mktemp -d)
@@ -95,9 +97,13 @@ ip link add dev vcan0 type vcan && ip link set up vcan0 || { echo "cannot create
 if [ $ok = 1 ]; then
   # Heartbeats only, and exit after 5 so the log is flushed before the test reads it.
   candump -L -n 5 vcan0,010:7FF >/tmp/candump.log 2>&1 &
-  CANDUMP_LOG=/tmp/candump.log HOST_BRIDGE_BIN=/bin/host-bridge \
-    /bin/socketcan-test --nocapture --test-threads=1 || ok=0
+  { CANDUMP_LOG=/tmp/candump.log HOST_BRIDGE_BIN=/bin/host-bridge \
+      /bin/socketcan-test --nocapture --test-threads=1; echo "socketcan-test exit $?"; } 2>&1 | tee /tmp/test.out
+  grep -q '^socketcan-test exit 0$' /tmp/test.out || ok=0
   grep -q ' 010#' /tmp/candump.log || { echo "candump saw no heartbeat"; ok=0; }
+  # Both tests ran for real (a test that skips passes too).
+  grep -q 'station on vcan0: PASS' /tmp/test.out || { echo "the station test did not run"; ok=0; }
+  grep -q "candump saw the station's InstructorCmd: 3 sealed frames" /tmp/test.out || { echo "candump saw no station command"; ok=0; }
   echo "--- candump -L (heartbeats):"; cat /tmp/candump.log
 fi
 if [ $ok = 1 ]; then echo "VM-SOCKETCAN-TEST: PASS"; else echo "VM-SOCKETCAN-TEST: FAIL"; fi
