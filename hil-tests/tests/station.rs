@@ -339,10 +339,10 @@ fn runs_are_listed_and_a_choice_restarts_the_cab_with_it() {
     // station's settings start afresh too), its clock from zero.
     command(a, json!({"freeze": true}));
     wait_for(a, 2.0, "frozen", |s| s["frozen"] == true);
-    let old_t = state(a).unwrap()["t"].as_f64().unwrap();
+    // Only the new run stands at x = 30 (the default bay's trolley stands at 45, no lever moves).
     command(a, json!({"run": {"scenario": "sub/b.toml"}}));
     let s = wait_for(a, 10.0, "the new run at x = 30", |s| {
-        s["t"].as_f64().unwrap() < old_t && (s["trolley_x"].as_f64().unwrap() - 30.0).abs() < 0.01
+        (s["trolley_x"].as_f64().unwrap() - 30.0).abs() < 0.01
     });
     assert!(s["t"].as_f64().unwrap() < 2.0, "{s}");
     std::thread::sleep(Duration::from_millis(400));
@@ -378,9 +378,10 @@ fn runs_are_listed_and_a_choice_restarts_the_cab_with_it() {
         assert!((x.unwrap() - 34.0).abs() < 0.01, "the drill's start x = 34: {x:?}");
     });
     // And back to the built-in bay.
-    let t = state(a).unwrap()["t"].as_f64().unwrap();
     command(a, json!({"run": "default"}));
-    wait_for(a, 10.0, "the default bay's start", |s| s["t"].as_f64().unwrap() < t);
+    wait_for(a, 10.0, "the default bay's start at x = 45", |s| {
+        (s["trolley_x"].as_f64().unwrap() - 45.0).abs() < 0.01
+    });
     let (_, page) = http(a, "GET", "/", "", None);
     assert!(page.contains("default ship-to-shore bay"), "title back");
     let _ = std::fs::remove_dir_all(&dir);
