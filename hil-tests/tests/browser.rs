@@ -1,7 +1,8 @@
 //! The station page in a real browser: Debian's chromium-headless-shell loads it from
 //! `sitl serve` and is driven over the DevTools protocol (a small CDP client on a
 //! WebSocket). Checks that live values change, that a lever key moves the trolley, that
-//! freeze freezes the model, that fault injections show their fault and alarm; measures the
+//! freeze freezes the model, that fault injections show their fault and alarm, that the run
+//! choice restarts the cab with a drill; measures the
 //! display frame interval and the lever-key-to-state latency, and saves a screenshot.
 //!
 //! Skips with a message when the browser is missing, unless HIL_BROWSER_REQUIRED=1 (CI).
@@ -122,10 +123,11 @@ impl Cdp {
     }
 }
 
-fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+/// Mean, median, 90th and 95th percentile.
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.95))
+    (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.9), q(0.95))
 }
 
 #[test]
@@ -194,8 +196,10 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         assert!(t2 > t1 + 0.3, "time {t1} -> {t2}");
         assert_eq!(cdp.text("link").await, "live");
 
-        // A lever key moves the trolley (held, the page repeats it), and each press is timed
-        // from the key to the first state whose lever moved.
+        // A lever key moves the trolley (held, the page repeats it), and each press and release
+        // is timed by the page from the key event to the first display frame showing the
+        // cab's lever echo moved (the whole way: page, WebSocket, station, emulated cab,
+        // Controller, bus, mirror, WebSocket, display).
         let x0 = cdp.number("trolley").await;
         cdp.key("keyDown", "ArrowRight", 39).await;
         tokio::time::sleep(Duration::from_millis(2500)).await;
@@ -215,6 +219,8 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         }
         tokio::time::sleep(Duration::from_millis(500)).await;
         let lat: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.latencies").await).unwrap();
+        let arr: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.arrivals").await).unwrap();
+        let inp: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.inputs").await).unwrap();
         assert!(lat.len() >= 8, "lever-to-state latencies measured: {lat:?}");
 
         // Freeze freezes the model: positions and swing stand still.
@@ -231,11 +237,15 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         // Frame interval while rendering, over the last 600 display frames.
         let iv: Vec<f64> = serde_json::from_value(cdp.eval("window.stationPerf.intervals").await).unwrap();
         assert!(iv.len() >= 100, "{} frames", iv.len());
-        let (fm, f50, f95) = stats(iv.clone());
-        let (lm, l50, l95) = stats(lat.clone());
+        let (fm, f50, _, f95) = stats(iv.clone());
+        let (lm, l50, l90, l95) = stats(lat.clone());
+        let (_, a50, a90, _) = stats(arr.clone());
+        let (_, i50, i90, _) = stats(inp.clone());
         eprintln!(
             "station browser: frame interval mean {fm:.1} ms, median {f50:.1}, p95 {f95:.1} over {} frames; \
-             lever key to state: mean {lm:.1} ms, median {l50:.1}, p95 {l95:.1} over {} presses",
+             lever key to the frame showing it: mean {lm:.1} ms, median {l50:.1}, p90 {l90:.1}, p95 {l95:.1} \
+             over {} key events (to its handler: median {i50:.1}, p90 {i90:.1}; to the state's arrival: median \
+             {a50:.1}, p90 {a90:.1})",
             iv.len(),
             lat.len()
         );
@@ -260,6 +270,17 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         cdp.wait(3.0, "the estop fault", "document.getElementById('faults').textContent.includes('estop')")
             .await;
         assert_eq!(cdp.text("s-mode").await, "EStop");
+
+        // The run choice offers the library's files; a drill restarts the cab with its start.
+        cdp.wait(3.0, "the run choice", "!document.getElementById('run-choice').hidden").await;
+        let pick = r#"(() => { const s = document.getElementById('run');
+            const o = [...s.options].find(o => o.textContent === 'stack-top.toml');
+            if (!o) return false; s.value = o.value; document.getElementById('start-run').click(); return true; })()"#;
+        assert_eq!(cdp.eval(pick).await, json!(true), "stack-top.toml among the drills");
+        cdp.wait(5.0, "the drill's title", "document.getElementById('cab').textContent.includes('stack-top.toml')")
+            .await;
+        cdp.wait(5.0, "the drill's start", "document.getElementById('trolley').textContent === '34.00'").await;
+        assert_eq!(cdp.text("faults").await, "none", "a fresh cab: the estop was the old run's");
     });
     let _ = std::fs::remove_dir_all(&profile);
     assert!(t_start.elapsed() < Duration::from_secs(60), "took {:?}", t_start.elapsed());

@@ -8,6 +8,7 @@ use axum::extract::{Query, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
+use axum::serve::ListenerExt;
 use axum::Router;
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -35,6 +36,7 @@ pub fn router(st: Arc<Station>) -> Router {
         .route("/station.js", get(script))
         .route("/api/state", get(state))
         .route("/api/scores", get(scores))
+        .route("/api/runs", get(runs))
         .route("/api/command", post(command))
         .route("/ws", get(ws))
         .route("/report", get(report))
@@ -45,10 +47,11 @@ async fn page(State(st): State<Arc<Station>>) -> Html<String> {
     let c = st.config();
     let faults = serde_json::to_string(&super::fault_names()).unwrap_or_default();
     let cfg = format!(
-        "{{\"cab\":{},\"levers\":{},\"title\":{},\"faults\":{faults},\"token\":{}}}",
+        "{{\"cab\":{},\"levers\":{},\"runs\":{},\"title\":{},\"faults\":{faults},\"token\":{}}}",
         serde_json::Value::from(c.cab.as_str()),
         c.levers,
-        serde_json::Value::from(c.title.as_str()),
+        st.runs().choosable,
+        serde_json::Value::from(st.title()),
         // The page asks for the token itself where one is needed.
         c.token.is_some()
     );
@@ -72,6 +75,10 @@ async fn state(State(st): State<Arc<Station>>) -> Response {
 
 async fn scores(State(st): State<Arc<Station>>) -> Response {
     json(st.scores_json())
+}
+
+async fn runs(State(st): State<Arc<Station>>) -> Response {
+    json(serde_json::to_string(&st.runs()).unwrap_or_default())
 }
 
 async fn report(State(st): State<Arc<Station>>) -> Html<String> {
@@ -187,6 +194,11 @@ pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, String> {
             rt.block_on(async move {
                 match tokio::net::TcpListener::from_std(l) {
                     Ok(l) => {
+                        // Without it a state pushed while the page's ACK of the last one is
+                        // delayed waits for it (Nagle): 40 ms on Linux.
+                        let l = l.tap_io(|tcp| {
+                            let _ = tcp.set_nodelay(true);
+                        });
                         if let Err(e) = axum::serve(l, router(st)).await {
                             eprintln!("station: {e}");
                         }
