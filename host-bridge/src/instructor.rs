@@ -22,6 +22,12 @@ pub struct Settings {
     pub faults: u16,
     /// Scenario number.
     pub scenario: u8,
+    /// Sway control on.
+    pub sway: bool,
+    /// Target positioning on.
+    pub positioning: bool,
+    /// Soft landing on.
+    pub soft_landing: bool,
     /// Next rolling counter value.
     pub counter: u8,
 }
@@ -44,6 +50,25 @@ pub const FAULT_NAMES: [(&str, u16); 12] = [
     ("wind-sensor", inject::WIND_SENSOR),
     ("tick-overrun", inject::TICK_OVERRUN),
 ];
+
+/// Names of the crane assists, as `send assists` and the station take them.
+pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
+
+/// Sets the assists from names (`none` switches every one off); an unknown name is an error.
+pub fn set_assists(s: &mut Settings, names: &[String]) -> Result<(), String> {
+    let (mut sway, mut positioning, mut soft) = (false, false, false);
+    for n in names {
+        match n.as_str() {
+            "none" => {}
+            "sway" => sway = true,
+            "positioning" => positioning = true,
+            "soft-landing" => soft = true,
+            _ => return Err(format!("unknown assist {n:?}; known: none, {}", ASSIST_NAMES.join(", "))),
+        }
+    }
+    (s.sway, s.positioning, s.soft_landing) = (sway, positioning, soft);
+    Ok(())
+}
 
 /// Parses fault names (`none` clears) into bits.
 pub fn parse_faults(names: &[String]) -> Result<u16, String> {
@@ -141,6 +166,9 @@ impl Settings {
             freeze: self.freeze,
             fault_inject: self.faults,
             scenario: self.scenario,
+            sway: self.sway,
+            positioning: self.positioning,
+            soft_landing: self.soft_landing,
             ..Default::default()
         };
         if reset {

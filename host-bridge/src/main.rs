@@ -183,6 +183,12 @@ enum SendCmd {
         #[arg(required = true)]
         names: Vec<String>,
     },
+    /// Switch the crane assists (replaces the set; `none` switches every one off).
+    Assists {
+        /// sway, positioning, soft-landing, or none.
+        #[arg(required = true)]
+        names: Vec<String>,
+    },
     /// Select a scenario.
     #[command(allow_negative_numbers = true)]
     Scenario {
@@ -649,6 +655,7 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
         SendCmd::Freeze { state } => s.freeze = state == "on",
         SendCmd::Fault { names } => s.faults = parse_faults(&names).bad()?,
         SendCmd::Scenario { number } => s.scenario = number,
+        SendCmd::Assists { names } => host_bridge::instructor::set_assists(&mut s, &names).bad()?,
         SendCmd::Show => {}
     }
     s.validate().bad()?;

@@ -203,6 +203,10 @@ pub struct CommandMsg {
     /// Scenario number.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scenario: Option<u8>,
+    /// Crane assists switched on by name (`sway`, `positioning`, `soft-landing`); `[]` switches
+    /// every one off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub assists: Option<Vec<String>>,
     /// Levers (emulated cab only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub levers: Option<Levers>,
@@ -494,10 +498,12 @@ impl Station {
             || cmd.reset.is_some()
             || cmd.wind.is_some()
             || cmd.inject.is_some()
-            || cmd.scenario.is_some();
+            || cmd.scenario.is_some()
+            || cmd.assists.is_some();
         if !instructor && cmd.levers.is_none() {
             return Err(
-                "empty command; give one of freeze, reset, wind, inject, scenario, levers, run".into()
+                "empty command; give one of freeze, reset, wind, inject, scenario, assists, levers, run"
+                    .into(),
             );
         }
         if let Some(l) = &cmd.levers {
@@ -534,6 +540,9 @@ impl Station {
         }
         if let Some(n) = cmd.scenario {
             s.scenario = n;
+        }
+        if let Some(names) = &cmd.assists {
+            crate::instructor::set_assists(&mut s, names)?;
         }
         s.validate()?;
         let tx = lock(&self.to_cab);
@@ -589,8 +598,9 @@ mod tests {
         st.command_json(br#"{"freeze":true}"#).unwrap();
         st.command_json(br#"{"inject":["estop","host-loss"]}"#).unwrap();
         st.command_json(br#"{"reset":true}"#).unwrap();
+        st.command_json(br#"{"assists":["sway","soft-landing"]}"#).unwrap();
         let mut last = None;
-        for _ in 0..4 {
+        for _ in 0..5 {
             for f in frames(&rx) {
                 assert_eq!(guard.check(&f), Ok(()), "CRC and counter");
                 last = Some(InstructorCmd::decode(&f).unwrap());
@@ -601,6 +611,7 @@ mod tests {
         assert!((c.wind_mean - 12.0).abs() < 0.05 && (c.gust - 0.1).abs() < 0.01);
         assert!((c.wind_dir - std::f32::consts::FRAC_PI_2).abs() < 0.002);
         assert_eq!(c.fault_inject, protocol::inject::ESTOP | protocol::inject::HOST_LOSS);
+        assert_eq!((c.sway, c.positioning, c.soft_landing), (true, false, true));
         for f in st.periodic_frame() {
             assert_eq!(guard.check(&f), Ok(()), "the periodic frame continues the counter");
         }
@@ -618,6 +629,7 @@ mod tests {
             (br#"{"levers":{"trolley":0.5}}"#, "sitl serve only"),
             (br#"{"cab":"cab9","freeze":true}"#, "not served here"),
             (br#"{"wind":{"dir_deg":1000}}"#, "dir_deg"),
+            (br#"{"assists":["autopilot"]}"#, "unknown assist"),
         ] {
             let e = st.command_json(body).unwrap_err();
             assert!(e.contains(why), "{e}");
