@@ -100,8 +100,10 @@ fn check_run(case: &Case, assists: bool) {
         // … and is at rest well before the lever returns to zero.
         let late = span(case.zero - 1.0, case.zero).map(|s| s.v[i].abs()).fold(0.0, f32::max);
         assert!(late < REST, "{f}: {name} at {late} m/s in the last second before its lever's zero");
-        // Back from zero, it follows its lever again.
-        let v = at(case.resume + 3.0).v[i].abs();
+        // Back from zero, it follows its lever again (sway control takes the load up to the
+        // lever's speed without swing: slower at first).
+        let end = trace.last().map_or(0.0, |s| s.t);
+        let v = at((case.resume + if assists { 8.0 } else { 3.0 }).min(end)).v[i].abs();
         assert!(v > MOVING, "{f}: {name} does not follow its lever after zero ({v} m/s)");
     }
     for s in span(case.cleared + 0.5, case.zero) {
