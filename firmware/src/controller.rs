@@ -499,7 +499,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
     }
 
     /// The assists at 100 Hz, from the state after this tick's step: the trolley's
-    /// acceleration in one slot, the gantry's and soft landing's cap in another. Switched off, they keep
+    /// acceleration and soft landing's cap in one slot, the gantry's in another. Switched off, they keep
     /// only the steady-deflection estimate (no probe, no cap).
     fn assist(&mut self, now: u64, step: &Step, lever: &LeverState, sup: &Supervision, set: AssistSet) {
         // The gantry's in a slot of its own: both in one tick would make it the worst tick.
@@ -530,7 +530,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
         if let Some(t) = self.travel.get_mut(k) {
             t.update(set, &i, self.lim.g);
         }
-        if gantry {
+        if !gantry {
             // Only while lowering: from rest the first 10 ms reach 6 mm/s at the hoist's ramp.
             let lowering = st.ld() > 0.0;
             self.lower_cap = if set.soft_landing && lowering {

@@ -6,8 +6,8 @@
 //! |---|---|
 //! | 0 | latch the state cycle; gust update ([`WIND_DIVIDER`]) |
 //! | 1 ..= [`CYCLE_SPREAD_TICKS`] | encode [`FRAMES_PER_TICK`] latched frames |
-//! | [`GANTRY_ASSIST_PHASE`] | (the last encoding tick, two short frames) the gantry's assists and soft landing |
-//! | [`ASSIST_PHASE`] | no frame: the trolley's assists |
+//! | [`GANTRY_ASSIST_PHASE`] | (the last encoding tick, two short frames) the gantry's assists |
+//! | [`ASSIST_PHASE`] | no frame: the trolley's assists and soft landing |
 //! | [`QUIET_PHASE`] | no frame: the cab vibration model's coefficient update (every [`VIBRATION_EVERY`]) |
 //! | [`SCORE_PHASE`] | twistlocks and the move score ([`SCORE_DIVIDER`]) |
 //! | [`GUST_DRAW_PHASE`] | the next gust update's random numbers (slot 0 only filters them) |
@@ -27,10 +27,10 @@ pub const FRAMES_PER_TICK: u8 = 2;
 /// Ticks from a cycle's latch to its last frame queued (encoding starts the tick after the
 /// latch), the timing and spreader frames included.
 pub const CYCLE_SPREAD_TICKS: u32 = (STATE_FRAMES as u32 + 2).div_ceil(FRAMES_PER_TICK as u32);
-/// The tick of each period that updates the trolley's assists: the first after the encoding
-/// ticks.
+/// The tick of each period that updates the trolley's assists and soft landing: the first
+/// after the encoding ticks.
 pub const ASSIST_PHASE: u32 = CYCLE_SPREAD_TICKS + 1;
-/// The tick that updates the gantry's assists and soft landing: the last encoding tick,
+/// The tick that updates the gantry's assists: the last encoding tick,
 /// whose frames (timing, spreader) are the cheapest.
 pub const GANTRY_ASSIST_PHASE: u32 = CYCLE_SPREAD_TICKS;
 /// A tick of each broadcast period that neither latches nor encodes a frame.

@@ -157,7 +157,7 @@ static mut CYL_CMD: u32 = 0;
 #[derive(Default)]
 pub struct Bus {
     pub sent: u32,
-    /// A frame the cab receives on its first read.
+    /// A frame the cab receives at its first read from tick [`INSTRUCTOR_TICK`] on.
     pub rx: Option<protocol::Frame>,
 }
 /// The bus never fails.
@@ -176,6 +176,9 @@ impl embedded_can::nb::Can for Bus {
         Ok(None)
     }
     fn receive(&mut self) -> nb::Result<Self::Frame, BusError> {
+        if tick() < INSTRUCTOR_TICK {
+            return Err(nb::Error::WouldBlock);
+        }
         self.rx.take().ok_or(nb::Error::WouldBlock)
     }
 }
@@ -229,6 +232,10 @@ impl Board for Emu {
 pub fn scripted_controller() -> Controller<Emu> {
     scripted_controller_with(false)
 }
+
+/// The tick the instructor's command switching the assists on arrives: while the cab powers
+/// up (the reset is at 100), as an instructor sets up the exercise.
+pub const INSTRUCTOR_TICK: u64 = 57;
 
 /// Target of the run with the assists [m]: ahead of the trolley's travel, so positioning
 /// stops it there.

@@ -210,7 +210,7 @@ fn host_controller_run(
 
 /// One pass of the controller bin's output (lines with `prefix`): bit-equal to the host's,
 /// within the instruction and stack budgets.
-fn check_controller_pass(out: &str, assists: bool, prefix: &str, budget: bool) {
+fn check_controller_pass(out: &str, assists: bool, prefix: &str) {
     use hil_tests_qemu::emu::{CONTROLLER_STACK_LIMIT, CONTROLLER_TICKS, TICK_BUDGET};
     let (host, c, [landed_ticks, slack_ticks]) = host_controller_run(assists, prefix);
     if !assists {
@@ -244,9 +244,6 @@ fn check_controller_pass(out: &str, assists: bool, prefix: &str, budget: bool) {
     let mean = field(out, &insns, "mean");
     let max = field(out, &insns, "max");
     println!("{prefix}full tick: mean {mean}, worst {max} instructions (budget {TICK_BUDGET})");
-    if !budget {
-        return;
-    }
     assert!(
         mean <= TICK_BUDGET as u64,
         "{prefix}mean full tick {mean} instructions over the budget {TICK_BUDGET}"
@@ -264,11 +261,9 @@ fn controller_on_cortex_m4f_matches_host_bit_for_bit() {
     }
     let (elf, ok, out, expected_path) = run_bin("controller");
     assert!(ok, "the target run exited with failure; output above");
-    check_controller_pass(&out, false, "", true);
-    // The same script with every assist on: bit-equal to the host and within the stack. Its
-    // worst tick (6 080 when blessed: the instructor's frame on the power-up tick) is over the
-    // instruction budget, so it is printed, not asserted, until the tick has room.
-    check_controller_pass(&out, true, "assists ", false);
+    check_controller_pass(&out, false, "");
+    // The same script with every assist on (and the instructor's frame): the budgets hold.
+    check_controller_pass(&out, true, "assists ");
     if let Some(size) = llvm_size(&elf) {
         print!("llvm-size:\n{size}");
     }
