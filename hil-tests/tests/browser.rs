@@ -11,14 +11,19 @@ use base64::Engine as _;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read};
+use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 
+/// Kills the child and everything in its process group when dropped: Debian's browser
+/// command is a wrapper, and killing only it left the browser running on its own.
 struct Kill(Child);
 impl Drop for Kill {
     fn drop(&mut self) {
+        let group = format!("-{}", self.0.id());
+        let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -143,6 +148,7 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
     let t_start = Instant::now();
     let mut sitl = Command::new(env!("CARGO_BIN_EXE_sitl"))
         .args(["serve", "--http", "127.0.0.1:0"])
+        .process_group(0)
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
@@ -167,6 +173,7 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         ])
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg("about:blank")
+        .process_group(0)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

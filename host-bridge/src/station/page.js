@@ -267,6 +267,11 @@
   $("clear").onclick = () => post({ inject: [], reset: true });
   $("wind").onclick = () => post({ wind: { mean: +$("w-mean").value, dir_deg: +$("w-dir").value, gust: +$("w-gust").value } });
   $("set-scn").onclick = () => post({ scenario: +$("scn").value });
+  // The assists as a set: every change sends the boxes that are ticked.
+  for (const box of $("assists").querySelectorAll("input")) {
+    box.onchange = () =>
+      post({ assists: [...$("assists").querySelectorAll("input:checked")].map((b) => b.value) });
+  }
   // The runs on offer (sitl serve): each option's value is the command's `run`.
   function listRuns() {
     fetch("/api/runs").then((r) => r.json()).then((l) => {
