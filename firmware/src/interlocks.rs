@@ -8,7 +8,6 @@ use crate::limits::Limits;
 pub struct Overload {
     active: bool,
     run: u32,
-    load: f32,
     estimate: f32,
 }
 
@@ -16,7 +15,7 @@ impl Overload {
     /// Starts from a known load [kg] (the hanging payload at power-on).
     pub fn new(initial_load: f32) -> Self {
         let l = if initial_load.is_finite() { initial_load.max(0.0) } else { 0.0 };
-        Overload { active: false, run: 0, load: l, estimate: l }
+        Overload { active: false, run: 0, estimate: l }
     }
 
     /// One tick with rope tension `tension` [N]; returns whether overload is active.
@@ -25,7 +24,6 @@ impl Overload {
     pub fn update(&mut self, tension: f32, l: &Limits) -> bool {
         // A failed load cell reads as overload: hoisting up is refused, lowering is not.
         let load = if tension.is_finite() { tension / l.g - l.spreader_mass } else { f32::MAX };
-        self.load = load;
         if load.is_finite() {
             // First-order filter, τ = 256 ms: smooths swing and start peaks for the speed limit.
             self.estimate += (load - self.estimate) * (1.0 / 256.0);
@@ -50,10 +48,6 @@ impl Overload {
     /// Overload active.
     pub fn active(&self) -> bool {
         self.active
-    }
-    /// Load under the spreader this tick [kg].
-    pub fn load(&self) -> f32 {
-        self.load
     }
     /// Filtered load [kg] for the hoist speed limit.
     pub fn estimate(&self) -> f32 {
@@ -106,11 +100,25 @@ mod tests {
         for _ in 0..1000 {
             assert!(o.update(tension_for(1.07 * l.rated_load, &l), &l));
         }
-        let ok = tension_for(1.0 * l.rated_load, &l);
+        // 103 % is below the clear threshold (105 % of rated load).
+        let ok = tension_for(1.03 * l.rated_load, &l);
         for _ in 0..l.overload_ticks - 1 {
             assert!(o.update(ok, &l));
         }
         assert!(!o.update(ok, &l));
+    }
+
+    #[test]
+    fn the_load_estimate_is_a_256_ms_first_order_filter() {
+        let l = Limits::default();
+        let mut o = Overload::new(0.0);
+        let step = 20_000.0;
+        for _ in 0..256 {
+            o.update(tension_for(step, &l), &l);
+        }
+        // 1 − (1 − 1/256)^256 = 0.6328 of the step after one time constant.
+        let f = o.estimate() / step;
+        assert!((f - 0.6328).abs() < 0.002, "{f}");
     }
 
     #[test]

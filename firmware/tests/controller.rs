@@ -51,6 +51,28 @@ fn no_motion_without_the_host_or_the_key() {
 }
 
 #[test]
+fn running_returns_to_ready_only_once_every_drive_has_stopped() {
+    // Levers back at zero with the trolley still rolling: Running until its brake sets.
+    let mut r = Rig::default().ready();
+    r.lever(TROLLEY, 1.0);
+    r.run_until(10_000, |s| s.mode == CtrlMode::Running).expect("runs");
+    r.run(3000);
+    r.lever(TROLLEY, 0.0);
+    let mut ready_while_moving = false;
+    let k = r
+        .run_until(10_000, |s| {
+            ready_while_moving |= s.mode == CtrlMode::Ready && s.brakes[TROLLEY] != Brake::Set;
+            s.mode == CtrlMode::Ready
+        })
+        .expect("back to Ready");
+    assert!(!ready_while_moving, "Ready with the trolley's brake still open");
+    // The ramp down from full speed alone takes v_max / ramp (2.7 s).
+    let lim = *r.c.limits();
+    assert!(k as f32 > lim.trolley.v_max / lim.trolley.ramp * 1000.0, "Ready after {k} ticks");
+    assert_eq!(r.c.snapshot().brakes[TROLLEY], Brake::Set);
+}
+
+#[test]
 fn trolley_ramps_to_the_n0_limited_speed() {
     let mut r = Rig::default().ready();
     let lim = *r.c.limits();
