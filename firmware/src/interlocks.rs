@@ -73,10 +73,6 @@ impl WindGuard {
         };
         self.active
     }
-    /// Wind stop active.
-    pub fn active(&self) -> bool {
-        self.active
-    }
 }
 
 #[cfg(test)]
