@@ -150,10 +150,6 @@ impl Spreader {
         }
     }
 
-    /// The alignment tolerance in use [m].
-    pub fn tolerance(&self) -> f32 {
-        self.tolerance
-    }
     /// The latest status.
     pub fn status(&self) -> &Status {
         &self.status

@@ -188,3 +188,26 @@ fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
     assert_eq!(sent[2].0, 2000);
     assert!((sent[2].1 - 3.0).abs() < 0.01, "in order");
 }
+
+#[test]
+fn a_target_needs_both_coordinates_finite() {
+    use firmware::spreader::BayError;
+    let mut bay = Bay::empty();
+    assert_eq!(bay.push_target([f32::NAN, 1.0]), Err(BayError::Invalid));
+    assert_eq!(bay.push_target([1.0, f32::INFINITY]), Err(BayError::Invalid));
+    assert!(bay.targets().is_empty());
+    assert_eq!(bay.push_target([1.0, 2.0]), Ok(()));
+    assert_eq!(bay.targets(), &[[1.0, 2.0]]);
+}
+
+#[test]
+fn the_first_target_is_active_from_the_start_and_an_empty_bay_has_none() {
+    use firmware::spreader::Spreader;
+    let empty = Spreader::new(&Bay::empty(), 0.03, 2, false);
+    assert_eq!((empty.status().target, empty.active_target()), (None, None));
+    let mut bay = Bay::empty();
+    bay.push_target([45.0, 50.0]).unwrap();
+    bay.push_target([5.0, 50.0]).unwrap();
+    let s = Spreader::new(&bay, 0.03, 2, false);
+    assert_eq!((s.status().target, s.active_target()), (Some(0), Some([45.0, 50.0])));
+}
