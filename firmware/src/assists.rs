@@ -365,6 +365,38 @@ mod tests {
     }
 
     #[test]
+    fn the_deflection_estimate_takes_the_rope_speed_term_into_account() {
+        // A load hanging 0.01 rad out in a steady wind while the rope pays out with the
+        // angle changing: l φ̈ + 2 l̇ φ̇ + g φ = g · 0.01.
+        let (l, ld, rate) = (20.0, 0.5, 0.02);
+        let i = TravelInputs {
+            l,
+            ld,
+            rate,
+            angle: 0.01,
+            angle_acc: -2.0 * ld * rate / l,
+            v_lim: 1.35,
+            hanging: true,
+            ..TravelInputs::default()
+        };
+        let mut a = Travel::default();
+        for _ in 0..3000 {
+            a.update(AssistSet::NONE, &i, G);
+        }
+        assert!((a.deflection() - 0.01).abs() < 1e-4, "{}", a.deflection());
+    }
+
+    #[test]
+    fn a_set_union_has_every_assist_of_either() {
+        let one = |k: usize| AssistSet { sway: k == 0, positioning: k == 1, soft_landing: k == 2 };
+        for k in 0..3 {
+            assert_eq!(AssistSet::NONE.union(one(k)), one(k));
+            assert_eq!(one(k).union(AssistSet::NONE), one(k));
+        }
+        assert_eq!(one(0).union(one(1)).union(one(2)), AssistSet::ALL);
+    }
+
+    #[test]
     fn soft_landing_cap_is_the_landing_speed_in_the_last_metre() {
         assert_eq!(landing_cap(Some(0.5)), LANDING_SPEED);
         assert_eq!(landing_cap(Some(LANDING_HEIGHT)), LANDING_SPEED);
@@ -383,5 +415,8 @@ mod tests {
         assert_eq!(a.update(set, &i, G), None);
         let zero_rope = TravelInputs { l: 0.0, angle: 0.01, ..i };
         assert_eq!(a.update(set, &zero_rope, G), None);
+        // A swing that would engage the damping, on an axis without a speed limit.
+        let no_speed = TravelInputs { v_lim: 0.0, angle: 0.05, ..i };
+        assert_eq!(a.update(set, &no_speed, G), None);
     }
 }
