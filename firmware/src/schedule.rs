@@ -40,7 +40,7 @@ pub const SCORE_DIVIDER: u32 = 10;
 /// The tick of each score period: one after the quiet tick, which encodes no frame either.
 pub const SCORE_PHASE: u32 = QUIET_PHASE + 1;
 /// The last tick of each period: draws the random numbers of the next period's gust update,
-/// which would otherwise cost slot 0 (the latch) about 350 instructions.
+/// which would otherwise add 24 generator steps to slot 0 (the latch).
 pub const GUST_DRAW_PHASE: u32 = PERIOD - 1;
 /// Ticks between the cab vibration model's coefficient updates (an exp and a sin/cos; the
 /// trolley moves ≤ 28 mm in between), at [`QUIET_PHASE`].
