@@ -273,6 +273,16 @@ mod tests {
             d.update_with(&cmd(0.0), 0.2);
         }
         assert!((d.v_ref() - v0 - 0.02).abs() < 1e-5, "{}", d.v_ref());
+        // n0 follows the reference as in the ramp, with the hold offset, within ±n0_max.
+        let m = d.update_with(&Command { hold_rpm: 10.0, ..cmd(0.0) }, 0.2);
+        assert_eq!(m, Mode::Motor { n0: d.n0() });
+        assert!((d.n0() - (l.trolley.kappa * d.v_ref() + 10.0)).abs() < 1e-3, "{}", d.n0());
+        let m = d.update_with(&Command { hold_rpm: -1e9, ..cmd(0.0) }, 0.2);
+        assert_eq!(m, Mode::Motor { n0: -l.trolley.n0_max });
+        // A non-finite acceleration is no assist: the ramp towards the target.
+        let v = d.v_ref();
+        d.update_with(&cmd(0.0), f32::NAN);
+        assert!((v - d.v_ref() - l.trolley.ramp * TICK_S).abs() < 1e-6, "ramped down");
         let v1 = d.v_ref();
         for _ in 0..100 {
             d.update_with(&cmd(0.0), -50.0);
