@@ -404,6 +404,200 @@ mod tests {
         assert!((at_9 - (LANDING_SPEED * LANDING_SPEED + 2.0 * LANDING_DECEL * 8.0).sqrt()).abs() < 1e-6);
         assert_eq!(landing_cap(None), f32::INFINITY);
         assert_eq!(landing_cap(Some(f32::NAN)), LANDING_SPEED);
+        assert_eq!(landing_cap(Some(f32::INFINITY)), LANDING_SPEED);
+    }
+
+    /// Rope lengths the pole tests check: a short, the paper's and a long rope.
+    const ROPES: [f32; 3] = [12.0, 30.0, 45.0];
+
+    /// A load at rest on the linearised pendulum with its angle displaced: the angular
+    /// acceleration that goes with it, so the disturbance (and the deflection) stays 0.
+    fn at(
+        l: f32,
+        lever: f32,
+        pos: f32,
+        speed: f32,
+        angle: f32,
+        rate: f32,
+        target: Option<f32>,
+    ) -> TravelInputs {
+        TravelInputs {
+            l,
+            lever,
+            v_lim: 1.35,
+            pos,
+            speed,
+            angle,
+            rate,
+            angle_acc: -G * angle / l,
+            target,
+            hanging: true,
+            ..TravelInputs::default()
+        }
+    }
+
+    /// The gains of a law: its acceleration's change per unit of each state from `base`.
+    fn gains(set: AssistSet, base: TravelInputs, perturb: [fn(&mut TravelInputs, f32); 4]) -> [f64; 4] {
+        let a0 = Travel::default().update(set, &base, G).expect("the law acts at the base state");
+        perturb.map(|f| {
+            let mut i = base;
+            let h = 1e-2;
+            f(&mut i, h);
+            i.angle_acc = -G * i.angle / i.l;
+            let a = Travel::default().update(set, &i, G).expect("the law acts");
+            f64::from(a - a0) / f64::from(h)
+        })
+    }
+
+    /// Characteristic polynomial of `a` (Faddeev–LeVerrier), highest power first.
+    fn char_poly<const N: usize>(a: [[f64; N]; N]) -> Vec<f64> {
+        let mut c = std::vec![1.0];
+        let mut m = [[0.0; N]; N];
+        for k in 1..=N {
+            // M_k = A M_{k-1} + c_{k-1} I
+            let mut n = [[0.0; N]; N];
+            for r in 0..N {
+                for col in 0..N {
+                    n[r][col] = (0..N).map(|j| a[r][j] * m[j][col]).sum::<f64>()
+                        + if r == col { c[k - 1] } else { 0.0 };
+                }
+            }
+            m = n;
+            let am_trace: f64 = (0..N).map(|r| (0..N).map(|j| a[r][j] * m[j][r]).sum::<f64>()).sum();
+            c.push(-am_trace / k as f64);
+        }
+        c
+    }
+
+    fn assert_poly(got: &[f64], want: &[f64], what: &str) {
+        for (k, (g, w)) in got.iter().zip(want).enumerate() {
+            assert!(
+                (g - w).abs() <= 1e-3 * w.abs(),
+                "{what}: s^{} coefficient {g}, design {w}",
+                got.len() - 1 - k
+            );
+        }
+    }
+
+    const POS: fn(&mut TravelInputs, f32) = |i, h| i.pos += h;
+    const SPEED: fn(&mut TravelInputs, f32) = |i, h| i.speed += h;
+    const ANGLE: fn(&mut TravelInputs, f32) = |i, h| i.angle += h;
+    const RATE: fn(&mut TravelInputs, f32) = |i, h| i.rate += h;
+
+    #[test]
+    fn sway_control_puts_the_poles_of_trolley_and_pendulum_where_the_design_says() {
+        // ẋ = v, v̇ = a(v, ψ, ψ̇), l ψ̈ + g ψ = −a: poles (s + p)(s² + 2ζω₀s + ω₀²).
+        let set = AssistSet { sway: true, ..AssistSet::NONE };
+        for l in ROPES {
+            let k = gains(set, at(l, 0.0, 0.0, 0.5, 0.0, 0.0, None), [SPEED, ANGLE, RATE, POS]);
+            assert_eq!(k[3], 0.0, "l {l}: sway control does not look at the position");
+            let (l, g) = (f64::from(l), f64::from(G));
+            let a = [[k[0], k[1], k[2]], [0.0, 0.0, 1.0], [-k[0] / l, -(g + k[1]) / l, -k[2] / l]];
+            let (w0, p, z) = ((g / l).sqrt(), f64::from(SWAY_POLE), f64::from(SWAY_DAMPING));
+            let want = [1.0, p + 2.0 * z * w0, w0 * w0 + 2.0 * z * w0 * p, p * w0 * w0];
+            assert_poly(&char_poly(a), &want, &std::format!("sway control, l {l}"));
+        }
+    }
+
+    #[test]
+    fn positioning_puts_all_four_poles_at_the_pendulum_frequency() {
+        // (s² + 2ω₀s + ω₀²)(s² + 1.4ω₀s + ω₀²), on x, v, ψ, ψ̇ with the target at 0.
+        let set = AssistSet { positioning: true, ..AssistSet::NONE };
+        for l in ROPES {
+            let base = at(l, 1.0, -1.0, 0.0, 0.0, 0.0, Some(0.0));
+            let k = gains(set, base, [POS, SPEED, ANGLE, RATE]);
+            let (l, g) = (f64::from(l), f64::from(G));
+            let a = [
+                [0.0, 1.0, 0.0, 0.0],
+                [k[0], k[1], k[2], k[3]],
+                [0.0, 0.0, 0.0, 1.0],
+                [-k[0] / l, -k[1] / l, -(g + k[2]) / l, -k[3] / l],
+            ];
+            let w0 = (g / l).sqrt();
+            let want = [1.0, 3.4 * w0, 4.8 * w0 * w0, 3.4 * w0.powi(3), w0.powi(4)];
+            assert_poly(&char_poly(a), &want, &std::format!("positioning, l {l}"));
+        }
+    }
+
+    #[test]
+    fn the_travel_speed_the_assists_settle_on_is_the_levers() {
+        let sway = AssistSet { sway: true, ..AssistSet::NONE };
+        let positioning = AssistSet { positioning: true, ..AssistSet::NONE };
+        for lever in [1.0, 0.4] {
+            let v = lever * 1.35;
+            // Sway control: no swing, at the lever's speed, nothing more to do.
+            let a = Travel::default().update(sway, &at(30.0, lever, 0.0, v, 0.0, 0.0, None), G);
+            assert!(a.is_some_and(|a| a.abs() < 1e-6), "sway control at lever {lever}: {a:?}");
+            // Positioning far from the target cruises at the lever's speed: the error is clamped.
+            for far in [-50.0, -500.0] {
+                let i = at(30.0, lever, far, v, 0.0, 0.0, Some(0.0));
+                let a = Travel::default().update(positioning, &i, G).expect("engaged");
+                assert!(a.abs() < 1e-5, "positioning at lever {lever}, {far} m off: {a}");
+                let slower = TravelInputs { speed: 0.9 * v, ..i };
+                let a = Travel::default().update(positioning, &slower, G).expect("engaged");
+                assert!(a > 0.01, "below the lever's speed positioning speeds up: {a}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_deflection_estimate_is_a_2_s_first_order_filter() {
+        // A steady 0.01 rad deflection from rest: after one time constant of 100 Hz updates
+        // the estimate has 1 − (1 − T/τ)^200 of it.
+        let i = TravelInputs { l: 30.0, v_lim: 1.35, angle: 0.01, hanging: true, ..TravelInputs::default() };
+        let mut a = Travel::default();
+        let n = (DEFLECTION_TAU / PERIOD_S) as i32;
+        for _ in 0..n {
+            a.update(AssistSet::NONE, &i, G);
+        }
+        let want = 0.01 * (1.0 - (1.0 - PERIOD_S / DEFLECTION_TAU).powi(n));
+        assert!((a.deflection() - want).abs() < 1e-6, "{} after τ, want {want}", a.deflection());
+        // The error positioning closes its loop on is where the load hangs when still.
+        let t = TravelInputs { pos: 5.0, target: Some(2.0), ..i };
+        a.update(AssistSet::NONE, &t, G);
+        let want = 5.0 + 30.0 * a.deflection() - 2.0;
+        assert!((a.error() - want).abs() < 1e-5, "error {} want {want}", a.error());
+    }
+
+    #[test]
+    fn positioning_disengages_with_the_lever_at_zero_the_assist_off_or_no_target() {
+        let set = AssistSet { positioning: true, ..AssistSet::NONE };
+        let engaged = || {
+            let mut a = Travel::default();
+            // Exactly the engaging deflection engages.
+            a.update(set, &at(20.0, ENGAGE, -3.0, 0.0, 0.0, 0.0, Some(0.0)), G);
+            assert!(a.engaged());
+            a
+        };
+        let i = at(20.0, 1.0, -3.0, 0.0, 0.0, 0.0, Some(0.0));
+        let mut a = engaged();
+        a.update(set, &TravelInputs { lever: 0.0, ..i }, G);
+        assert!(!a.engaged(), "lever at zero");
+        let mut a = engaged();
+        assert_eq!(a.update(AssistSet::NONE, &i, G), None);
+        assert!(!a.engaged(), "positioning switched off");
+        let mut a = engaged();
+        a.update(set, &TravelInputs { target: None, ..i }, G);
+        assert!(!a.engaged(), "no target");
+        // Sway control alone never engages positioning, target or not.
+        let sway = AssistSet { sway: true, ..AssistSet::NONE };
+        let mut a = Travel::default();
+        let acc = a.update(sway, &i, G);
+        assert!(!a.engaged());
+        assert_eq!(acc, Travel::default().update(sway, &TravelInputs { target: None, ..i }, G));
+    }
+
+    #[test]
+    fn an_engaged_axis_under_a_standing_load_holds_still() {
+        let set = AssistSet { positioning: true, ..AssistSet::NONE };
+        let mut a = Travel::default();
+        let i = at(20.0, 1.0, -3.0, 0.0, 0.0, 0.0, Some(0.0));
+        let acc = a.update(set, &i, G);
+        assert!(acc.is_some() && a.accel() == acc, "the last update's acceleration: {:?}", a.accel());
+        assert!(!a.holds(), "a hanging load is flown to the target");
+        assert_eq!(a.update(set, &TravelInputs { hanging: false, ..i }, G), None);
+        assert!(a.engaged() && a.holds(), "landed: the axis holds");
+        assert_eq!(a.accel(), None);
     }
 
     #[test]

@@ -1,0 +1,136 @@
+//! The assists through the whole Controller, switched on by the instructor's frame: each
+//! against the same run without it, so a Controller that computes an assist and does not
+//! use it (or uses the other axis's) fails here.
+
+mod common;
+
+use common::Rig;
+use firmware::spreader::Bay;
+use firmware::Config;
+use firmware::Mechanism;
+use model_core::{State, Support};
+
+const HOIST: Mechanism = Mechanism::Hoist;
+const TROLLEY: Mechanism = Mechanism::Trolley;
+const GANTRY: Mechanism = Mechanism::Gantry;
+
+#[derive(Clone, Copy)]
+struct Set {
+    sway: bool,
+    positioning: bool,
+    soft_landing: bool,
+}
+const NONE: Set = Set { sway: false, positioning: false, soft_landing: false };
+
+/// The cab at rest at (x, y, l) over the quay, the given extra supports and targets, Ready,
+/// with the instructor switching `set` on.
+fn rig(start: [f32; 3], supports: &[Support<f32>], targets: &[[f32; 2]], set: Set) -> Rig {
+    let mut bay = Bay::empty();
+    bay.push_support(Support { x: [-20.0, 80.0], y: [-50.0, 350.0], top: 0.0, container: false }).unwrap();
+    for s in supports {
+        bay.push_support(*s).unwrap();
+    }
+    for t in targets {
+        bay.push_target(*t).unwrap();
+    }
+    let cfg = Config {
+        initial: State::at_rest(start[0], start[1], start[2]),
+        bay,
+        loaded: false,
+        ..Config::default_crane()
+    };
+    let mut r = Rig::new(cfg).ready();
+    let cmd = r.instructor();
+    (cmd.sway, cmd.positioning, cmd.soft_landing) = (set.sway, set.positioning, set.soft_landing);
+    r.run(200);
+    r
+}
+
+/// Largest rope angle once the trolley has stopped, after a 12 s full-speed run on a 30 m
+/// rope and 30 s with the lever at zero.
+fn residual_swing(set: Set) -> f32 {
+    let mut r = rig([10.0, 50.0, 30.0], &[], &[], set);
+    r.lever(TROLLEY, 1.0);
+    r.run(12_000);
+    assert!(r.c.snapshot().model.xd() > 1.3, "full speed");
+    r.lever(TROLLEY, 0.0);
+    r.run_until(30_000, |s| s.model.xd().abs() < 0.005).expect("the trolley stops");
+    let mut worst = 0.0f32;
+    for _ in 0..10_000 {
+        r.step();
+        let st = r.c.snapshot().model;
+        assert!(st.xd().abs() < 0.005, "the trolley moves again: {} m/s", st.xd());
+        worst = worst.max(st.phi().abs());
+    }
+    worst
+}
+
+#[test]
+fn sway_control_leaves_no_residual_swing_after_a_full_speed_run() {
+    let plain = residual_swing(NONE);
+    let sway = residual_swing(Set { sway: true, ..NONE });
+    // The plain ramp's stop leaves a swing of a few hundredths of a radian.
+    assert!(plain > 0.02, "without sway control {plain} rad");
+    assert!(sway < 0.005, "with sway control {sway} rad");
+}
+
+#[test]
+fn positioning_stops_the_load_over_the_target_on_both_axes_and_holds_it_there_landed() {
+    let target = [45.0, 50.0];
+    let set = Set { sway: true, positioning: true, soft_landing: false };
+    let mut r = rig([38.0, 47.0, 16.0], &[], &[target], set);
+    r.lever(TROLLEY, 1.0);
+    r.lever(GANTRY, 1.0);
+    r.run(40_000);
+    let s = *r.c.snapshot();
+    for (k, m) in [TROLLEY, GANTRY].into_iter().enumerate() {
+        let off = s.payload[k] - target[k];
+        assert!(off.abs() < 0.03, "{m:?}: the load is {off} m off the target, levers held");
+        let a = r.c.travel_assists()[k];
+        assert!(a.engaged(), "{m:?}: positioning engaged");
+        // What the target display shows is where the load hangs.
+        assert!((a.error() - off).abs() < 0.005, "{m:?}: error {} m, the load {off} m off", a.error());
+    }
+    assert!(s.model.xd().abs() < 0.005 && s.model.yd().abs() < 0.005, "stopped: {:?}", s.model);
+    // Lowered onto the quay with the travel levers still held: the axes hold still.
+    r.lever(HOIST, -1.0);
+    r.run_until(30_000, |s| s.landed && s.slack).expect("lands");
+    let at = r.c.snapshot().model;
+    for _ in 0..3000 {
+        r.step();
+        let st = r.c.snapshot().model;
+        assert!(st.xd().abs() < 0.002 && st.yd().abs() < 0.002, "a landed, engaged axis moves: {st:?}");
+    }
+    let st = r.c.snapshot().model;
+    assert!((st.x() - at.x()).abs() < 0.005 && (st.y() - at.y()).abs() < 0.005);
+    // Without positioning the same levers carry the load past the target.
+    let mut r = rig([38.0, 47.0, 16.0], &[], &[target], Set { positioning: false, ..set });
+    r.lever(TROLLEY, 1.0);
+    r.lever(GANTRY, 1.0);
+    r.run(15_000);
+    let s = r.c.snapshot();
+    assert!(s.payload[0] > target[0] + 5.0 && s.payload[1] > target[1] + 1.0, "{:?}", s.payload);
+}
+
+/// The first touch-down's speed, lowering at full lever from 10 m over a hatch cover.
+fn touchdown(set: Set) -> f32 {
+    let hatch = Support { x: [30.0, 60.0], y: [20.0, 80.0], top: 10.0, container: false };
+    let mut r = rig([38.0, 50.0, 10.0], &[hatch], &[], set);
+    r.lever(HOIST, -1.0);
+    for _ in 0..60_000 {
+        r.step();
+        let c = r.c.model().contact();
+        if c.touchdowns > 0 {
+            return c.touchdown_speed;
+        }
+    }
+    panic!("the spreader never lands");
+}
+
+#[test]
+fn soft_landing_touches_down_slowly_with_the_hoist_lever_at_full_down() {
+    let plain = touchdown(NONE);
+    let soft = touchdown(Set { soft_landing: true, ..NONE });
+    assert!(plain > 0.5, "without soft landing {plain} m/s");
+    assert!(soft <= 0.15, "with soft landing {soft} m/s");
+}
