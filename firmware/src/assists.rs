@@ -362,6 +362,12 @@ mod tests {
         let towards = TravelInputs { lever: 1.0, ..away };
         assert!(a.update(set, &towards, G).is_some_and(|acc| acc > 0.0));
         assert!(a.engaged());
+        // A load already over the target is held there, whichever way the lever is pushed.
+        for lever in [1.0, -1.0] {
+            let mut a = Travel::default();
+            a.update(set, &TravelInputs { lever, pos: 10.0, ..away }, G);
+            assert!(a.engaged(), "lever {lever} over the target");
+        }
     }
 
     #[test]
