@@ -411,6 +411,22 @@ mod tests {
     }
 
     #[test]
+    fn the_snap_to_neutral_is_within_the_velocity_and_acceleration_limits() {
+        // Powered up at rest inside the neutral band (and just outside it): homing moves the
+        // last fraction of a millimetre at the limits too, it does not jump to neutral.
+        let l = lim();
+        for start in [0.6 * l.neutral_band, 1.2 * l.neutral_band, -0.3 * l.neutral_band] {
+            let mut c = Cylinder::new(l);
+            let (v1, a1) = run_checked(&mut c, inputs(0.0, f32::NAN), 1, |_, _| start);
+            let (v2, a2) = run_checked(&mut c, inputs(0.0, f32::NAN), 5000, |_, cmd| cmd);
+            assert_eq!(c.mode(), CylMode::Active, "homed from {start}");
+            let (vmax, amax) = (v1.max(v2), a1.max(a2));
+            assert!(vmax <= l.v_neutral * 1.001, "from {start} m: {vmax} m/s");
+            assert!(amax <= l.a_max * 1.001, "from {start} m: {amax} m/s²");
+        }
+    }
+
+    #[test]
     fn a_feedback_at_a_rail_is_not_enabled_on() {
         let l = lim();
         for rail in [-l.full_stroke, l.full_stroke] {
