@@ -250,12 +250,12 @@ impl Levers {
     pub fn values(&self) -> Axes<f32> {
         self.axes.each_ref().map(Axis::value)
     }
-    /// Tries to clear every axis fault; true if all are healthy afterwards.
-    pub fn reset(&mut self) -> bool {
-        // Every axis gets its reset, so no short-circuiting `all`.
+    /// Tries to clear every axis fault; an axis still faulty stays latched ([`Levers::faults`]).
+    pub fn reset(&mut self) {
         let a = &mut self.axes;
-        let (h, t, g) = (a.hoist.reset(), a.trolley.reset(), a.gantry.reset());
-        h && t && g
+        a.hoist.reset();
+        a.trolley.reset();
+        a.gantry.reset();
     }
 }
 

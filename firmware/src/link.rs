@@ -173,10 +173,6 @@ impl Link {
         self.host_ok
     }
 
-    /// Host heartbeat present.
-    pub fn host_ok(&self) -> bool {
-        self.host_ok
-    }
     /// The last accepted instructor command.
     pub fn instructor(&self) -> Option<&InstructorCmd> {
         self.instructor.as_ref()

@@ -3,7 +3,7 @@
 mod common;
 
 use common::Rig;
-use protocol::{alarm, HostHeartbeat, TxCounter};
+use protocol::{alarm, HostHeartbeat, InstructorCmd, TxCounter};
 
 #[test]
 fn a_receive_overrun_every_tick_does_not_make_the_cab_deaf() {
@@ -53,4 +53,32 @@ fn a_host_that_loses_a_few_frames_stays_alive() {
         r.step();
     }
     assert!(r.c.snapshot().host_ok);
+}
+
+#[test]
+fn a_repeated_or_replayed_instructor_command_is_refused() {
+    // The instructor freezes, then unfreezes; a repeat of the unfreeze and a replay of the
+    // freeze that follow are refused: the command stays the last fresh one.
+    let mut r = Rig::default().ready();
+    let mut tx = TxCounter::new();
+    let freeze = tx.encode(&InstructorCmd { freeze: true, ..InstructorCmd::default() });
+    let unfreeze = tx.encode(&InstructorCmd::default());
+    let frozen = |r: &Rig| r.c.link().instructor().map(|c| c.freeze);
+    r.send(freeze);
+    r.run(10);
+    assert_eq!(frozen(&r), Some(true));
+    r.send(unfreeze);
+    r.run(10);
+    assert_eq!(frozen(&r), Some(false));
+    let rejected = r.c.snapshot().counters.link.rx_rejected;
+    r.send(unfreeze);
+    r.run(10);
+    r.send(freeze);
+    r.run(10);
+    assert_eq!(frozen(&r), Some(false), "a replayed freeze was taken");
+    assert_eq!(r.c.snapshot().counters.link.rx_rejected, rejected + 2);
+    // The next fresh command is taken.
+    r.send(tx.encode(&InstructorCmd { freeze: true, ..InstructorCmd::default() }));
+    r.run(10);
+    assert_eq!(frozen(&r), Some(true));
 }
