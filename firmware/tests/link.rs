@@ -82,3 +82,37 @@ fn a_repeated_or_replayed_instructor_command_is_refused() {
     r.run(10);
     assert_eq!(frozen(&r), Some(true));
 }
+
+#[test]
+fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
+    use firmware::link::{Link, EVENT_ALARM_TICKS, SCORE_QUEUE};
+    let mut link = Link::new(100);
+    assert!(!link.recent_drop(0) && !link.recent_reject(0), "nothing happened yet");
+    // A garbage instructor frame at tick 10 (its CRC does not match).
+    let mut bad = TxCounter::new().encode(&InstructorCmd::default());
+    bad.data[0] ^= 0x5a;
+    link.receive(&bad, 10, false);
+    assert!(link.recent_reject(10) && link.recent_reject(10 + EVENT_ALARM_TICKS - 1));
+    assert!(!link.recent_reject(10 + EVENT_ALARM_TICKS), "still shown after its time");
+    // More waiting move scores than fit at tick 20: the oldest is dropped.
+    let score = firmware::scoring::MoveScore {
+        kind: protocol::MoveKind::Pick,
+        t_start: 0.0,
+        t_end: 1.0,
+        cycle_time: 1.0,
+        max_swing: 0.01,
+        residual_swing: 0.0,
+        landing_speed: 0.1,
+        hard_landing: false,
+        align_error: None,
+        attempts: 1,
+        collisions: 0,
+        assists: firmware::assists::AssistSet::NONE,
+    };
+    for _ in 0..=SCORE_QUEUE + 1 {
+        link.send_score(20, &score);
+    }
+    assert!(link.recent_drop(20) && link.recent_drop(20 + EVENT_ALARM_TICKS - 1));
+    assert!(!link.recent_drop(20 + EVENT_ALARM_TICKS), "still shown after its time");
+    assert!(!link.recent_reject(30 + EVENT_ALARM_TICKS), "the drop is not a reject");
+}

@@ -169,19 +169,27 @@ fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
         assists: firmware::assists::AssistSet::NONE,
     };
     let mut link = Link::new(100);
+    let state = firmware::Snapshot::default();
     // Three moves 10 ms apart: the first goes at once, the others 1 s after each other.
-    link.send_score(0, &score(1.0));
-    link.send_score(10, &score(2.0));
-    link.send_score(20, &score(3.0));
     let mut sent = Vec::new();
     for now in 0..3000u64 {
-        link.release_score(now);
+        if now % 10 == 0 && now <= 20 {
+            link.send_score(now, &score(1.0 + now as f32 / 10.0));
+        }
+        // The broadcast releases a waiting score when its interval has passed.
+        link.broadcast(now, &state);
+        let waiting = link.queued();
+        let mut popped = 0;
         while let Some(f) = link.pop() {
+            popped += 1;
             if f.id == <MoveScore as protocol::CanMessage>::ID {
                 sent.push((now, MoveScore::decode(&f).unwrap().cycle_time));
             }
         }
+        assert_eq!(popped, waiting, "tick {now}: frames queued");
     }
+    // One state cycle latched per CtrlStatus period.
+    assert_eq!(u64::from(link.seq()), 3000 / u64::from(protocol::CtrlStatus::PERIOD_MS));
     assert_eq!(sent.len(), 3, "{sent:?}");
     assert_eq!(sent[0].0, 0);
     assert_eq!(sent[1].0, 1000);
