@@ -3,7 +3,7 @@
 mod common;
 
 use common::Rig;
-use protocol::{alarm, HostHeartbeat, InstructorCmd, TxCounter};
+use protocol::{alarm, CanMessage, CtrlStatus, HostHeartbeat, InstructorCmd, TxCounter};
 
 #[test]
 fn a_receive_overrun_every_tick_does_not_make_the_cab_deaf() {
@@ -115,4 +115,70 @@ fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
     assert!(link.recent_drop(20) && link.recent_drop(20 + EVENT_ALARM_TICKS - 1));
     assert!(!link.recent_drop(20 + EVENT_ALARM_TICKS), "still shown after its time");
     assert!(!link.recent_reject(30 + EVENT_ALARM_TICKS), "the drop is not a reject");
+}
+
+/// The ids a link sends at `now` (after its broadcast), all of them taken off the queue.
+fn drain(link: &mut firmware::link::Link) -> Vec<u16> {
+    core::iter::from_fn(|| link.pop()).map(|f| f.id).collect()
+}
+
+#[test]
+fn a_state_cycle_is_encoded_two_frames_a_tick_after_its_latch() {
+    use firmware::link::Link;
+    use firmware::schedule::{CYCLE_SPREAD_TICKS, FRAMES_PER_TICK, STATE_FRAMES};
+    let mut link = Link::new(100);
+    let state = firmware::Snapshot::default();
+    // The cycle of tick 0 also carries the timing and spreader frames.
+    let total = u32::from(STATE_FRAMES) + 2;
+    let mut sent = Vec::new();
+    for now in 0..20u64 {
+        link.broadcast(now, &state);
+        assert!(!link.take_backlog(), "tick {now}: a drained queue is no backlog");
+        let ids = drain(&mut link);
+        let k = (now % 10) as u32;
+        let want = if k == 0 || k > CYCLE_SPREAD_TICKS {
+            0
+        } else {
+            (total - (k - 1) * u32::from(FRAMES_PER_TICK)).min(u32::from(FRAMES_PER_TICK))
+        };
+        // The second cycle has no timing or spreader frame: one tick less.
+        let want = if now >= 10 && k == CYCLE_SPREAD_TICKS { 0 } else { want };
+        assert_eq!(ids.len() as u32, want, "tick {now}: {ids:?}");
+        sent.extend(ids);
+    }
+    assert_eq!(sent[0], CtrlStatus::ID, "a cycle starts with its status");
+    assert_eq!(sent.len() as u32, total + u32::from(STATE_FRAMES));
+}
+
+#[test]
+fn frames_still_queued_at_a_latch_are_a_backlog_that_a_bus_off_supersedes() {
+    use firmware::link::{in_state_cycle, Link};
+    use firmware::schedule::STATE_FRAMES;
+    let mut link = Link::new(100);
+    let state = firmware::Snapshot::default();
+    // Nothing taken off the queue for a whole cycle (the bus is off).
+    for now in 0..=10u64 {
+        link.broadcast(now, &state);
+    }
+    assert!(link.take_backlog(), "the cycle of tick 0 was still queued at the latch of tick 10");
+    assert!(!link.take_backlog(), "reported once");
+    let before = link.counters;
+    link.supersede(10);
+    let c = link.counters;
+    assert_eq!(c.tx_superseded - before.tx_superseded, u32::from(STATE_FRAMES));
+    assert_eq!(c.tx_dropped - before.tx_dropped, u32::from(STATE_FRAMES));
+    assert!(link.recent_drop(10));
+    // The timing and spreader frames stay; the new cycle's status goes before them.
+    link.broadcast(11, &state);
+    let ids = drain(&mut link);
+    assert_eq!(ids[0], CtrlStatus::ID, "{ids:?}");
+    assert_eq!(ids.iter().filter(|&&id| !in_state_cycle(id)).count(), 2, "{ids:?}");
+    // Nothing superseded: nothing counted, no drop alarm.
+    let mut quiet = Link::new(100);
+    quiet.count_superseded(0, 5);
+    assert!(!quiet.recent_drop(5));
+    assert_eq!(quiet.counters.tx_dropped, 0);
+    quiet.count_superseded(3, 5);
+    assert!(quiet.recent_drop(5));
+    assert_eq!((quiet.counters.tx_dropped, quiet.counters.tx_superseded), (3, 3));
 }
