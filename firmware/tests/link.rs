@@ -182,3 +182,48 @@ fn frames_still_queued_at_a_latch_are_a_backlog_that_a_bus_off_supersedes() {
     assert!(quiet.recent_drop(5));
     assert_eq!((quiet.counters.tx_dropped, quiet.counters.tx_superseded), (3, 3));
 }
+
+/// Heartbeats from `tx` every 50 ms for `n` ticks.
+fn beat(r: &mut Rig, tx: &mut TxCounter, n: u64) {
+    for _ in 0..n {
+        if r.c.ticks().is_multiple_of(50) {
+            r.send(tx.encode(&HostHeartbeat::default()));
+        }
+        r.step();
+    }
+}
+
+#[test]
+fn a_host_counter_may_skip_up_to_its_limit_and_no_more() {
+    use firmware::link::{Link, MAX_COUNTER_SKIP};
+    let mut tx = TxCounter::new();
+    let mut link = Link::new(100);
+    link.receive(&tx.encode(&HostHeartbeat::default()), 0, false);
+    // Lost on the bus: the most frames a counter may skip, then one more than that.
+    for (skip, taken) in [(MAX_COUNTER_SKIP, true), (MAX_COUNTER_SKIP + 1, false)] {
+        for _ in 0..skip {
+            tx.encode(&HostHeartbeat::default());
+        }
+        let ok = link.counters.rx_ok;
+        link.receive(&tx.encode(&HostHeartbeat::default()), 1, false);
+        assert_eq!(link.counters.rx_ok == ok + 1, taken, "{skip} frames skipped");
+    }
+}
+
+#[test]
+fn a_host_that_comes_back_with_another_counter_is_taken_after_a_loss() {
+    // The host PC restarted: its counter does not continue where it stopped.
+    let mut r = Rig::default().ready();
+    r.heartbeat = false;
+    let mut tx = TxCounter::new();
+    beat(&mut r, &mut tx, 500);
+    assert!(r.c.snapshot().host_ok);
+    r.run(1000);
+    assert!(!r.c.snapshot().host_ok, "lost");
+    for _ in 0..8 {
+        tx.encode(&HostHeartbeat::default());
+    }
+    // The first heartbeat re-syncs the counter, the second brings the host back.
+    beat(&mut r, &mut tx, 120);
+    assert!(r.c.snapshot().host_ok, "a host back with a new counter is not taken at its second heartbeat");
+}
