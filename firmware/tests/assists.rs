@@ -5,6 +5,7 @@
 mod common;
 
 use common::Rig;
+use firmware::assists::AssistSet;
 use firmware::spreader::Bay;
 use firmware::Config;
 use firmware::Mechanism;
@@ -14,17 +15,11 @@ const HOIST: Mechanism = Mechanism::Hoist;
 const TROLLEY: Mechanism = Mechanism::Trolley;
 const GANTRY: Mechanism = Mechanism::Gantry;
 
-#[derive(Clone, Copy)]
-struct Set {
-    sway: bool,
-    positioning: bool,
-    soft_landing: bool,
-}
-const NONE: Set = Set { sway: false, positioning: false, soft_landing: false };
+const NONE: AssistSet = AssistSet::NONE;
 
 /// The cab at rest at (x, y, l) over the quay, the given extra supports and targets, Ready,
 /// with the instructor switching `set` on.
-fn rig(start: [f32; 3], supports: &[Support<f32>], targets: &[[f32; 2]], set: Set) -> Rig {
+fn rig(start: [f32; 3], supports: &[Support<f32>], targets: &[[f32; 2]], set: AssistSet) -> Rig {
     let mut bay = Bay::empty();
     bay.push_support(Support { x: [-20.0, 80.0], y: [-50.0, 350.0], top: 0.0, container: false }).unwrap();
     for s in supports {
@@ -48,7 +43,7 @@ fn rig(start: [f32; 3], supports: &[Support<f32>], targets: &[[f32; 2]], set: Se
 
 /// Largest rope angle once the trolley has stopped, after a 12 s full-speed run on a 30 m
 /// rope and 30 s with the lever at zero.
-fn residual_swing(set: Set) -> f32 {
+fn residual_swing(set: AssistSet) -> f32 {
     let mut r = rig([10.0, 50.0, 30.0], &[], &[], set);
     r.lever(TROLLEY, 1.0);
     r.run(12_000);
@@ -68,7 +63,7 @@ fn residual_swing(set: Set) -> f32 {
 #[test]
 fn sway_control_leaves_no_residual_swing_after_a_full_speed_run() {
     let plain = residual_swing(NONE);
-    let sway = residual_swing(Set { sway: true, ..NONE });
+    let sway = residual_swing(AssistSet { sway: true, ..NONE });
     // The plain ramp's stop leaves a swing of a few hundredths of a radian.
     assert!(plain > 0.02, "without sway control {plain} rad");
     assert!(sway < 0.005, "with sway control {sway} rad");
@@ -77,7 +72,7 @@ fn sway_control_leaves_no_residual_swing_after_a_full_speed_run() {
 #[test]
 fn positioning_stops_the_load_over_the_target_on_both_axes_and_holds_it_there_landed() {
     let target = [45.0, 50.0];
-    let set = Set { sway: true, positioning: true, soft_landing: false };
+    let set = AssistSet { sway: true, positioning: true, soft_landing: false };
     let mut r = rig([38.0, 47.0, 16.0], &[], &[target], set);
     r.lever(TROLLEY, 1.0);
     r.lever(GANTRY, 1.0);
@@ -104,7 +99,7 @@ fn positioning_stops_the_load_over_the_target_on_both_axes_and_holds_it_there_la
     let st = r.c.snapshot().model;
     assert!((st.x() - at.x()).abs() < 0.005 && (st.y() - at.y()).abs() < 0.005);
     // Without positioning the same levers carry the load past the target.
-    let mut r = rig([38.0, 47.0, 16.0], &[], &[target], Set { positioning: false, ..set });
+    let mut r = rig([38.0, 47.0, 16.0], &[], &[target], AssistSet { positioning: false, ..set });
     r.lever(TROLLEY, 1.0);
     r.lever(GANTRY, 1.0);
     r.run(15_000);
@@ -113,7 +108,7 @@ fn positioning_stops_the_load_over_the_target_on_both_axes_and_holds_it_there_la
 }
 
 /// The first touch-down's speed, lowering at full lever from 10 m over a hatch cover.
-fn touchdown(set: Set) -> f32 {
+fn touchdown(set: AssistSet) -> f32 {
     let hatch = Support { x: [30.0, 60.0], y: [20.0, 80.0], top: 10.0, container: false };
     let mut r = rig([38.0, 50.0, 10.0], &[hatch], &[], set);
     r.lever(HOIST, -1.0);
@@ -130,7 +125,7 @@ fn touchdown(set: Set) -> f32 {
 #[test]
 fn soft_landing_touches_down_slowly_with_the_hoist_lever_at_full_down() {
     let plain = touchdown(NONE);
-    let soft = touchdown(Set { soft_landing: true, ..NONE });
+    let soft = touchdown(AssistSet { soft_landing: true, ..NONE });
     assert!(plain > 0.5, "without soft landing {plain} m/s");
     assert!(soft <= 0.15, "with soft landing {soft} m/s");
 }

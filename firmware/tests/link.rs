@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::Rig;
+use common::{score, Rig};
 use protocol::{alarm, CanMessage, CtrlStatus, HostHeartbeat, InstructorCmd, TxCounter};
 
 #[test]
@@ -95,22 +95,9 @@ fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
     assert!(link.recent_reject(10) && link.recent_reject(10 + EVENT_ALARM_TICKS - 1));
     assert!(!link.recent_reject(10 + EVENT_ALARM_TICKS), "still shown after its time");
     // More waiting move scores than fit at tick 20: the oldest is dropped.
-    let score = firmware::scoring::MoveScore {
-        kind: protocol::MoveKind::Pick,
-        t_start: 0.0,
-        t_end: 1.0,
-        cycle_time: 1.0,
-        max_swing: 0.01,
-        residual_swing: 0.0,
-        landing_speed: 0.1,
-        hard_landing: false,
-        align_error: None,
-        attempts: 1,
-        collisions: 0,
-        assists: firmware::assists::AssistSet::NONE,
-    };
+    let pick = score(1.0);
     for _ in 0..=SCORE_QUEUE + 1 {
-        link.send_score(20, &score);
+        link.send_score(20, &pick);
     }
     assert!(link.recent_drop(20) && link.recent_drop(20 + EVENT_ALARM_TICKS - 1));
     assert!(!link.recent_drop(20 + EVENT_ALARM_TICKS), "still shown after its time");

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{decode, Rig};
+use common::{decode, score, Rig};
 use firmware::spreader::{Bay, Event, Refusal};
 use firmware::Config;
 use firmware::Mechanism;
@@ -153,21 +153,6 @@ fn lowering_stops_on_a_slack_rope() {
 #[test]
 fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
     use firmware::link::Link;
-    use firmware::scoring::MoveScore as Score;
-    let score = |t: f32| Score {
-        kind: protocol::MoveKind::Pick,
-        t_start: 0.0,
-        t_end: t,
-        cycle_time: t,
-        max_swing: 0.01,
-        residual_swing: 0.0,
-        landing_speed: 0.1,
-        hard_landing: false,
-        align_error: Some(0.01),
-        attempts: 1,
-        collisions: 0,
-        assists: firmware::assists::AssistSet::NONE,
-    };
     let mut link = Link::new(100);
     let state = firmware::Snapshot::default();
     // Three moves 10 ms apart: the first goes at once, the others 1 s after each other.

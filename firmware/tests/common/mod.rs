@@ -290,3 +290,21 @@ impl Rig {
 pub fn decode<M: CanMessage>(frames: &[Frame]) -> Vec<M> {
     frames.iter().filter(|f| f.id == M::ID).filter_map(|f| M::decode(f).ok()).collect()
 }
+
+/// The score of a calm pick that ended at `t` [s], for tests of how scores are sent.
+pub fn score(t: f32) -> firmware::scoring::MoveScore {
+    firmware::scoring::MoveScore {
+        kind: protocol::MoveKind::Pick,
+        t_start: 0.0,
+        t_end: t,
+        cycle_time: t,
+        max_swing: 0.01,
+        residual_swing: 0.0,
+        landing_speed: 0.1,
+        hard_landing: false,
+        align_error: Some(0.01),
+        attempts: 1,
+        collisions: 0,
+        assists: firmware::assists::AssistSet::NONE,
+    }
+}
