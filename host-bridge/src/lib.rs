@@ -5,6 +5,7 @@
 pub mod bridge;
 pub mod can;
 pub mod candump;
+pub mod centre;
 pub mod files;
 pub mod instructor;
 pub mod plot;

@@ -12,6 +12,8 @@ use clap::{Parser, Subcommand};
 use host_bridge::bridge::{cycle_frames, Mirror, VisualState};
 use host_bridge::can::Can;
 use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
+use host_bridge::centre::session::{self, ZenohOptions, CAB_LISTEN};
+use host_bridge::centre::{self, keys};
 use host_bridge::files::{open_input, Output};
 use host_bridge::instructor::{parse_faults, Settings};
 use host_bridge::station::{self, CabEcho, CabExtras, RunInfo, Station, StationConfig};
@@ -94,6 +96,35 @@ enum Cmd {
         /// Stop after this many seconds, > 0 (default: run until killed).
         #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
+        /// The cab's name on Zenoh (crane/NAME/…) and in the station: letters, digits, - and
+        /// _ (default: the interface's name).
+        #[arg(long, value_name = "NAME")]
+        cab: Option<String>,
+        /// Who is in the seat, as the centre's tile shows it (1 to 64 characters).
+        #[arg(long, value_name = "NAME")]
+        trainee: Option<String>,
+        #[command(flatten)]
+        zenoh: ZenohOptions,
+    },
+    /// The training centre's station: every cab heard on Zenoh (crane/*/…) as a tile of
+    /// the overview on --http, each cab's full station at /cab/<cab>/, its commands sent to
+    /// that cab alone. Connects to tcp/127.0.0.1:7447 unless told otherwise.
+    Centre {
+        /// Address of the centre's pages (a non-loopback address needs --token-file).
+        #[arg(long, default_value = "127.0.0.1:8090", value_name = "ADDR")]
+        http: SocketAddr,
+        /// File holding the token every command needs: a regular file of mode 600 holding one
+        /// token of at least 16 characters.
+        #[arg(long, value_name = "FILE")]
+        token_file: Option<PathBuf>,
+        #[command(flatten)]
+        zenoh: ZenohOptions,
+    },
+    /// A Zenoh router for a centre's network (what zenohd does, in this binary): routes
+    /// between the cabs and the centre, with the access control of its --zenoh-config.
+    Router {
+        #[command(flatten)]
+        zenoh: ZenohOptions,
     },
     /// Send an instructor command (settings persist in --state between calls).
     Send {
@@ -301,9 +332,12 @@ fn main() -> ExitCode {
         Cmd::Run { can, visual, record, json, duration } => {
             run(&can, Some(&visual), record.as_deref(), json, duration, None)
         }
-        Cmd::Serve { can, http, visual, record, json, token_file, duration } => {
-            serve(&can, http, visual.as_deref(), record.as_deref(), json, token_file.as_deref(), duration)
+        Cmd::Serve { can, http, visual, record, json, token_file, duration, cab, trainee, zenoh } => {
+            let link = Link { http, token_file, cab, trainee, zenoh };
+            serve(&can, link, visual.as_deref(), record.as_deref(), json, duration)
         }
+        Cmd::Centre { http, token_file, zenoh } => centre(http, token_file.as_deref(), &zenoh),
+        Cmd::Router { zenoh } => router(&zenoh),
         Cmd::Replay { file, visual, speed, max_gap, json } => replay(&file, &visual, speed, max_gap, json),
         Cmd::Send { iface, what, state, repeat } => send(&iface, what, &state, repeat),
         Cmd::Decode { file } => decode(&file),
@@ -402,24 +436,74 @@ struct Served {
     next_cmd: Instant,
 }
 
+/// Where `serve` puts the cab: its station and its name on Zenoh.
+struct Link {
+    http: SocketAddr,
+    token_file: Option<PathBuf>,
+    cab: Option<String>,
+    trainee: Option<String>,
+    zenoh: ZenohOptions,
+}
+
 fn serve(
     iface: &str,
-    http: SocketAddr,
+    link: Link,
     visual: Option<&str>,
     record: Option<&Path>,
     json: bool,
-    token_file: Option<&Path>,
     duration: Option<f64>,
 ) -> Result<ExitCode, Fail> {
-    let token = token_file.map(station::token::read_token_file).transpose().bad()?;
-    station::check_bind(http, token.as_deref()).bad()?;
+    let token = link.token_file.as_deref().map(station::token::read_token_file).transpose().bad()?;
+    station::check_bind(link.http, token.as_deref()).bad()?;
+    let cab = link.cab.unwrap_or_else(|| iface.to_string());
+    keys::check_cab(&cab).map_err(|e| format!("--cab: {e}")).bad()?;
+    if let Some(t) = &link.trainee {
+        centre::publish::check_trainee(t).map_err(|e| format!("--trainee: {e}")).bad()?;
+    }
+    let zcfg = link.zenoh.config(&[CAB_LISTEN]).bad()?;
     host_bridge::can::check_iface(iface).bad()?;
     let first = RunInfo { title: format!("bus {iface}"), ..Default::default() };
-    let st = Station::new(StationConfig { cab: iface.into(), levers: false, token, run: first });
-    let served = station::spawn(st.clone(), http).bad()?;
+    let st = Station::new(StationConfig { cab: cab.clone(), levers: false, token, run: first });
+    let served = station::spawn(st.clone(), link.http).bad()?;
+    let session = session::open(zcfg, &link.zenoh).bad()?;
     eprintln!("serving http://{}", served.addr);
+    centre::publish::spawn(st.clone(), session, link.trainee.clone()).map_err(Fail::System)?;
+    eprintln!("zenoh: crane/{cab}/… {}", link.zenoh.describe(&[CAB_LISTEN]));
     let link = Served { st, seat: Exposure::new(100.0), commanded: false, next_cmd: Instant::now() };
     run(iface, visual, record, json, duration, Some(link))
+}
+
+/// The centre connects to a cab's default listener when told nothing.
+fn centre_options(z: &ZenohOptions) -> ZenohOptions {
+    let mut z = z.clone();
+    if z.zenoh_connect.is_empty() && z.zenoh_listen.is_empty() && z.zenoh_config.is_none() {
+        z.zenoh_connect.push(CAB_LISTEN.into());
+    }
+    z
+}
+
+fn centre(http: SocketAddr, token_file: Option<&Path>, zenoh: &ZenohOptions) -> Result<ExitCode, Fail> {
+    let token = token_file.map(station::token::read_token_file).transpose().bad()?;
+    station::check_bind(http, token.as_deref()).bad()?;
+    let z = centre_options(zenoh);
+    let session = session::open(z.config(&[]).bad()?, &z).bad()?;
+    let c = centre::Centre::new(session, token);
+    let served = centre::server::spawn(c, http).bad()?;
+    eprintln!("serving http://{}", served.addr);
+    eprintln!("zenoh: crane/*/… {}", z.describe(&[]));
+    served.thread.join().map_err(|_| Fail::System("the centre's server stopped".into()))?;
+    Err(Fail::System("the centre's server stopped".into()))
+}
+
+fn router(zenoh: &ZenohOptions) -> Result<ExitCode, Fail> {
+    let mut c = zenoh.config(&[]).bad()?;
+    // A router by this command, whatever the file says.
+    c.insert_json5("mode", "\"router\"").map_err(|e| Fail::Input(format!("mode: {e}")))?;
+    let _session = session::open(c, zenoh).bad()?;
+    eprintln!("zenoh router: {}", zenoh.describe(&[]));
+    loop {
+        std::thread::park();
+    }
 }
 
 fn run(

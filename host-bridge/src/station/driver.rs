@@ -1,7 +1,7 @@
 //! Who drives: one page holds the levers at a time, the others are view-only until the
 //! instructor hands over (the holder releases them, or a page takes them over, which puts
 //! them to zero first). A scenario's lever series holds them while it lasts. A client
-//! without a page (an HTTP tool) may send levers only while nobody holds them.
+//! without a page (an HTTP tool, a Zenoh query) may send levers only while nobody holds them.
 
 use serde::Serialize;
 
@@ -12,6 +12,8 @@ pub enum Source {
     Page(u64),
     /// An HTTP request (a tool such as curl).
     Http,
+    /// A query on the cab's `crane/<cab>/cmd` over Zenoh (the centre, a user's script).
+    Remote,
     /// The run's scenario file.
     Scenario,
 }
@@ -21,6 +23,7 @@ impl std::fmt::Display for Source {
         match self {
             Source::Page(n) => write!(f, "page {n}"),
             Source::Http => f.write_str("HTTP client"),
+            Source::Remote => f.write_str("Zenoh client"),
             Source::Scenario => f.write_str("scenario"),
         }
     }
@@ -117,7 +120,7 @@ impl Driver {
     pub fn may_drive(&self, who: Source) -> Result<(), String> {
         match (who, self.holder) {
             (Source::Page(c), Holder::Page { client }) if c == client => Ok(()),
-            (Source::Http, Holder::Free) => Ok(()),
+            (Source::Http | Source::Remote, Holder::Free) => Ok(()),
             (Source::Page(_), Holder::Free) => {
                 Err("view only: nobody holds the levers; take them first ({\"drive\":\"take\"})".into())
             }

@@ -31,9 +31,9 @@ pub mod msg;
 pub mod rate;
 mod report;
 pub mod scene;
-mod server;
+pub(crate) mod server;
 pub mod token;
-mod ws;
+pub(crate) mod ws;
 
 pub use clear::blockers;
 pub use driver::{Holder, Source};
@@ -165,7 +165,7 @@ impl Station {
         let _ = self.events.send(msg.to_string().into());
     }
 
-    fn run_msg(&self) -> serde_json::Value {
+    pub(crate) fn run_msg(&self) -> serde_json::Value {
         let r = lock(&self.run);
         let n = lock(&self.history).current.n;
         serde_json::json!({"type": "run", "cab": self.cfg.cab, "n": n, "title": r.title,

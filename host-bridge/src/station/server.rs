@@ -17,10 +17,10 @@ use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-const PAGE: &str = include_str!("page.html");
-const SCRIPT: &str = include_str!("page.js");
-const STYLE: &str = include_str!("page.css");
-const REPORT_STYLE: &str = include_str!("report.css");
+pub(crate) const PAGE: &str = include_str!("page.html");
+pub(crate) const SCRIPT: &str = include_str!("page.js");
+pub(crate) const STYLE: &str = include_str!("page.css");
+pub(crate) const REPORT_STYLE: &str = include_str!("report.css");
 
 /// Refuses an address other than loopback without a token (a command can put a fault into
 /// a cab with a person in the seat).

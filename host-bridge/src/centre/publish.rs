@@ -1,0 +1,228 @@
+//! A cab on Zenoh: its station's states, scores, alarms and runs put under `crane/<cab>/…`,
+//! and its commands taken from queries on `crane/<cab>/cmd` (keys: [`super::keys`]).
+//!
+//! A command over Zenoh is the station's own: the same JSON, validation and sealed
+//! `InstructorCmd` frames as `POST /api/command` ([`Station::command`]), from
+//! [`Source::Remote`]. Only a query on the cab's exact key commands it (a query on
+//! `crane/*/cmd` would reach every cab: it is refused, so a command always names its
+//! cab). Queries wait in a ring of [`QUEUE_MAX`] (the oldest is dropped, unanswered, beyond),
+//! a payload is at most [`MAX_BODY_BYTES`], and commands over Zenoh share one rate limit
+//! per cab ([`Bucket`]).
+
+use super::keys::{self, key};
+use crate::station::listen::MAX_BODY_BYTES;
+use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
+use crate::station::{CommandMsg, Source, Station};
+use serde_json::{json, Value};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::broadcast::error::RecvError;
+use zenoh::bytes::Encoding;
+use zenoh::handlers::RingChannel;
+use zenoh::query::Query;
+
+/// Alarms are put again this often when nothing changed (a centre that starts late, a lost
+/// sample).
+pub const ALARMS_EVERY: Duration = Duration::from_secs(1);
+
+/// The reply to a command: `{"ok":true}` (with `result`) or `{"ok":false,"error"}`.
+pub fn reply_json(r: &Result<Option<String>, String>) -> String {
+    match r {
+        Ok(None) => json!({"ok": true}).to_string(),
+        Ok(Some(m)) => json!({"ok": true, "result": m}).to_string(),
+        Err(e) => json!({"ok": false, "error": e}).to_string(),
+    }
+}
+
+/// Carries out one command of a query's payload, as the station's HTTP route does.
+pub async fn execute(st: &Station, payload: &[u8]) -> Result<Option<String>, String> {
+    if payload.len() > MAX_BODY_BYTES {
+        return Err(format!("a command is at most {MAX_BODY_BYTES} bytes"));
+    }
+    let cmd: CommandMsg =
+        serde_json::from_slice(payload).map_err(|e| format!("not a station command: {e}"))?;
+    if cmd.clear == Some(true) {
+        if cmd != (CommandMsg { cab: cmd.cab.clone(), clear: cmd.clear, ..Default::default() }) {
+            return Err("clear is a sequence: give it alone".into());
+        }
+        return st.clear_and_reset(Source::Remote).await.map(Some);
+    }
+    st.command(&cmd, Source::Remote).map(|_| None)
+}
+
+/// The payload asks for clear faults + reset (which waits on the cab).
+fn is_clear(payload: &[u8]) -> bool {
+    serde_json::from_slice::<CommandMsg>(payload).is_ok_and(|c| c.clear == Some(true))
+}
+
+fn payload(q: &Query) -> Vec<u8> {
+    q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default()
+}
+
+async fn answer(q: &Query, body: String, encoding: Encoding) {
+    // A querier that has gone is not the cab's failure.
+    let _ = q.reply(q.key_expr().clone(), body).encoding(encoding).await;
+}
+
+/// Longest trainee name.
+pub const MAX_TRAINEE_CHARS: usize = 64;
+
+/// `name` is fit to show as the trainee: 1 to 64 characters, none of them control characters.
+pub fn check_trainee(name: &str) -> Result<(), String> {
+    let n = name.chars().count();
+    if n == 0 || n > MAX_TRAINEE_CHARS {
+        return Err(format!("trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"));
+    }
+    if name.chars().any(char::is_control) {
+        return Err(format!("trainee {name:?}: control characters are not allowed"));
+    }
+    Ok(())
+}
+
+/// What a centre that starts after the cab needs: the run, the runs on offer, the scores
+/// and the trainee.
+fn info(st: &Station, trainee: Option<&str>) -> String {
+    let scores: Value = serde_json::from_str(&st.scores_json()).unwrap_or_default();
+    json!({"type": "info", "cab": st.config().cab, "run": st.run_msg(), "runs": st.runs(),
+        "scores": scores, "levers": st.config().levers, "trainee": trainee})
+    .to_string()
+}
+
+/// The alarms message of the latest state, and what it is compared by.
+fn alarms(st: &Station, trainee: Option<&str>) -> Option<(String, String)> {
+    let s = st.last_state()?;
+    let what = format!("{}|{:?}|{:?}|{}|{}", s.mode_name, s.fault_names, s.alarm_names, s.host_ok, s.frozen);
+    let m = json!({"type": "alarms", "cab": s.cab, "t": s.t, "mode_name": s.mode_name,
+        "fault_names": s.fault_names, "alarm_names": s.alarm_names, "host_ok": s.host_ok, "frozen": s.frozen,
+        "trainee": trainee});
+    Some((what, m.to_string()))
+}
+
+/// Publishes `st` on `session` (with `trainee` in the cab's seat, when told) and answers
+/// its queries until the session closes (or fails to declare what it needs).
+pub async fn serve(st: Arc<Station>, session: zenoh::Session, trainee: Option<String>) -> Result<(), String> {
+    let cab = st.config().cab.clone();
+    keys::check_cab(&cab)?;
+    if let Some(t) = &trainee {
+        check_trainee(t)?;
+    }
+    let trainee = trainee.as_deref();
+    let z = |e: zenoh::Error| format!("Zenoh, cab {cab}: {e}");
+    let publisher =
+        |what: &'static str| session.declare_publisher(key(&cab, what)).encoding(Encoding::APPLICATION_JSON);
+    let state_pub = publisher("state").await.map_err(z)?;
+    let scores_pub = publisher("scores").await.map_err(z)?;
+    let alarms_pub = publisher("alarms").await.map_err(z)?;
+    let run_pub = publisher("run").await.map_err(z)?;
+    let queryable =
+        |what: &'static str| session.declare_queryable(key(&cab, what)).with(RingChannel::new(QUEUE_MAX));
+    let cmd_q = queryable("cmd").await.map_err(z)?;
+    let info_q = queryable("info").await.map_err(z)?;
+    let report_q = queryable("report").await.map_err(z)?;
+    let own_cmd = key(&cab, "cmd");
+    let (mut states, mut events) = st.subscribe();
+    let mut bucket = Bucket::new(std::time::Instant::now());
+    let mut last_alarms = String::new();
+    let mut every = tokio::time::interval(ALARMS_EVERY);
+    loop {
+        tokio::select! {
+            r = states.changed() => {
+                if r.is_err() {
+                    return Ok(());
+                }
+                let s = states.borrow_and_update().clone();
+                if let Some(s) = s {
+                    // A full queue drops the state (congestion control Drop): the next is newer.
+                    let _ = state_pub.put(s.as_bytes().to_vec()).await;
+                    if let Some((what, m)) = alarms(&st, trainee) {
+                        if what != last_alarms {
+                            last_alarms = what;
+                            let _ = alarms_pub.put(m).await;
+                        }
+                    }
+                }
+            }
+            _ = every.tick() => {
+                if let Some((what, m)) = alarms(&st, trainee) {
+                    last_alarms = what;
+                    let _ = alarms_pub.put(m).await;
+                }
+            }
+            r = events.recv() => match r {
+                Ok(e) => {
+                    let kind = serde_json::from_str::<Value>(&e).ok().and_then(|v| v["type"].as_str().map(String::from));
+                    let _ = match kind.as_deref() {
+                        Some("score") => scores_pub.put(e.as_bytes().to_vec()).await,
+                        Some("run") | Some("bay") => run_pub.put(e.as_bytes().to_vec()).await,
+                        _ => Ok(()),
+                    };
+                }
+                Err(RecvError::Lagged(_)) => {}
+                Err(RecvError::Closed) => return Ok(()),
+            },
+            q = cmd_q.recv_async() => {
+                let Ok(q) = q else { return Ok(()) };
+                if q.key_expr().as_str() != own_cmd {
+                    let e = format!("a command names its cab: query {own_cmd}, not {}", q.key_expr());
+                    answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+                    continue;
+                }
+                // A refused command costs a token too: a flood is refused at once.
+                if bucket.take(std::time::Instant::now()).is_err() {
+                    let e = format!("too many commands over Zenoh: at most {COMMANDS_PER_S} a second");
+                    answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+                    continue;
+                }
+                let body = payload(&q);
+                if is_clear(&body) {
+                    // A clear faults + reset takes seconds: the other commands do not wait for it.
+                    let st = st.clone();
+                    tokio::spawn(async move {
+                        let r = execute(&st, &body).await;
+                        answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
+                    });
+                } else {
+                    // In the order they came.
+                    let r = execute(&st, &body).await;
+                    answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
+                }
+            }
+            q = info_q.recv_async() => {
+                let Ok(q) = q else { return Ok(()) };
+                answer(&q, info(&st, trainee), Encoding::APPLICATION_JSON).await;
+            }
+            q = report_q.recv_async() => {
+                let Ok(q) = q else { return Ok(()) };
+                let n = q.parameters().get("run").map(|r| r.parse::<u32>());
+                let body = match n {
+                    Some(Err(_)) => None,
+                    Some(Ok(n)) => st.report_html(Some(n)),
+                    None => st.report_html(None),
+                };
+                let body = body.unwrap_or_else(|| "no such run kept (the debrief keeps the last few)".into());
+                answer(&q, body, Encoding::TEXT_HTML).await;
+            }
+        }
+    }
+}
+
+/// Runs [`serve`] on a thread of its own (a small runtime), for a binary's synchronous bus
+/// loop; the failure is told on stderr.
+pub fn spawn(
+    st: Arc<Station>,
+    session: zenoh::Session,
+    trainee: Option<String>,
+) -> Result<std::thread::JoinHandle<()>, String> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| format!("runtime: {e}"))?;
+    std::thread::Builder::new()
+        .name("cab-zenoh".into())
+        .spawn(move || {
+            if let Err(e) = rt.block_on(serve(st, session, trainee)) {
+                eprintln!("{e}");
+            }
+        })
+        .map_err(|e| e.to_string())
+}
