@@ -24,3 +24,5 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 
 python3 -c 'import cantools, can' 2>/dev/null || python3 -m pip install -q cantools python-can
+# The centre's tests: a user's script on Zenoh (host-bridge/zenoh/crane_client.py).
+python3 -c 'import zenoh' 2>/dev/null || python3 -m pip install -q eclipse-zenoh

@@ -116,6 +116,10 @@ enum Command {
     /// The crane flown from the browser: the Controller at 1 kHz real time with the
     /// instructor station on --http; first stderr line `serving http://ADDR`.
     Serve(hil_tests::sitl::serve::ServeOptions),
+    /// A training centre on one machine: N emulated cabs cab1…cabN, each the Controller at
+    /// 1 kHz real time, all on Zenoh (crane/<cab>/…), with the centre's station on --http;
+    /// first stderr line `serving http://ADDR`.
+    Fleet(hil_tests::sitl::fleet::FleetOptions),
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
     PaperCase {
         #[command(flatten)]
@@ -312,6 +316,11 @@ fn main() -> ExitCode {
             Err(JobError::Input(e)) => Failure::Input(e).exit(),
             Err(JobError::Run(e)) => Failure::Run(e).exit(),
         },
+        Command::Fleet(o) => match hil_tests::sitl::fleet::fleet(&o) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(JobError::Input(e)) => Failure::Input(e).exit(),
+            Err(JobError::Run(e)) => Failure::Run(e).exit(),
+        },
         other => match model_job(other) {
             Ok(summary) => {
                 eprintln!("sitl: {summary}");
@@ -416,7 +425,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
     let input = Failure::Input;
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
     match command {
-        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => {
+        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) | Command::Fleet(_) => {
             Err(input("handled in main".into()))
         }
         Command::PaperCase { common } => {

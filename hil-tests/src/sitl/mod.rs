@@ -5,6 +5,7 @@ pub mod compare;
 pub mod cycle;
 pub mod drill;
 pub mod expert;
+pub mod fleet;
 pub mod job;
 pub mod operator;
 pub mod rig;

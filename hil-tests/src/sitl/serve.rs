@@ -19,6 +19,7 @@ use super::operator::lever_for;
 use super::rig::Rig;
 use super::serve_events::{self, Step};
 use host_bridge::bridge::Mirror;
+use host_bridge::centre::session::{open, ZenohOptions, CAB_LISTEN};
 use host_bridge::station::{
     self, BayView, CabEcho, CabExtras, Geometry, Levers, RunChoice, RunInfo, RunList, Runs, Station,
     StationConfig, SupportView, LEVER_HOLD_S,
@@ -55,9 +56,22 @@ pub struct ServeOptions {
     /// Stop after this many seconds of wall time, > 0 (default: run until killed).
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = seconds)]
     pub duration: Option<f64>,
+    /// The cab's name on Zenoh (crane/NAME/…) and in the station: letters, digits, - and _.
+    #[arg(long, value_name = "NAME", default_value = "sitl")]
+    pub cab: String,
+    /// Who is in the seat, as the centre's tile shows it (1 to 64 characters).
+    #[arg(long, value_name = "NAME", value_parser = trainee)]
+    pub trainee: Option<String>,
+    #[command(flatten)]
+    pub zenoh: ZenohOptions,
 }
 
-fn seconds(s: &str) -> Result<f64, String> {
+fn trainee(s: &str) -> Result<String, String> {
+    host_bridge::centre::publish::check_trainee(s).map(|_| s.to_string())
+}
+
+/// Seconds > 0, finite.
+pub fn seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         Ok(v) => Err(format!("{v} s: expected a finite number of seconds > 0")),
@@ -326,12 +340,39 @@ fn name_of(dir: Option<&Path>, kind: Kind, p: &Path) -> Option<String> {
     (kind == Kind::Scenario || rel.components().count() == 1).then(|| slashed(rel))
 }
 
-/// Serves until killed (or `duration`). The first stderr line is `serving http://ADDR`.
-/// Every input (files, token, the address) is checked before anything is served: those
-/// errors are [`JobError::Input`].
-pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
-    let dir = library_dir(o).map_err(JobError::Input)?;
-    let given = match (&o.scenario, &o.drill) {
+/// What one emulated cab runs on: its station and its loop's state.
+pub struct Cab {
+    /// The cab's station (its commands, states and scores).
+    pub st: std::sync::Arc<Station>,
+    setup: CycleSetup,
+    steps: std::iter::Peekable<std::vec::IntoIter<Step>>,
+    script_until: Option<f64>,
+    run_rx: mpsc::Receiver<Run>,
+}
+
+/// A cab named `cab` starting with `scenario` or `drill` (or the default bay), whose page
+/// may choose runs from `library`; every file checked before anything runs.
+pub fn cab(
+    cab: &str,
+    scenario: Option<&Path>,
+    drill: Option<&Path>,
+    library: Option<&Path>,
+    token: Option<String>,
+) -> Result<Cab, JobError> {
+    host_bridge::centre::keys::check_cab(cab).map_err(JobError::Input)?;
+    let o = ServeOptions {
+        http: SocketAddr::from(([127, 0, 0, 1], 0)),
+        scenario: None,
+        drill: None,
+        library: library.map(Path::to_path_buf),
+        token_file: None,
+        duration: None,
+        cab: cab.into(),
+        trainee: None,
+        zenoh: Default::default(),
+    };
+    let dir = library_dir(&o).map_err(JobError::Input)?;
+    let given = match (scenario, drill) {
         (Some(p), _) => Some((Kind::Scenario, p)),
         (None, Some(p)) => Some((Kind::Drill, p)),
         (None, None) => None,
@@ -340,115 +381,165 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     let given = given.map(|(k, p)| {
         let file =
             || p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned());
-        (k, name_of(dir.as_deref(), k, p).unwrap_or_else(file), p.clone())
+        (k, name_of(dir.as_deref(), k, p).unwrap_or_else(file), p.to_path_buf())
     });
     let run = match &given {
         Some((k, n, p)) => load_run(*k, p, n).map_err(JobError::Input)?,
         None => default_run(),
     };
-    let token =
-        o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::Input)?;
-    let mut rig = fresh_rig(&run.setup).map_err(JobError::Input)?;
+    // Checked here; built again on the cab's own thread (a rig is not Send).
+    drop(fresh_rig(&run.setup).map_err(JobError::Input)?);
     let (run_tx, run_rx) = mpsc::channel();
     let library = Library { dir, given, to_loop: std::sync::Mutex::new(run_tx) };
-    let cfg = StationConfig { cab: "sitl".into(), levers: true, token, run: run.info.clone() };
+    let cfg = StationConfig { cab: cab.into(), levers: true, token, run: run.info.clone() };
     let st = Station::with_runs(cfg, Some(Box::new(library)));
-    let mut steps = run.steps.into_iter().peekable();
-    let mut setup = run.setup;
-    let mut script_until = run.info.script_levers_until;
+    Ok(Cab {
+        st,
+        script_until: run.info.script_levers_until,
+        steps: run.steps.into_iter().peekable(),
+        setup: run.setup,
+        run_rx,
+    })
+}
+
+/// How a cab's run went against the wall clock.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Pace {
+    /// Simulated time [s] (since the last run started).
+    pub sim_s: f64,
+    /// Wall time of the same span [s].
+    pub wall_s: f64,
+    /// Wall time skipped because the cab fell more than 200 ms behind [s].
+    pub skipped_s: f64,
+}
+
+impl Cab {
+    /// Runs the cab at 1 kHz real time until `stop` says so (checked every tick: `Some`
+    /// ends the loop with that result); how it kept pace.
+    pub fn run(mut self, mut stop: impl FnMut() -> Option<Result<(), JobError>>) -> Result<Pace, JobError> {
+        let st = self.st.clone();
+        let mut rig = fresh_rig(&self.setup).map_err(JobError::Run)?;
+        let mut cal = self.setup.cfg.levers.into_array();
+        let mut mirror = Mirror::new();
+        let mut seat = Exposure::new(1000.0);
+        let mut levers = Levers::default();
+        let mut levers_at = f64::NEG_INFINITY;
+        let period_ms = u64::from(InstructorCmd::PERIOD_MS);
+        let start = Instant::now();
+        let mut sim_origin = Duration::ZERO;
+        let mut skipped = Duration::ZERO;
+        let pace = |rig: &Rig, origin: Duration, skipped: Duration| Pace {
+            sim_s: rig.now_us() as f64 * 1e-6,
+            wall_s: (start.elapsed() - origin + skipped).as_secs_f64(),
+            skipped_s: skipped.as_secs_f64(),
+        };
+        loop {
+            let t = rig.time();
+            if let Some(r) = stop() {
+                return r.map(|_| pace(&rig, sim_origin, skipped));
+            }
+            // A run chosen on the page: the newest replaces the cab, from power-on.
+            if let Some(run) = self.run_rx.try_iter().last() {
+                rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
+                self.setup = run.setup;
+                cal = self.setup.cfg.levers.into_array();
+                self.steps = run.steps.into_iter().peekable();
+                self.script_until = run.info.script_levers_until;
+                mirror = Mirror::new();
+                seat = Exposure::new(1000.0);
+                (levers, levers_at) = (Levers::default(), f64::NEG_INFINITY);
+                // What the old run's pages sent is dropped; the station starts the new run afresh.
+                st.begin_run(run.info);
+                let _ = (st.take_frames(), st.take_levers());
+                sim_origin = start.elapsed();
+                skipped = Duration::ZERO;
+                continue;
+            }
+            while self.steps.peek().is_some_and(|e| e.t <= t) {
+                if let Some(step) = self.steps.next() {
+                    serve_events::play(&step, &mut rig, &st);
+                }
+            }
+            rig.inject_frames.extend(st.take_frames());
+            if let Some(l) = st.take_levers() {
+                (levers, levers_at) = (l, t);
+            }
+            match (&self.setup.levers, self.script_until) {
+                // The scenario's lever series drives while it lasts, as in the SITL's own runs.
+                (Some(series), Some(until)) if t <= until => {
+                    for (i, p) in super::cycle::series_at(series, self.setup.between, t).iter().enumerate() {
+                        rig.hw.levers.set_position(i, *p);
+                    }
+                }
+                _ => {
+                    if t - levers_at > LEVER_HOLD_S {
+                        levers = Levers::default();
+                    }
+                    for (i, v) in [levers.hoist, levers.trolley, levers.gantry].iter().enumerate() {
+                        rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
+                    }
+                    rig.hw.inputs.lock.set(levers.lock);
+                    rig.hw.inputs.unlock.set(levers.unlock);
+                }
+            }
+            let ms = rig.now_us() / 1000;
+            if ms > 0 && ms.is_multiple_of(period_ms) && rig.inject_frames.is_empty() {
+                rig.inject_frames.extend(st.periodic_frame());
+            }
+            rig.step();
+            seat.push(f64::from(rig.hw.servo.acceleration()));
+            for (us, f) in rig.hw.bus.take_log() {
+                let (msg, snap) = mirror.on_frame(us as f64 * 1e-6, &f);
+                if let Ok(Msg::MoveScore(s)) = msg {
+                    st.publish_score(us as f64 * 1e-6, &s);
+                }
+                if let Some(v) = snap {
+                    let extras =
+                        CabExtras { bus_errors: station::bus_errors(&mirror.stats), wbv: seat.summary() };
+                    st.publish_state(v, CabEcho::of(&mirror), extras);
+                }
+            }
+            // Paced at the wall clock: sleep while ahead, skip ahead when far behind.
+            let due = sim_origin + Duration::from_micros(rig.now_us());
+            let now = start.elapsed();
+            if due > now {
+                std::thread::sleep(due - now);
+            } else if now - due > MAX_LAG {
+                skipped += now - due;
+                sim_origin += now - due;
+            }
+        }
+    }
+}
+
+/// Serves until killed (or `duration`). The first stderr line is `serving http://ADDR`,
+/// the second `zenoh: crane/<cab>/… on ENDPOINTS`. Every input (files, token, the address,
+/// the Zenoh options) is checked before anything is served: those errors are
+/// [`JobError::Input`].
+pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
+    let token =
+        o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::Input)?;
+    station::check_bind(o.http, token.as_deref()).map_err(JobError::Input)?;
+    let cab = cab(&o.cab, o.scenario.as_deref(), o.drill.as_deref(), o.library.as_deref(), token)?;
+    let zcfg = o.zenoh.config(&[CAB_LISTEN]).map_err(JobError::Input)?;
     // The address's own errors are bad input; the rest (a runtime, a thread) the system's.
-    let served = station::spawn(st.clone(), o.http).map_err(|e| {
+    let served = station::spawn(cab.st.clone(), o.http).map_err(|e| {
         if e.starts_with("--http") {
             JobError::Input(e)
         } else {
             JobError::Run(e)
         }
     })?;
+    let session = open(zcfg, &o.zenoh).map_err(JobError::Input)?;
     eprintln!("serving http://{}", served.addr);
-
-    let mut cal = setup.cfg.levers.into_array();
-    let mut mirror = Mirror::new();
-    let mut seat = Exposure::new(1000.0);
-    let mut levers = Levers::default();
-    let mut levers_at = f64::NEG_INFINITY;
-    let period_ms = u64::from(InstructorCmd::PERIOD_MS);
+    host_bridge::centre::publish::spawn(cab.st.clone(), session, o.trainee.clone()).map_err(JobError::Run)?;
+    eprintln!("zenoh: crane/{}/… {}", o.cab, o.zenoh.describe(&[CAB_LISTEN]));
     let start = Instant::now();
-    let mut sim_origin = Duration::ZERO;
-    loop {
-        let t = rig.time();
+    cab.run(|| {
         if o.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
-            return Ok(());
+            return Some(Ok(()));
         }
-        if served.thread.is_finished() {
-            return Err(JobError::Run("the station's server stopped".into()));
-        }
-        // A run chosen on the page: the newest replaces the cab, from power-on.
-        if let Some(run) = run_rx.try_iter().last() {
-            rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
-            setup = run.setup;
-            cal = setup.cfg.levers.into_array();
-            steps = run.steps.into_iter().peekable();
-            script_until = run.info.script_levers_until;
-            mirror = Mirror::new();
-            seat = Exposure::new(1000.0);
-            (levers, levers_at) = (Levers::default(), f64::NEG_INFINITY);
-            // What the old run's pages sent is dropped; the station starts the new run afresh.
-            st.begin_run(run.info);
-            let _ = (st.take_frames(), st.take_levers());
-            sim_origin = start.elapsed();
-            continue;
-        }
-        while steps.peek().is_some_and(|e| e.t <= t) {
-            if let Some(step) = steps.next() {
-                serve_events::play(&step, &mut rig, &st);
-            }
-        }
-        rig.inject_frames.extend(st.take_frames());
-        if let Some(l) = st.take_levers() {
-            (levers, levers_at) = (l, t);
-        }
-        match (&setup.levers, script_until) {
-            // The scenario's lever series drives while it lasts, as in the SITL's own runs.
-            (Some(series), Some(until)) if t <= until => {
-                for (i, p) in super::cycle::series_at(series, setup.between, t).iter().enumerate() {
-                    rig.hw.levers.set_position(i, *p);
-                }
-            }
-            _ => {
-                if t - levers_at > LEVER_HOLD_S {
-                    levers = Levers::default();
-                }
-                for (i, v) in [levers.hoist, levers.trolley, levers.gantry].iter().enumerate() {
-                    rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
-                }
-                rig.hw.inputs.lock.set(levers.lock);
-                rig.hw.inputs.unlock.set(levers.unlock);
-            }
-        }
-        let ms = rig.now_us() / 1000;
-        if ms > 0 && ms.is_multiple_of(period_ms) && rig.inject_frames.is_empty() {
-            rig.inject_frames.extend(st.periodic_frame());
-        }
-        rig.step();
-        seat.push(f64::from(rig.hw.servo.acceleration()));
-        for (us, f) in rig.hw.bus.take_log() {
-            let (msg, snap) = mirror.on_frame(us as f64 * 1e-6, &f);
-            if let Ok(Msg::MoveScore(s)) = msg {
-                st.publish_score(us as f64 * 1e-6, &s);
-            }
-            if let Some(v) = snap {
-                let extras =
-                    CabExtras { bus_errors: station::bus_errors(&mirror.stats), wbv: seat.summary() };
-                st.publish_state(v, CabEcho::of(&mirror), extras);
-            }
-        }
-        // Paced at the wall clock: sleep while ahead, skip ahead when far behind.
-        let due = sim_origin + Duration::from_micros(rig.now_us());
-        let now = start.elapsed();
-        if due > now {
-            std::thread::sleep(due - now);
-        } else if now - due > MAX_LAG {
-            sim_origin += now - due;
-        }
-    }
+        served.thread.is_finished().then(|| Err(JobError::Run("the station's server stopped".into())))
+    })
+    .map(|_| ())
 }
