@@ -165,8 +165,110 @@ fn stats(mut v: Vec<f64>) -> (f64, f64, f64, f64) {
     (v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.9), q(0.95))
 }
 
+/// One browser test at a time: each measures what a loaded machine lets it.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Starts the headless browser with a profile of its own; it and its DevTools address.
+fn start_browser(chrome: &std::path::Path, profile: &std::path::Path) -> (Kill, String) {
+    let _ = std::fs::remove_dir_all(profile);
+    std::fs::create_dir_all(profile).unwrap();
+    let mut c = Command::new(chrome)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--remote-debugging-port=0",
+            "--window-size=1400,900",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("about:blank")
+        .process_group(0)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{}: {e}", chrome.display()));
+    let devtools = line_with(&mut c, "DevTools listening on ").unwrap();
+    (Kill(c), devtools)
+}
+
+/// The centre's overview from `sitl fleet`: a tile per cab, live at its stream's rate; a
+/// tile opens that cab's full station, whose freeze reaches that cab alone (its tile and
+/// not the other's shows it frozen). Measures the overview's update interval.
+#[test]
+fn the_centre_overview_and_one_cab_in_a_real_browser() {
+    let Some(chrome) = browser() else {
+        assert!(
+            std::env::var("HIL_BROWSER_REQUIRED").as_deref() != Ok("1"),
+            "HIL_BROWSER_REQUIRED=1 but no chromium-headless-shell"
+        );
+        eprintln!("SKIP: no chromium-headless-shell");
+        return;
+    };
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut fleet = Command::new(env!("CARGO_BIN_EXE_sitl"))
+        .args(["fleet", "--cabs", "2", "--http", "127.0.0.1:0", "--duration", "120", "--zenoh-listen"])
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .process_group(0)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let addr = line_with(&mut fleet, "serving http://").unwrap();
+    let _fleet = Kill(fleet);
+    let profile = std::env::temp_dir().join(format!("centre-chrome-{}", std::process::id()));
+    let (_chrome, devtools) = start_browser(&chrome, &profile);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let (ws, _) = tokio_tungstenite::connect_async(devtools.as_str()).await.expect("CDP connect");
+        let mut cdp = Cdp { ws, id: 0, session: None };
+        let (p, _) = cdp.open(&format!("http://{addr}/")).await;
+        cdp.session = Some(p);
+        cdp.call("Runtime.enable", json!({})).await;
+        let mode = |cab: &str| format!("document.querySelector('#tile-{cab} .mode').textContent");
+        cdp.wait(30.0, "two tiles Ready", &format!("{} === 'Ready' && {} === 'Ready'", mode("cab1"), mode("cab2"))).await;
+        assert_eq!(cdp.text("count").await, "2");
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        let iv: Vec<f64> = serde_json::from_value(cdp.eval("window.centrePerf.intervals").await).unwrap();
+        let (_, i50, i90, _) = stats(iv.clone());
+        let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+        eprintln!("centre browser: overview update interval median {i50:.1} ms, p90 {i90:.1} over {} updates; load average {}",
+            iv.len(), load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+        // The goal is >= 10 Hz (100 ms); the centre sends every 50 ms.
+        assert!(i50 <= 100.0, "overview median update interval {i50:.1} ms");
+        let shot = cdp.call("Page.captureScreenshot", json!({"format": "png"})).await;
+        let png = base64::engine::general_purpose::STANDARD.decode(shot["data"].as_str().unwrap()).unwrap();
+        let out = std::env::var_os("CENTRE_SCREENSHOT")
+            .map_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("centre.png"), PathBuf::from);
+        std::fs::write(&out, &png).unwrap();
+        eprintln!("centre browser: screenshot {}", out.display());
+
+        // The tile opens cab2's full station; its freeze reaches cab2 alone.
+        cdp.eval("document.getElementById('tile-cab2').click()").await;
+        cdp.wait(10.0, "cab2's station", "location.pathname === '/cab/cab2/'").await;
+        cdp.wait(20.0, "cab2 Ready", "document.getElementById('mode').textContent === 'Ready'").await;
+        assert!(cdp.text("cab").await.starts_with("cab cab2"), "{}", cdp.text("cab").await);
+        let t1 = cdp.number("time").await;
+        tokio::time::sleep(Duration::from_millis(700)).await;
+        assert!(cdp.number("time").await > t1 + 0.3, "cab2's time runs");
+        cdp.eval("document.getElementById('freeze').click()").await;
+        cdp.wait(5.0, "cab2 FROZEN", "document.getElementById('frozen').textContent === 'FROZEN'").await;
+        cdp.eval("history.back()").await;
+        cdp.wait(10.0, "the overview again", &format!("{} === 'Ready'", mode("cab1"))).await;
+        cdp.wait(5.0, "cab2's tile frozen", "document.querySelector('#tile-cab2 td[data-k=time]').textContent.includes('FROZEN')").await;
+        let t = cdp.eval("document.querySelector('#tile-cab1 td[data-k=time]').textContent").await;
+        assert!(!t.as_str().unwrap().contains("FROZEN"), "cab1 frozen by cab2's command: {t}");
+    });
+    let _ = std::fs::remove_dir_all(&profile);
+}
+
 #[test]
 fn the_station_page_flies_the_crane_in_a_real_browser() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(chrome) = browser() else {
         assert!(
             std::env::var("HIL_BROWSER_REQUIRED").as_deref() != Ok("1"),
@@ -205,7 +307,7 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
     )
     .unwrap();
     let mut sitl = Command::new(env!("CARGO_BIN_EXE_sitl"))
-        .args(["serve", "--http", "127.0.0.1:0", "--library"])
+        .args(["serve", "--http", "127.0.0.1:0", "--zenoh-listen", "tcp/127.0.0.1:0", "--library"])
         .arg(&lib)
         .process_group(0)
         .stderr(Stdio::piped())

@@ -21,10 +21,12 @@ impl Drop for Sitl {
     }
 }
 
-/// Starts `sitl serve ARGS`; its address, or its stderr when it refused to start.
+/// Starts `sitl serve ARGS` (on Zenoh at a port of its own, not the default 7447 the
+/// tests' other cabs would share); its address, or its stderr when it refused to start.
 pub fn serve(args: &[&str]) -> Result<Sitl, String> {
     let mut child = Command::new(env!("CARGO_BIN_EXE_sitl"))
         .arg("serve")
+        .args(["--zenoh-listen", "tcp/127.0.0.1:0"])
         .args(args)
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
