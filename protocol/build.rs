@@ -285,7 +285,82 @@ fn emit(o: &mut String, bus: &BusSpec) -> fmt::Result {
         emit_impl(o, m)?;
     }
     emit_msg_enum(o, &bus.messages)?;
-    emit_message_table(o, &bus.messages)
+    emit_message_table(o, &bus.messages)?;
+    emit_state_cycle(o, bus)
+}
+
+/// The message that numbers the state cycles (its `*StateSeq` counts them).
+const CYCLE_STATUS: &str = "CtrlStatus";
+
+/// The state cycle, generated so that a frame added to the DBC is in every list: the status
+/// message, then every cab message at its period with a 4-bit `*Cycle` signal, by identifier.
+fn emit_state_cycle(o: &mut String, bus: &BusSpec) -> fmt::Result {
+    let Some(status) = bus.messages.iter().find(|m| m.name == CYCLE_STATUS) else {
+        panic!("crane.dbc: no {CYCLE_STATUS}, which numbers the state cycles");
+    };
+    let Some(seq) = status.signals.iter().find(|s| s.dbc_name.ends_with("StateSeq")) else {
+        panic!("crane.dbc: {CYCLE_STATUS} has no *StateSeq signal");
+    };
+    let is_cycle = |s: &SignalSpec| s.dbc_name.ends_with("Cycle") && s.size == 4 && s.kind == Kind::Uint(8);
+    let mut frames: Vec<&MessageSpec> = bus
+        .messages
+        .iter()
+        .filter(|m| !m.from_host && m.period_ms == status.period_ms && m.signals.iter().any(is_cycle))
+        .collect();
+    frames.sort_by_key(|m| m.id);
+    let all: Vec<&MessageSpec> = std::iter::once(status).chain(frames.iter().copied()).collect();
+    let ids =
+        |ms: &[&MessageSpec]| ms.iter().map(|m| format!("{}::ID", m.name)).collect::<Vec<_>>().join(", ");
+    writeln!(
+        o,
+        "/// The state frames of a cycle besides `{CYCLE_STATUS}`: every cab message at its period with a"
+    )?;
+    writeln!(o, "/// 4-bit `*Cycle` signal (the low bits of `{}`), by identifier.", seq.dbc_name)?;
+    writeln!(o, "pub const CYCLE_FRAMES: [u16; {}] = [{}];", frames.len(), ids(&frames))?;
+    writeln!(
+        o,
+        "/// The frames of one state cycle in the order the cab encodes them: `{CYCLE_STATUS}`, then"
+    )?;
+    writeln!(o, "/// [`CYCLE_FRAMES`].")?;
+    writeln!(o, "pub const STATE_CYCLE: [u16; {}] = [{}];", all.len(), ids(&all))?;
+    writeln!(o, "/// `id` is one of a state cycle's frames ([`STATE_CYCLE`]).")?;
+    let pats = all.iter().map(|m| format!("{}::ID", m.name)).collect::<Vec<_>>().join(" | ");
+    writeln!(
+        o,
+        "pub const fn in_state_cycle(id: u16) -> bool {{
+    matches!(id, {pats})
+}}"
+    )?;
+    writeln!(o, "/// The values of one state cycle, one field per frame of [`STATE_CYCLE`].")?;
+    writeln!(o, "#[derive(Debug, Clone, Copy, PartialEq, Default)]")?;
+    writeln!(o, "#[cfg_attr(feature = \"defmt\", derive(defmt::Format))]\npub struct StateCycle {{")?;
+    for m in &all {
+        writeln!(o, "    #[allow(missing_docs)]\n    pub {}: {},", snake(&m.name), m.name)?;
+    }
+    writeln!(o, "}}\nimpl StateCycle {{")?;
+    writeln!(o, "    /// Frames in a cycle.\n    pub const LEN: usize = {};", all.len())?;
+    writeln!(o, "    /// Numbers the cycle `seq`: `{}` and every frame's 4-bit `*Cycle`.", seq.dbc_name)?;
+    writeln!(o, "    pub fn numbered(mut self, seq: u16) -> Self {{")?;
+    writeln!(o, "        self.{}.{} = seq;", snake(&status.name), seq.field)?;
+    writeln!(o, "        let cycle = (seq & 0x0F) as u8;")?;
+    for m in &frames {
+        let Some(c) = m.signals.iter().find(|s| is_cycle(s)) else { continue };
+        writeln!(o, "        self.{}.{} = cycle;", snake(&m.name), c.field)?;
+    }
+    writeln!(o, "        self\n    }}")?;
+    writeln!(o, "    /// Frame `k` of the cycle, in [`STATE_CYCLE`] order (`None` past the last).")?;
+    writeln!(o, "    pub fn encode(&self, k: usize) -> Option<Frame> {{\n        match k {{")?;
+    for (k, m) in all.iter().enumerate() {
+        writeln!(o, "            {k} => Some(self.{}.encode()),", snake(&m.name))?;
+    }
+    writeln!(o, "            _ => None,\n        }}\n    }}\n}}")?;
+    writeln!(o, "/// The 4-bit `*Cycle` of a [`CYCLE_FRAMES`] message; `None` for any other message.")?;
+    writeln!(o, "pub fn cycle_of(msg: &Msg) -> Option<u8> {{\n    match msg {{")?;
+    for m in &frames {
+        let Some(c) = m.signals.iter().find(|s| is_cycle(s)) else { continue };
+        writeln!(o, "        Msg::{}(m) => Some(m.{}),", m.name, c.field)?;
+    }
+    writeln!(o, "        _ => None,\n    }}\n}}")
 }
 
 /// An enum from a signal's value table.

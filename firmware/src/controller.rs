@@ -5,8 +5,10 @@
 //! heartbeat, instructor) → [`read_inputs`](Controller::read_inputs) (ADC and pins, injected
 //! faults) → [`read_levers`](Controller::read_levers) → [`sense`](Controller::sense)
 //! (load and wind from the model) → [`supervise`](Controller::supervise) (safety state) →
-//! [`demands`](Controller::demands) (limits, zones, drives and brakes) →
-//! [`step_model`](Controller::step_model) (one model-core f32 RK4 step) →
+//! [`demands`](Controller::demands) (limits, zones, drives and brakes; every target through
+//! the [`Envelope`] last) → [`step_model`](Controller::step_model) (one model-core f32 RK4
+//! step) → [`assist`](Controller::assist) (the assists' requests for the next ticks, in their
+//! slots) →
 //! [`train`](Controller::train) (twistlocks and the move score) →
 //! [`drive_cylinder`](Controller::drive_cylinder) (cab vibration, cue, seat command) →
 //! [`annunciate`](Controller::annunciate) (alarms, lamp) → [`publish`](Controller::publish)

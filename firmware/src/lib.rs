@@ -29,6 +29,7 @@
 //! | [`snapshot`] | the [`Snapshot`] of a tick, and the broadcast frames made from it |
 //! | [`controller`] | [`Controller::tick`] as its stages in order |
 #![no_std]
+#![forbid(unsafe_code)]
 // Tests may index and unwrap; the library itself may not (checked by the non-test lint run).
 #![cfg_attr(
     not(test),

@@ -18,14 +18,13 @@
 
 use crate::schedule::{FRAMES_PER_TICK, STATE_FRAMES};
 use heapless::{Deque, Vec};
-use protocol::{
-    CanMessage, CtrlStatus, CtrlTiming, CylinderState, Frame, GantryState, HoistState, InstructorCmd,
-    LeverEcho, PayloadPos, RxError, RxGuard, SpreaderState, SwingState, TrolleyState,
-};
+pub use protocol::{in_state_cycle, StateCycle};
+use protocol::{CanMessage, CtrlStatus, CtrlTiming, Frame, InstructorCmd, RxError, RxGuard, SpreaderState};
 
-/// Transmit queue depth: two 10 ms broadcast cycles of 8 frames plus the timing frame, so
-/// one cycle may wait behind a busy bus without losses.
-pub const TX_QUEUE: usize = 24;
+/// Transmit queue depth: two 10 ms broadcast cycles (the state cycle's frames, the timing and
+/// the spreader frame) and the move scores that may wait, so one cycle may wait behind a busy
+/// bus without losses.
+pub const TX_QUEUE: usize = 2 * (StateCycle::LEN + 2) + SCORE_QUEUE;
 /// Most frames taken from the CAN controller per tick (bounds the tick's time).
 pub const RX_PER_TICK: usize = 16;
 /// Alarms about dropped or rejected frames stay on this long after the last event [ticks].
@@ -412,16 +411,9 @@ impl Link {
 
     /// Encodes and queues the next latched state frame of the cycle.
     fn encode_next(&mut self, now: u64) {
-        let l = &self.latched;
-        let f = match self.next {
-            0 => l.status.encode(),
-            1 => l.trolley.encode(),
-            2 => l.gantry.encode(),
-            3 => l.hoist.encode(),
-            4 => l.swing.encode(),
-            5 => l.payload.encode(),
-            6 => l.cylinder.encode(),
-            _ => l.levers.encode(),
+        let Some(f) = self.latched.encode(usize::from(self.next)) else {
+            self.next = STATE_FRAMES;
+            return;
         };
         if self.next == 0 {
             // The status of an earlier cycle still queued is stale now.
@@ -433,11 +425,6 @@ impl Link {
         self.next = self.next.saturating_add(1);
         self.enqueue(f, now);
     }
-}
-
-/// `CtrlStatus` and the seven state frames: the frames a newer state cycle supersedes.
-pub fn in_state_cycle(id: u16) -> bool {
-    id == CtrlStatus::ID || (TrolleyState::ID..=LeverEcho::ID).contains(&id)
 }
 
 /// `echo` is the `CtrlStateSeq` of one of the last `window` cycles latched (`seq` is the
@@ -465,20 +452,6 @@ pub trait Broadcast {
     fn spreader_state(&self) -> SpreaderState;
     /// The timing frame at tick `now`.
     fn timing(&self, now: u64) -> CtrlTiming;
-}
-
-/// The values of one state cycle, latched at its first tick.
-#[derive(Clone, Copy, Debug, Default)]
-#[allow(missing_docs)]
-pub struct StateCycle {
-    pub status: CtrlStatus,
-    pub trolley: TrolleyState,
-    pub gantry: GantryState,
-    pub hoist: HoistState,
-    pub swing: SwingState,
-    pub payload: PayloadPos,
-    pub cylinder: CylinderState,
-    pub levers: LeverEcho,
 }
 
 /// Most frames a host counter may skip (lost on the bus) and still count as advancing.

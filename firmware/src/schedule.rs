@@ -20,8 +20,8 @@ use protocol::{CanMessage, CtrlStatus, CtrlTiming, SpreaderState};
 pub const PERIOD: u32 = CtrlStatus::PERIOD_MS;
 /// Model steps between gust updates (the gust filter runs at 100 Hz).
 pub const WIND_DIVIDER: u64 = 10;
-/// Frames of one 10 ms state cycle (`CtrlStatus` and 0x100–0x106).
-pub const STATE_FRAMES: u8 = 8;
+/// Frames of one 10 ms state cycle (`protocol::STATE_CYCLE`, from the DBC).
+pub const STATE_FRAMES: u8 = protocol::StateCycle::LEN as u8;
 /// Latched broadcast frames encoded per tick (the tick's CAN share of its time budget).
 pub const FRAMES_PER_TICK: u8 = 2;
 /// Ticks from a cycle's latch to its last frame queued (encoding starts the tick after the
@@ -55,6 +55,7 @@ const _: () = assert!(
         && SCORE_PHASE < SCORE_DIVIDER
         && SCORE_DIVIDER == PERIOD
         && FRAMES_PER_TICK > 0
+        && protocol::StateCycle::LEN < 32
         && CtrlTiming::PERIOD_MS % PERIOD == 0
         && SpreaderState::PERIOD_MS % PERIOD == 0
         && VIBRATION_EVERY.is_multiple_of(PERIOD)

@@ -159,52 +159,51 @@ pub struct Snapshot {
 impl Broadcast for Snapshot {
     fn state_cycle(&self, seq: u16) -> StateCycle {
         let s = self;
-        let cycle = (seq & 0x0F) as u8;
         let st = &s.model;
         StateCycle {
-            status: CtrlStatus {
+            ctrl_status: CtrlStatus {
                 mode: s.mode,
                 faults: s.faults,
                 alarms: s.alarms,
                 cpu_load: s.cpu_load_percent,
                 frozen: s.frozen,
                 host_ok: s.host_ok,
-                state_seq: seq,
+                state_seq: 0,
                 sway: s.assists.sway,
                 positioning: s.assists.positioning,
                 soft_landing: s.assists.soft_landing,
             },
-            trolley: TrolleyState {
+            trolley_state: TrolleyState {
                 x: st.x(),
                 xd: st.xd(),
                 xd_ref: s.v_ref.trolley,
                 brake_open: s.brake_open.trolley,
-                cycle,
+                cycle: 0,
             },
-            gantry: GantryState {
+            gantry_state: GantryState {
                 y: st.y(),
                 yd: st.yd(),
                 yd_ref: s.v_ref.gantry,
                 brake_open: s.brake_open.gantry,
-                cycle,
+                cycle: 0,
             },
-            hoist: HoistState {
+            hoist_state: HoistState {
                 l: st.l(),
                 ld: st.ld(),
                 tension: s.tension.max(0.0),
                 brake_open: s.brake_open.hoist,
                 slack: s.slack,
-                cycle,
+                cycle: 0,
             },
-            swing: SwingState {
+            swing_state: SwingState {
                 phi: st.phi(),
                 phid: st.phid(),
                 theta: st.theta(),
                 thetad: st.thetad(),
-                cycle,
+                cycle: 0,
             },
-            payload: PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle },
-            cylinder: CylinderState {
+            payload_pos: PayloadPos { x: s.payload[0], y: s.payload[1], z: s.payload[2], cycle: 0 },
+            cylinder_state: CylinderState {
                 cmd: s.cylinder.cmd,
                 pos: s.cylinder.feedback,
                 vel: s.cylinder.vel,
@@ -213,9 +212,9 @@ impl Broadcast for Snapshot {
                 servo_ready: s.cylinder.ready,
                 homed: s.cylinder.homed,
                 end_switch: s.cylinder.end_switch,
-                cycle,
+                cycle: 0,
             },
-            levers: LeverEcho {
+            lever_echo: LeverEcho {
                 hoist: s.levers.hoist,
                 trolley: s.levers.trolley,
                 gantry: s.levers.gantry,
@@ -228,9 +227,10 @@ impl Broadcast for Snapshot {
                 fault_trolley: s.lever_faults.trolley,
                 fault_gantry: s.lever_faults.gantry,
                 zero_ok: s.levers_zero,
-                cycle,
+                cycle: 0,
             },
         }
+        .numbered(seq)
     }
 
     fn spreader_state(&self) -> SpreaderState {

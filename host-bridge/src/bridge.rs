@@ -36,16 +36,17 @@ pub mod flags {
 
 /// The frames behind [`VisualState::out_of_range`]: bit i is set while the values taken from
 /// `RANGE_SOURCES[i]` were outside their DBC range (and were clamped to it).
-pub const RANGE_SOURCES: [u16; 8] = [
-    TrolleyState::ID,
-    GantryState::ID,
-    HoistState::ID,
-    SwingState::ID,
-    PayloadPos::ID,
-    CylinderState::ID,
-    LeverEcho::ID,
-    CtrlStatus::ID,
-];
+pub const RANGE_SOURCES: [u16; CYCLE_FRAMES.len() + 1] = {
+    // The state cycle's frames in identifier order, then `CtrlStatus`: the datagram's layout.
+    let mut a = [CtrlStatus::ID; CYCLE_FRAMES.len() + 1];
+    let mut i = 0;
+    while i < CYCLE_FRAMES.len() {
+        a[i] = CYCLE_FRAMES[i];
+        i += 1;
+    }
+    a
+};
+const _: () = assert!(RANGE_SOURCES.len() <= 16, "out_of_range has a bit per source");
 
 fn is_zero(v: &u16) -> bool {
     *v == 0
@@ -267,17 +268,6 @@ impl std::fmt::Display for FrameIssue {
     }
 }
 
-/// IDs of the 10 ms frames that carry the `cycle` number of a snapshot.
-const CYCLE_FRAMES: [u16; 7] = [
-    TrolleyState::ID,
-    GantryState::ID,
-    HoistState::ID,
-    SwingState::ID,
-    PayloadPos::ID,
-    CylinderState::ID,
-    LeverEcho::ID,
-];
-
 /// The mirror of the cab's state.
 #[derive(Debug, Clone)]
 pub struct Mirror {
@@ -456,19 +446,6 @@ impl Mirror {
             Msg::HostHeartbeat(_) => {}
         }
     }
-}
-
-fn cycle_of(msg: &Msg) -> Option<u8> {
-    Some(match msg {
-        Msg::TrolleyState(m) => m.cycle,
-        Msg::GantryState(m) => m.cycle,
-        Msg::HoistState(m) => m.cycle,
-        Msg::SwingState(m) => m.cycle,
-        Msg::PayloadPos(m) => m.cycle,
-        Msg::CylinderState(m) => m.cycle,
-        Msg::LeverEcho(m) => m.cycle,
-        _ => return None,
-    })
 }
 
 /// Frames of one complete state cycle, as the firmware would send them (used by tests and

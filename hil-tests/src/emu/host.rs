@@ -76,7 +76,7 @@ pub struct Host {
     /// Findings.
     pub report: HostReport,
     last_seq: Option<u16>,
-    last_cycle: [Option<u8>; 8],
+    last_cycle: [Option<u8>; protocol::CYCLE_FRAMES.len()],
     /// A heartbeat or command period began before the cab's first status: sent with it.
     hb_due: bool,
     cmd_due: bool,
@@ -93,7 +93,7 @@ impl Default for Host {
             mirror: Mirror::new(),
             report: HostReport::default(),
             last_seq: None,
-            last_cycle: [None; 8],
+            last_cycle: [None; protocol::CYCLE_FRAMES.len()],
             hb_due: false,
             cmd_due: false,
         }
@@ -133,7 +133,7 @@ impl Host {
             r.undecodable += 1;
             return;
         };
-        let cycle = match msg {
+        match msg {
             Msg::CtrlStatus(s) => {
                 r.status_frames += 1;
                 if let Some(p) = self.last_seq {
@@ -155,22 +155,12 @@ impl Host {
                     });
                 }
                 r.status = Some(s);
-                None
             }
-            Msg::CtrlTiming(tm) => {
-                r.timing = Some(tm);
-                None
-            }
-            Msg::TrolleyState(m) => Some((0, m.cycle)),
-            Msg::GantryState(m) => Some((1, m.cycle)),
-            Msg::HoistState(m) => Some((2, m.cycle)),
-            Msg::SwingState(m) => Some((3, m.cycle)),
-            Msg::PayloadPos(m) => Some((4, m.cycle)),
-            Msg::CylinderState(m) => Some((5, m.cycle)),
-            Msg::LeverEcho(m) => Some((6, m.cycle)),
-            _ => None,
-        };
-        if let Some((i, c)) = cycle {
+            Msg::CtrlTiming(tm) => r.timing = Some(tm),
+            _ => {}
+        }
+        let frame = protocol::CYCLE_FRAMES.iter().position(|&id| id == f.id);
+        if let (Some(i), Some(c)) = (frame, protocol::cycle_of(&msg)) {
             if let Some(slot) = self.last_cycle.get_mut(i) {
                 if slot.is_some_and(|p| c.wrapping_sub(p) & 0x0F != 1) {
                     r.cycle_breaks += 1;
