@@ -7,6 +7,7 @@ use hil_tests::envelope::Quantity;
 use hil_tests::files::{check_outputs, Output};
 use hil_tests::runs::{self, DriveRefs, Kinematics, RunError, Summary};
 use hil_tests::sitl::job::JobError;
+use host_bridge::records::Recorder;
 use model_core::{Params, State};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -68,6 +69,49 @@ struct JobArgs {
     limit: Limit,
 }
 
+/// Keeping the run in the records database.
+#[derive(Args)]
+struct RecordArgs {
+    /// Keep each run as a session in this SQLite database (created if missing), with its
+    /// moves, events, the seat's exposure and the bus log (beside it, in NAME-logs/).
+    #[arg(long, value_name = "FILE")]
+    db: Option<PathBuf>,
+    /// The trainee the sessions are stored for (with --db; default: expert for a drill,
+    /// trainee for a scenario's scripted trainee). At most 64 characters.
+    #[arg(long, value_name = "NAME", requires = "db")]
+    trainee: Option<String>,
+}
+
+impl RecordArgs {
+    /// The database opened (bad input if it cannot be) and the trainee's name checked.
+    fn open(&self, default_trainee: &str) -> Result<Option<(Recorder, String)>, Failure> {
+        let Some(db) = &self.db else { return Ok(None) };
+        let t = self.trainee.as_deref().unwrap_or(default_trainee);
+        let t = host_bridge::records::text::trainee_name(t)
+            .map_err(|e| Failure::Input(format!("--trainee: {e}")))?;
+        let rec = Recorder::open(db).map_err(|e| Failure::Input(format!("--db {e}")))?;
+        Ok(Some((rec, t)))
+    }
+}
+
+/// Says on stderr what the records writer could not keep; true if everything was kept.
+fn records_kept(rec: &Recorder, what: &str) -> bool {
+    rec.flush();
+    let s = rec.stats();
+    if s.dropped > 0 || s.failed > 0 {
+        eprintln!(
+            "sitl: error: {}: {} records dropped (queue full), {} refused{}",
+            rec.path().display(),
+            s.dropped,
+            s.failed,
+            s.last_error.map_or(String::new(), |e| format!(" (last: {e})"))
+        );
+        return false;
+    }
+    eprintln!("sitl: {what} stored in {}", rec.path().display());
+    true
+}
+
 #[derive(Args)]
 struct Limit {
     /// Longest simulated time a run may take [s]; inputs that would run longer (max_time, the
@@ -97,6 +141,48 @@ enum Command {
         /// switched on by the instructor at the start; without it, none.
         #[arg(long)]
         assists: bool,
+        #[command(flatten)]
+        records: RecordArgs,
+        #[command(flatten)]
+        limit: Limit,
+    },
+    /// A scenario file (hil-tests/scenarios) run by the scripted trainee through the whole
+    /// Controller, as `sitl --scenario FILE` does; prints the same summary. With --db the run
+    /// is kept as one session.
+    Scenario {
+        /// Scenario file.
+        #[arg(value_name = "FILE.toml")]
+        file: PathBuf,
+        /// Seed of lever noise, bus fault draws and gusts (default: the file's).
+        #[arg(long, allow_negative_numbers = true)]
+        seed: Option<u64>,
+        #[command(flatten)]
+        records: RecordArgs,
+        #[command(flatten)]
+        limit: Limit,
+    },
+    /// The expert's norms of drills: each drill flown over --runs seeds of gusts and lever
+    /// noise; the distribution of every score of every move is stored in the records database
+    /// (replacing the drill's earlier norms with the same assists), where the station shows a
+    /// trainee's move as a percentile of it. Prints each move's minimum, median, 90th
+    /// percentile and maximum.
+    Norms {
+        /// Drill files.
+        #[arg(required = true, value_name = "DRILL.toml")]
+        files: Vec<PathBuf>,
+        /// Runs per drill, seeds --first-seed, --first-seed + 1, …
+        #[arg(long, default_value_t = 20, allow_negative_numbers = true,
+              value_parser = clap::value_parser!(u32).range(2..=1000))]
+        runs: u32,
+        /// The first seed.
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+        first_seed: u64,
+        /// Fly with every crane assist on (the norm of assisted sessions).
+        #[arg(long)]
+        assists: bool,
+        /// The records database (default: training.sqlite in the working directory).
+        #[arg(long, value_name = "FILE")]
+        db: Option<PathBuf>,
         #[command(flatten)]
         limit: Limit,
     },
@@ -281,30 +367,21 @@ fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => Failure::Run(e).exit(),
         },
-        Command::Drill { files, assists, limit } => {
-            use hil_tests::sitl::drill;
-            // Every file is checked before the first is flown.
-            let mut drills = Vec::new();
-            for f in &files {
-                match drill::load_limited(f, limit.max_sim_time) {
-                    Ok(d) => drills.push(d),
-                    Err(e) => return Failure::Input(e).exit(),
-                }
+        Command::Drill { files, assists, records, limit } => {
+            match drill_cmd(&files, assists, &records, &limit) {
+                Ok(code) => code,
+                Err(f) => f.exit(),
             }
-            let mut ok = true;
-            for d in &drills {
-                match drill::run(d, assists, |_| {}) {
-                    Ok(r) => {
-                        println!("{}", r.table());
-                        ok &= r.finished;
-                    }
-                    Err(e) => return Failure::Run(e).exit(),
-                }
-            }
-            if ok {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
+        }
+        Command::Scenario { file, seed, records, limit } => match scenario_cmd(&file, seed, &records, &limit)
+        {
+            Ok(code) => code,
+            Err(f) => f.exit(),
+        },
+        Command::Norms { files, runs, first_seed, assists, db, limit } => {
+            match norms_cmd(&files, runs, first_seed, assists, db, &limit) {
+                Ok(code) => code,
+                Err(f) => f.exit(),
             }
         }
         Command::Serve(o) => match hil_tests::sitl::serve::serve(&o) {
@@ -320,6 +397,131 @@ fn main() -> ExitCode {
             Err(f) => f.exit(),
         },
     }
+}
+
+/// `sitl drill`: every file checked before the first is flown; each kept as a session with
+/// --db.
+fn drill_cmd(
+    files: &[PathBuf],
+    assists: bool,
+    records: &RecordArgs,
+    limit: &Limit,
+) -> Result<ExitCode, Failure> {
+    use hil_tests::sitl::{drill, record};
+    let mut drills = Vec::new();
+    for f in files {
+        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(Failure::Input)?);
+    }
+    let rec = records.open("expert")?;
+    let mut ok = true;
+    for d in &drills {
+        let r = match &rec {
+            Some((rec, trainee)) => record::fly_drill(rec, d, assists, trainee, |_| {}),
+            None => drill::run(d, assists, |_| {}),
+        }
+        .map_err(Failure::Run)?;
+        println!("{}", r.table());
+        ok &= r.finished;
+    }
+    if let Some((rec, trainee)) = &rec {
+        ok &= records_kept(rec, &format!("{} session(s) of {trainee:?}", drills.len()));
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// `sitl scenario`: the main job with a scenario file, kept as a session with --db.
+fn scenario_cmd(
+    file: &Path,
+    seed: Option<u64>,
+    records: &RecordArgs,
+    limit: &Limit,
+) -> Result<ExitCode, Failure> {
+    use hil_tests::sitl::{job, record};
+    let o = job::JobOptions {
+        scenario: Some(file.to_path_buf()),
+        seed,
+        progress: true,
+        every: 1,
+        max_sim_time: Some(limit.max_sim_time),
+        ..Default::default()
+    };
+    // The file is checked (and its setup read for the session's row) before anything runs.
+    let setup = hil_tests::sitl::scenario::load_limited(file, limit.max_sim_time).map_err(Failure::Input)?;
+    let rec = records.open("trainee")?;
+    let run = |hook: Option<job::TickHook>| match job::run_hooked(&o, hook) {
+        Ok(r) => Ok(r),
+        Err(JobError::Input(e)) => Err(Failure::Input(e)),
+        Err(JobError::Run(e)) => Err(Failure::Run(e)),
+    };
+    let Some((rec, trainee)) = rec else {
+        println!("{}", run(None)?.0);
+        return Ok(ExitCode::SUCCESS);
+    };
+    let (info, instructor) = record::scenario_session(file, &setup, seed, &trainee);
+    let mut r = record::Recording::begin(&rec, info, &instructor).map_err(Failure::Input)?;
+    let out = run(Some(&mut |rig, frames| r.tick(rig, frames)));
+    match &out {
+        Ok((_, sum)) => r.end(Some(sum.completed)),
+        Err(_) => r.end(None),
+    }
+    println!("{}", out?.0);
+    let kept = records_kept(&rec, &format!("the session of {trainee:?}"));
+    Ok(if kept { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// `sitl norms`: the expert over seeds, the distributions stored and summarised.
+fn norms_cmd(
+    files: &[PathBuf],
+    runs: u32,
+    first_seed: u64,
+    assists: bool,
+    db: Option<PathBuf>,
+    limit: &Limit,
+) -> Result<ExitCode, Failure> {
+    use hil_tests::sitl::{drill, record};
+    let mut drills = Vec::new();
+    for f in files {
+        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(Failure::Input)?);
+    }
+    let db = db.unwrap_or_else(|| {
+        eprintln!(
+            "sitl norms: no --db given: using {} in the working directory",
+            host_bridge::records::DEFAULT_DB
+        );
+        PathBuf::from(host_bridge::records::DEFAULT_DB)
+    });
+    let rec = Recorder::open(&db).map_err(|e| Failure::Input(format!("--db {e}")))?;
+    let key = if assists { record::ASSISTS.map(String::from).to_vec() } else { Vec::new() };
+    let key = host_bridge::records::SessionInfo::assists_key(&key);
+    for d in &drills {
+        let mut flown = Vec::new();
+        let mut unfinished = 0;
+        for k in 0..u64::from(runs) {
+            let seed = first_seed.wrapping_add(k);
+            let mut d = d.clone();
+            d.seed = seed;
+            d.cfg.wind_seed = seed;
+            eprint!("\rsitl norms: {}: run {}/{runs} (seed {seed})   ", d.name, k + 1);
+            let r = drill::run(&d, assists, |_| {}).map_err(Failure::Run)?;
+            if r.finished && r.sent.len() == d.targets.len() {
+                flown.push((seed, r.sent));
+            } else {
+                unfinished += 1;
+            }
+        }
+        eprintln!();
+        if flown.len() < 2 {
+            return Err(Failure::Run(format!(
+                "{}: {} of {runs} runs finished; no norm stored",
+                d.name,
+                flown.len()
+            )));
+        }
+        println!("{}", record::norms_table(d, assists, &flown, unfinished));
+        let id = rec.store_norms(&d.name, &key, flown).map_err(Failure::Run)?;
+        eprintln!("sitl norms: {}: stored as norm set {id} in {}", d.name, db.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn minutes(s: &str) -> Result<f64, String> {
@@ -416,9 +618,11 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
     let input = Failure::Input;
     let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
     match command {
-        Command::Drill { .. } | Command::Shift { .. } | Command::Serve(_) => {
-            Err(input("handled in main".into()))
-        }
+        Command::Drill { .. }
+        | Command::Scenario { .. }
+        | Command::Norms { .. }
+        | Command::Shift { .. }
+        | Command::Serve(_) => Err(input("handled in main".into())),
         Command::PaperCase { common } => {
             let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
             let mut out = open(&common, &[])?;

@@ -5,7 +5,8 @@
 
 use host_bridge::bridge::Mirror;
 use protocol::{
-    CanMessage, CtrlMode, CtrlStatus, CtrlTiming, Frame, HostHeartbeat, InstructorCmd, Msg, TxCounter,
+    CanMessage, CtrlMode, CtrlStatus, CtrlTiming, Frame, HostHeartbeat, InstructorCmd, MoveScore, Msg,
+    TxCounter,
 };
 
 /// One change of the cab's reported status.
@@ -46,6 +47,8 @@ pub struct HostReport {
     pub alarms_seen: u16,
     /// Every change of mode / faults / alarms / host_ok.
     pub events: Vec<StatusEvent>,
+    /// Every `MoveScore` as the mirror decoded it, with its wire time [s] and frame.
+    pub scores: Vec<(f64, MoveScore, Frame)>,
 }
 
 impl HostReport {
@@ -159,6 +162,10 @@ impl Host {
             }
             Msg::CtrlTiming(tm) => {
                 r.timing = Some(tm);
+                None
+            }
+            Msg::MoveScore(m) => {
+                r.scores.push((t, m, *f));
                 None
             }
             Msg::TrolleyState(m) => Some((0, m.cycle)),

@@ -20,6 +20,12 @@
 //! y = 50.0
 //! top = 2.591
 //! action = "lock"                                 # or "unlock"
+//! [assessment]                                    # optional; each bound optional
+//! max_landing_mps = 0.3                           # every move's MoveScore, as the cab sent it
+//! max_residual_rad = 0.02
+//! max_attempts = 2
+//! max_cycle_s = 120
+//! max_align_mm = 30
 //! ```
 
 use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
@@ -30,6 +36,7 @@ use firmware::assists::AssistSet;
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
 use firmware::Config;
+use host_bridge::records::{Criteria, Verdict};
 use model_core::{State, Support};
 use serde::Deserialize;
 use std::path::Path;
@@ -48,6 +55,34 @@ struct File {
     support: Vec<Spanned<SupportRow>>,
     #[serde(default)]
     target: Vec<Spanned<TargetRow>>,
+    assessment: Option<AssessmentRow>,
+}
+
+/// A number written as an integer or a float.
+#[derive(Deserialize, Clone, Copy)]
+#[serde(untagged)]
+enum Number {
+    Int(i64),
+    Float(f64),
+}
+
+impl Number {
+    fn get(self) -> f64 {
+        match self {
+            Number::Int(i) => i as f64,
+            Number::Float(f) => f,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AssessmentRow {
+    max_landing_mps: Option<Spanned<Number>>,
+    max_residual_rad: Option<Spanned<Number>>,
+    max_attempts: Option<Spanned<Number>>,
+    max_cycle_s: Option<Spanned<Number>>,
+    max_align_mm: Option<Spanned<Number>>,
 }
 
 #[derive(Deserialize)]
@@ -86,6 +121,8 @@ pub struct Drill {
     pub wind: Option<(f32, f32, f32)>,
     pub max_time: f64,
     pub seed: u64,
+    /// The `[assessment]` criteria.
+    pub criteria: Option<Criteria>,
 }
 
 /// Parses drill text (named `path` in errors), the run bounded by the default
@@ -265,7 +302,56 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
             path.display()
         ));
     }
-    Ok(Drill { name: f.name, cfg, targets, wind, max_time, seed })
+    let criteria = match &f.assessment {
+        Some(a) => Some(assessment(a, &place)?),
+        None => None,
+    };
+    Ok(Drill { name: f.name, cfg, targets, wind, max_time, seed, criteria })
+}
+
+/// The `[assessment]` table checked bound by bound, an error at its value.
+fn assessment(
+    a: &AssessmentRow,
+    place: &dyn Fn(std::ops::Range<usize>, String) -> String,
+) -> Result<Criteria, String> {
+    let num = |v: &Option<Spanned<Number>>| v.as_ref().map(|v| v.get_ref().get());
+    let mut c = Criteria {
+        max_landing_mps: num(&a.max_landing_mps),
+        max_residual_rad: num(&a.max_residual_rad),
+        max_cycle_s: num(&a.max_cycle_s),
+        max_align_mm: num(&a.max_align_mm),
+        max_attempts: None,
+    };
+    if let Some(v) = &a.max_attempts {
+        match *v.get_ref() {
+            Number::Int(n) if (0..=i64::from(u32::MAX)).contains(&n) => c.max_attempts = Some(n as u32),
+            _ => {
+                return Err(place(
+                    v.span(),
+                    "[assessment] max_attempts: expected a whole number of touchdowns".into(),
+                ))
+            }
+        }
+    }
+    if c.is_empty() {
+        return Err(place(
+            0..0,
+            "[assessment] gives no criterion; expected max_landing_mps, max_residual_rad, max_attempts, max_cycle_s or \
+             max_align_mm"
+                .into(),
+        ));
+    }
+    c.check().map_err(|(name, why)| {
+        let v = match name {
+            "max_landing_mps" => &a.max_landing_mps,
+            "max_residual_rad" => &a.max_residual_rad,
+            "max_attempts" => &a.max_attempts,
+            "max_cycle_s" => &a.max_cycle_s,
+            _ => &a.max_align_mm,
+        };
+        place(v.as_ref().map_or(0..0, Spanned::span), format!("[assessment] {why}"))
+    })?;
+    Ok(c)
 }
 
 /// Reads and parses a drill file (the default `--max-sim-time`).
@@ -296,6 +382,10 @@ pub struct DrillResult {
     pub faults: u16,
     /// Flown with every assist on.
     pub assists: bool,
+    /// The scores as the cab sent them (decoded by the host's mirror from the bus).
+    pub sent: Vec<protocol::MoveScore>,
+    /// Pass/fail against the drill's `[assessment]`.
+    pub verdict: Option<Verdict>,
 }
 
 impl DrillResult {
@@ -313,6 +403,9 @@ impl DrillResult {
         );
         for m in &self.scores {
             s.push_str(&format!("  {:<6} {}\n", cycle::move_kind(m), cycle::move_line(m)));
+        }
+        if let Some(v) = &self.verdict {
+            s.push_str(&format!("  assessment {}\n", v.line()));
         }
         s
     }
@@ -343,6 +436,9 @@ impl Drill {
 /// Flies `drill` with the expert through the SITL runner, with every assist or none.
 pub fn run(drill: &Drill, assists: bool, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
     let (rig, sum) = cycle::run(&drill.setup(assists), each_tick)?;
+    let sent: Vec<protocol::MoveScore> = rig.host.report.scores.iter().map(|s| s.1).collect();
+    let verdict =
+        drill.criteria.map(|c| Verdict::of(&c, &sent, Some(drill.targets.len()), Some(sum.completed)));
     Ok(DrillResult {
         name: drill.name.clone(),
         finished: sum.completed,
@@ -352,5 +448,7 @@ pub fn run(drill: &Drill, assists: bool, each_tick: impl FnMut(&Rig)) -> Result<
         time: rig.time(),
         faults: sum.final_faults,
         assists,
+        sent,
+        verdict,
     })
 }

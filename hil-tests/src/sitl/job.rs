@@ -1,7 +1,7 @@
 //! The `sitl` main job: setup from a scenario file (or the default cycle), recording to CSV
 //! and candump, progress on stderr, the summary table.
 
-use super::cycle::{self, CycleSetup};
+use super::cycle::{self, CycleSetup, CycleSummary};
 use super::rig::Rig;
 use crate::csv::Writer;
 use crate::files::{check_outputs, Output};
@@ -139,6 +139,14 @@ pub fn run_job(o: &JobOptions) -> Result<String, String> {
 /// temporary file, none onto an input or another output) before the run starts; the
 /// outputs replace their targets only when the run is complete.
 pub fn run_checked(o: &JobOptions) -> Result<String, JobError> {
+    run_hooked(o, None).map(|(s, _)| s)
+}
+
+/// After each tick, the rig and the wire frames of that tick (`(µs, frame)`).
+pub type TickHook<'a> = &'a mut dyn FnMut(&Rig, &[(u64, protocol::Frame)]);
+
+/// As [`run_checked`], with `hook` called after every tick; also returns the run's summary.
+pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String, CycleSummary), JobError> {
     let limit = o.max_sim_time.unwrap_or(crate::envelope::MAX_SIM_TIME);
     let mut setup = match &o.scenario {
         Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::Input)?,
@@ -182,8 +190,9 @@ pub fn run_checked(o: &JobOptions) -> Result<String, JobError> {
     let mut first = true;
     let mut rates = CmdRates::default();
     let every = o.every.max(1);
+    let wants_frames = dump.is_some() || hook.is_some();
     let (rig, sum) = cycle::run(&setup, |rig| {
-        if first && dump.is_some() {
+        if first && wants_frames {
             rig.hw.bus.enable_log();
             first = false;
         }
@@ -194,13 +203,17 @@ pub fn run_checked(o: &JobOptions) -> Result<String, JobError> {
                 io_err.get_or_insert(format!("writing the CSV: {e}"));
             }
         }
+        let frames = if wants_frames { rig.hw.bus.take_log() } else { Vec::new() };
         if let Some(d) = dump.as_mut() {
-            for (us, f) in rig.hw.bus.take_log() {
-                let line = host_bridge::candump::format_line(us as f64 * 1e-6, IFACE, &f);
+            for (us, f) in &frames {
+                let line = host_bridge::candump::format_line(*us as f64 * 1e-6, IFACE, f);
                 if let Err(e) = writeln!(d, "{line}") {
                     io_err.get_or_insert(format!("writing the candump log: {e}"));
                 }
             }
+        }
+        if let Some(h) = hook.as_mut() {
+            h(rig, &frames);
         }
         if o.progress && t.is_multiple_of(5000) {
             let s = rig.snap();
@@ -234,9 +247,10 @@ pub fn run_checked(o: &JobOptions) -> Result<String, JobError> {
         d.commit().map_err(|e| JobError::Run(format!("writing the candump log: {e}")))?;
     }
     let _ = rig;
-    Ok(format!(
+    let text = format!(
         "SITL summary ({}):\n{}",
         o.scenario.as_ref().map_or("default ship-to-shore cycle".into(), |p| p.display().to_string()),
         sum.table()
-    ))
+    );
+    Ok((text, sum))
 }

@@ -1,5 +1,5 @@
 //! The SITL runner: the rig, the scripted trainee and expert, the cycle, scenario and drill
-//! files, recording, the f64 shadow.
+//! files, recording (CSV, candump, the records database), the f64 shadow.
 
 pub mod compare;
 pub mod cycle;
@@ -7,6 +7,7 @@ pub mod drill;
 pub mod expert;
 pub mod job;
 pub mod operator;
+pub mod record;
 pub mod rig;
 pub mod scenario;
 pub mod serve;

@@ -23,7 +23,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 
-/// Records queued before new ones are dropped (about five seconds of a cab's bus).
+/// Entries queued before new ones are dropped (a batch of [`FRAME_BATCH`] frames is one:
+/// about five minutes of a cab's bus).
 pub const DEFAULT_CAPACITY: usize = 4096;
 /// Frames sent to the writer together (about 80 ms of the cab's bus).
 pub const FRAME_BATCH: usize = 64;
@@ -141,11 +142,12 @@ pub struct SessionEnd {
 /// The writer's counters.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct WriterStats {
-    /// Records waiting for the writer now.
+    /// Entries waiting for the writer now (a batch of frames is one).
     pub queued: usize,
-    /// Records dropped because the queue was full (or the writer had stopped).
+    /// Records (a frame, a move or an event each) dropped because the queue was full (or
+    /// the writer had stopped).
     pub dropped: u64,
-    /// Records written.
+    /// Records written (a session's start and end are one each).
     pub written: u64,
     /// Records the database or the file system refused.
     pub failed: u64,
@@ -189,12 +191,22 @@ enum Op {
         reply: mpsc::Sender<Result<i64, String>>,
     },
     Sync(mpsc::Sender<()>),
+    /// The recorder is dropped and no session is open on this side: close the database.
+    Stop,
 }
 
 impl Op {
     /// Counted against the capacity (and dropped when it is reached).
     fn bounded(&self) -> bool {
         matches!(self, Op::Frames { .. } | Op::Move { .. } | Op::Event { .. })
+    }
+
+    /// Records it holds: a frame, a move or an event is one each.
+    fn records(&self) -> u64 {
+        match self {
+            Op::Frames { frames, .. } => frames.len() as u64,
+            _ => 1,
+        }
     }
 }
 
@@ -217,14 +229,15 @@ struct Shared {
 impl Shared {
     /// Queues a bounded record unless the queue is full; never waits.
     fn data(&self, op: Op) -> bool {
+        let n = op.records();
         if self.n.queued.fetch_add(1, Ordering::AcqRel) >= self.capacity {
             self.n.queued.fetch_sub(1, Ordering::AcqRel);
-            self.n.dropped.fetch_add(1, Ordering::Relaxed);
+            self.n.dropped.fetch_add(n, Ordering::Relaxed);
             return false;
         }
         if self.tx.send(op).is_err() {
             self.n.queued.fetch_sub(1, Ordering::AcqRel);
-            self.n.dropped.fetch_add(1, Ordering::Relaxed);
+            self.n.dropped.fetch_add(n, Ordering::Relaxed);
             return false;
         }
         true
@@ -244,6 +257,7 @@ fn now() -> f64 {
 pub struct Recorder {
     shared: Arc<Shared>,
     path: PathBuf,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Recorder {
@@ -263,10 +277,15 @@ impl Recorder {
         let stem = path.file_stem().map_or("records".into(), |s| s.to_string_lossy().into_owned());
         let w =
             Writer { conn, dir, logs: format!("{stem}-logs"), open: HashMap::new(), shared: shared.clone() };
-        std::thread::Builder::new().name("records-writer".into()).spawn(move || w.run(rx)).map_err(|e| {
-            OpenError { path: path.to_path_buf(), problem: schema::Problem::Unusable, detail: e.to_string() }
-        })?;
-        Ok(Recorder { shared, path: path.to_path_buf() })
+        let thread = std::thread::Builder::new()
+            .name("records-writer".into())
+            .spawn(move || w.run(rx))
+            .map_err(|e| OpenError {
+                path: path.to_path_buf(),
+                problem: schema::Problem::Unusable,
+                detail: e.to_string(),
+            })?;
+        Ok(Recorder { shared, path: path.to_path_buf(), thread: Some(thread) })
     }
 
     /// The database file.
@@ -340,9 +359,15 @@ impl Recorder {
 }
 
 impl Drop for Recorder {
-    /// Everything queued is written before the program goes on (and may exit).
+    /// Everything queued is written before the program goes on (and may exit); without a
+    /// session still held, the database is closed too (its WAL checkpointed).
     fn drop(&mut self) {
         self.flush();
+        if Arc::strong_count(&self.shared) == 1 && self.shared.control(Op::Stop) {
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
+        }
     }
 }
 
@@ -471,7 +496,11 @@ impl Writer {
             }
             let bounded = batch.iter().filter(|o| o.bounded()).count();
             self.shared.n.queued.fetch_sub(bounded, Ordering::AcqRel);
+            let stop = batch.iter().any(|o| matches!(o, Op::Stop));
             self.batch(batch);
+            if stop {
+                break;
+            }
         }
         // Every sender gone: what is still open stays open (ended unknown), as after a kill.
         for o in self.open.values_mut() {
@@ -496,8 +525,10 @@ impl Writer {
         }
         let mut done = 0u64;
         for op in batch {
+            let n = op.records();
             match op {
                 Op::Sync(r) => replies.push(r),
+                Op::Stop => {}
                 Op::Norms { drill, assists, runs, reply } => {
                     let r =
                         super::norms::store(&self.conn, &drill, &assists, &runs).map_err(|e| e.to_string());
@@ -508,7 +539,7 @@ impl Writer {
                     norms.push((reply, r));
                 }
                 op => match self.apply(op) {
-                    Ok(()) => done += 1,
+                    Ok(()) => done += n,
                     Err(e) => self.fail("records", e),
                 },
             }
@@ -693,8 +724,8 @@ impl Writer {
                 }
                 Ok(())
             }
-            // Handled by `batch`, which replies after the commit.
-            Op::Norms { .. } | Op::Sync(_) => Ok(()),
+            // Handled by `batch` (replies after the commit) and `run`.
+            Op::Norms { .. } | Op::Sync(_) | Op::Stop => Ok(()),
         }
     }
 }
