@@ -76,11 +76,26 @@ impl fmt::Display for ParseError {
 
 /// Formats one entry as a candump `-L` line (no newline).
 pub fn format_line(time: f64, iface: &str, frame: &Frame) -> String {
-    let mut s = format!("({time:.6}) {iface} {:03X}#", frame.id & 0x7FF);
-    for b in frame.payload() {
-        s.push_str(&format!("{b:02X}"));
-    }
+    let mut s = String::with_capacity(48);
+    push_line(&mut s, time, iface, frame);
     s
+}
+
+/// Appends one entry as a candump `-L` line (no newline) to `s`, as [`format_line`]
+/// formats it, without a temporary string per byte.
+pub fn push_line(s: &mut String, time: f64, iface: &str, frame: &Frame) {
+    const HEX: &[u8; 16] = b"0123456789ABCDEF";
+    use std::fmt::Write as _;
+    let _ = write!(s, "({time:.6}) {iface} ");
+    let id = frame.id & 0x7FF;
+    for shift in [8, 4, 0] {
+        s.push(char::from(HEX[usize::from((id >> shift) & 0xF)]));
+    }
+    s.push('#');
+    for b in frame.payload() {
+        s.push(char::from(HEX[usize::from(b >> 4)]));
+        s.push(char::from(HEX[usize::from(b & 0xF)]));
+    }
 }
 
 fn hex_nibble(c: u8) -> Option<u8> {
@@ -328,6 +343,8 @@ mod tests {
         let f = Frame { id: 0x1A0, len: 8, data: [0, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0xAB] };
         let l = format_line(1.234567, "can0", &f);
         assert_eq!(l, "(1.234567) can0 1A0#00112233445566AB");
+        let short = Frame { id: 0x00F, len: 2, data: [0xC0, 0x0D, 0, 0, 0, 0, 0, 0] };
+        assert_eq!(format_line(0.5, "vcan0", &short), "(0.500000) vcan0 00F#C00D");
         let e = parse_line(&l).unwrap();
         assert_eq!((e.time, e.iface.as_str(), e.frame), (1.234567, "can0", f));
         let empty = parse_line("(0.5) vcan0 010#").unwrap();

@@ -153,6 +153,10 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
     assert!(query::moves_csv(&c, "nobody").unwrap().is_none());
     assert!(query::bus_log_path(&db, "../etc/passwd").is_err());
     assert!(query::bus_log_path(&db, "/etc/passwd").is_err());
+    // Dropped with no session open, the recorder closes the database: the WAL folded in.
+    drop(c);
+    drop(rec);
+    assert!(!d.join("t.sqlite-wal").exists(), "the writer closed its connection");
 }
 
 #[test]

@@ -11,7 +11,7 @@
 use super::assess::{Criteria, Verdict};
 use super::schema::{self, OpenError};
 use super::text;
-use crate::candump::format_line;
+use crate::candump::push_line;
 use crate::wbv::ExposureSummary;
 use protocol::{Frame, MoveKind, MoveScore};
 use rusqlite::{params, Connection};
@@ -222,7 +222,8 @@ struct Counters {
 struct Shared {
     tx: mpsc::Sender<Op>,
     capacity: usize,
-    n: Counters,
+    /// Shared with the writer (which holds no sender: it ends when every sender is gone).
+    n: Arc<Counters>,
     next_key: AtomicU64,
 }
 
@@ -272,11 +273,11 @@ impl Recorder {
         let conn = schema::open(path)?;
         conn.busy_timeout(WRITE_LOCK_WAIT).map_err(|e| OpenError::from_sqlite(path, &e))?;
         let (tx, rx) = mpsc::channel();
-        let shared = Arc::new(Shared { tx, capacity, n: Counters::default(), next_key: AtomicU64::new(1) });
+        let n = Arc::new(Counters::default());
+        let shared = Arc::new(Shared { tx, capacity, n: n.clone(), next_key: AtomicU64::new(1) });
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
         let stem = path.file_stem().map_or("records".into(), |s| s.to_string_lossy().into_owned());
-        let w =
-            Writer { conn, dir, logs: format!("{stem}-logs"), open: HashMap::new(), shared: shared.clone() };
+        let w = Writer { conn, dir, logs: format!("{stem}-logs"), open: HashMap::new(), n };
         let thread = std::thread::Builder::new()
             .name("records-writer".into())
             .spawn(move || w.run(rx))
@@ -481,7 +482,7 @@ struct Writer {
     /// The bus logs' directory, relative to `dir`.
     logs: String,
     open: HashMap<u64, Open>,
-    shared: Arc<Shared>,
+    n: Arc<Counters>,
 }
 
 impl Writer {
@@ -495,7 +496,7 @@ impl Writer {
                 }
             }
             let bounded = batch.iter().filter(|o| o.bounded()).count();
-            self.shared.n.queued.fetch_sub(bounded, Ordering::AcqRel);
+            self.n.queued.fetch_sub(bounded, Ordering::AcqRel);
             let stop = batch.iter().any(|o| matches!(o, Op::Stop));
             self.batch(batch);
             if stop {
@@ -511,9 +512,9 @@ impl Writer {
     }
 
     fn fail(&self, what: &str, e: impl std::fmt::Display) {
-        self.shared.n.failed.fetch_add(1, Ordering::Relaxed);
+        self.n.failed.fetch_add(1, Ordering::Relaxed);
         let msg = format!("{what}: {e}");
-        *self.shared.n.last_error.lock().unwrap_or_else(|e| e.into_inner()) = Some(msg);
+        *self.n.last_error.lock().unwrap_or_else(|e| e.into_inner()) = Some(msg);
     }
 
     /// One transaction for the batch; the replies after its commit.
@@ -546,12 +547,12 @@ impl Writer {
         }
         let committed = match self.conn.execute_batch("COMMIT") {
             Ok(()) => {
-                self.shared.n.written.fetch_add(done, Ordering::Relaxed);
+                self.n.written.fetch_add(done, Ordering::Relaxed);
                 Ok(())
             }
             Err(e) => {
                 let _ = self.conn.execute_batch("ROLLBACK");
-                self.shared.n.failed.fetch_add(done, Ordering::Relaxed);
+                self.n.failed.fetch_add(done, Ordering::Relaxed);
                 self.fail("records: commit", &e);
                 Err(e.to_string())
             }
@@ -629,10 +630,12 @@ impl Writer {
                 let o = self.open.get_mut(&key).ok_or("frames of a session not begun")?;
                 if let (Some(l), Some(last)) = (o.log.as_mut(), frames.last()) {
                     o.last_t = last.0;
+                    let mut text = String::with_capacity(frames.len() * 48);
                     for (t, f) in &frames {
-                        writeln!(l, "{}", format_line(*t, LOG_IFACE, f))
-                            .map_err(|err| format!("bus log: {err}"))?;
+                        push_line(&mut text, *t, LOG_IFACE, f);
+                        text.push('\n');
                     }
+                    l.write_all(text.as_bytes()).map_err(|err| format!("bus log: {err}"))?;
                 }
                 Ok(())
             }
