@@ -201,6 +201,85 @@ pub fn scores_of(path: &Path) -> Result<Vec<(f64, protocol::MoveScore, Frame)>, 
     Ok(p.scores)
 }
 
+/// Slowest and fastest replay speeds.
+pub const SPEEDS: std::ops::RangeInclusive<f64> = 1.0..=8.0;
+
+/// A replay's timeline: the log time reached at a wall-clock time (seconds of any
+/// monotonic clock), playing at a speed or paused, sought anywhere within the log's span.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Timeline {
+    /// The log's first and last frame [s].
+    pub start: f64,
+    #[allow(missing_docs)]
+    pub end: f64,
+    /// Log time at `since` [s].
+    at: f64,
+    /// Wall time the play started from; none while paused.
+    #[serde(skip)]
+    since: Option<f64>,
+    /// Log seconds per wall second.
+    pub speed: f64,
+}
+
+impl Timeline {
+    /// Paused at the start of `span` (from [`Playback::span`]), at 1×.
+    pub fn new(span: (f64, f64)) -> Timeline {
+        Timeline { start: span.0, end: span.1.max(span.0), at: span.0, since: None, speed: 1.0 }
+    }
+
+    /// The log time at wall time `now`, within the span.
+    pub fn position(&self, now: f64) -> f64 {
+        let t = match self.since {
+            Some(s) => self.at + (now - s).max(0.0) * self.speed,
+            None => self.at,
+        };
+        t.clamp(self.start, self.end)
+    }
+
+    /// Playing (and not yet at the end) at `now`.
+    pub fn playing(&self, now: f64) -> bool {
+        self.since.is_some() && self.position(now) < self.end
+    }
+
+    /// Plays from where it is (from the start again once at the end).
+    pub fn play(&mut self, now: f64) {
+        let p = self.position(now);
+        self.at = if p >= self.end { self.start } else { p };
+        self.since = Some(now);
+    }
+
+    /// Pauses where it is.
+    pub fn pause(&mut self, now: f64) {
+        self.at = self.position(now);
+        self.since = None;
+    }
+
+    /// Goes to log time `t` (clamped to the span), playing on if it was.
+    pub fn seek(&mut self, t: f64, now: f64) -> Result<(), String> {
+        if !t.is_finite() {
+            return Err(format!("seek to {t}: expected a log time in seconds"));
+        }
+        self.at = t.clamp(self.start, self.end);
+        if self.since.is_some() {
+            self.since = Some(now);
+        }
+        Ok(())
+    }
+
+    /// Sets the speed (1 to 8), from where it is.
+    pub fn set_speed(&mut self, speed: f64, now: f64) -> Result<(), String> {
+        if !SPEEDS.contains(&speed) {
+            return Err(format!("speed {speed}: expected {} to {}", SPEEDS.start(), SPEEDS.end()));
+        }
+        self.at = self.position(now);
+        if self.since.is_some() {
+            self.since = Some(now);
+        }
+        self.speed = speed;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -239,6 +318,28 @@ mod tests {
         assert_eq!(scores, 2, "the scores at 2.5 and 7.5 s");
         assert_eq!(p.position(), 10.0);
         assert!((p.latest().unwrap().trolley_x - 30.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn the_timeline_plays_pauses_seeks_and_changes_speed_within_the_span() {
+        let mut t = Timeline::new((10.0, 70.0));
+        assert_eq!((t.position(5.0), t.playing(5.0)), (10.0, false), "paused at the start");
+        t.play(100.0);
+        assert_eq!(t.position(102.0), 12.0);
+        t.set_speed(4.0, 102.0).unwrap();
+        assert_eq!(t.position(103.0), 16.0);
+        t.pause(103.0);
+        assert_eq!(t.position(200.0), 16.0);
+        t.seek(60.0, 200.0).unwrap();
+        t.play(200.0);
+        assert_eq!((t.position(202.0), t.playing(202.0)), (68.0, true));
+        assert_eq!((t.position(300.0), t.playing(300.0)), (70.0, false), "stops at the end");
+        t.play(300.0);
+        assert_eq!(t.position(300.0), 10.0, "play at the end starts again");
+        assert!(t.set_speed(9.0, 0.0).is_err() && t.set_speed(0.5, 0.0).is_err());
+        assert!(t.seek(f64::NAN, 0.0).is_err());
+        t.seek(-5.0, 301.0).unwrap();
+        assert_eq!(t.position(301.0), 10.0);
     }
 
     #[test]
