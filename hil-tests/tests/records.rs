@@ -22,10 +22,17 @@ fn drills() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("drills")
 }
 
+/// The stack-top drill's text without its own `[assessment]` table.
+fn stack_top() -> String {
+    let text = std::fs::read_to_string(drills().join("stack-top.toml")).unwrap();
+    let end = text.find("\n[assessment]").map_or(text.len(), |i| i + 1);
+    text[..end].to_string()
+}
+
 /// The stack-top drill with criteria its expert run meets (attempts, alignment) and one it
 /// does not (a landing of 0.12 m/s against 0.10).
 fn graded_drill(d: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(drills().join("stack-top.toml")).unwrap();
+    let text = stack_top();
     let p = d.join("graded.toml");
     std::fs::write(
         &p,
@@ -196,7 +203,7 @@ fn sitl_scenario_with_db_keeps_the_instructor_actions_and_the_alarms_they_caused
 
 #[test]
 fn bad_assessment_tables_name_the_place_and_integers_are_numbers() {
-    let base = std::fs::read_to_string(drills().join("stack-top.toml")).unwrap();
+    let base = stack_top();
     let p = Path::new("d.toml");
     // The base ends with a newline; then an empty line, the table header, the value.
     let line = base.lines().count() + 3;
