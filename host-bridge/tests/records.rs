@@ -143,6 +143,15 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
     let stored: Vec<MoveScore> = s.moves.iter().map(|m| m.score()).collect();
     assert_eq!(from_log, stored);
 
+    // The progress page: a plot per score with the criterion, the name escaped.
+    let ben = query::sessions_of(&c, "Ben <b>").unwrap().unwrap();
+    let page = host_bridge::records::progress::page("Ben <b>", &ben, |id| format!("/replay?session={id}"));
+    assert!(page.contains("Progress: Ben &lt;b&gt;") && !page.contains("<b>"), "escaped");
+    assert_eq!(page.matches("<svg").count(), 6);
+    assert!(page.contains("criterion 0.3") && page.contains("criterion 2"), "the bounds drawn");
+    assert_eq!(page.matches("fill=\"#c33\"").count(), 6 * MOVES / 2, "the failed moves in red, in each plot");
+    assert!(page.contains("/replay?session=3") && page.contains("fail: max_landing_mps"));
+
     let csv = query::moves_csv(&c, "Ben <b>").unwrap().unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 1 + MOVES);

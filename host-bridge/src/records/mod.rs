@@ -8,6 +8,7 @@
 
 pub mod assess;
 pub mod norms;
+pub mod progress;
 pub mod query;
 pub mod schema;
 pub mod text;
