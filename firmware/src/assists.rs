@@ -35,7 +35,8 @@
 
 use crate::envelope::Request;
 use crate::Limit;
-use model_core::{Axes, Mechanism, Real};
+use model_core::coefficients::ContactCoefficients;
+use model_core::{Axes, Layout, Mechanism, Real};
 
 /// Which assists are switched on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -249,19 +250,13 @@ impl Assists {
         }
     }
 
-    /// One update of soft landing: while lowering, the cap for the height `clearance` of
-    /// what hangs lowest over what is under it ([`landing_cap`]), less `swing_down`, the speed
-    /// a swing adds to the load's descent (the touch-down speed is the load's, not the rope's;
-    /// the rope stops while the swing alone comes down faster).
-    pub fn update_landing(
-        &mut self,
-        set: AssistSet,
-        lowering: bool,
-        clearance: Option<f32>,
-        swing_down: f32,
-    ) {
-        let cap = if set.soft_landing && lowering {
-            let extra = if swing_down.is_finite() { swing_down.max(0.0) } else { 0.0 };
+    /// One update of soft landing: the cap for the height `clearance` of what hangs lowest
+    /// over what is under it ([`landing_cap`], [`landing_clearance`]), less `swing_down`, the
+    /// speed a swing adds to the load's descent (the touch-down speed is the load's, not the
+    /// rope's; the rope stops while the swing alone comes down faster).
+    pub fn update_landing(&mut self, set: AssistSet, clearance: Option<f32>, swing_down: f32) {
+        let cap = if set.soft_landing {
+            let extra = if swing_down > 0.0 { swing_down } else { 0.0 };
             (landing_cap(clearance) - extra).max(0.0)
         } else {
             f32::INFINITY
@@ -274,10 +269,6 @@ impl Assists {
         &self.requests[m]
     }
 
-    /// A travel axis's assists (trolley, gantry; `None` for the hoist).
-    pub fn travel(&self, m: Mechanism) -> Option<&Travel> {
-        travel_index(m).and_then(|k| self.travel.get(k))
-    }
     /// Both travel axes (trolley, gantry).
     pub fn travel_axes(&self) -> &[Travel; 2] {
         &self.travel
@@ -290,6 +281,26 @@ fn travel_index(m: Mechanism) -> Option<usize> {
         Mechanism::Trolley => Some(0),
         Mechanism::Gantry => Some(1),
     }
+}
+
+/// Height of what hangs lowest (the spreader's underside, or the carried box's: the
+/// coefficients' `bottom`) over the highest support it can swing over [m]: the footprint of
+/// half extents `half` widened by the swing amplitude `swing` on each axis, looked ahead by one
+/// assist period at the lowering speed `ld`. `None`: nothing under it.
+pub fn landing_clearance(
+    layout: &Layout<f32>,
+    payload: [f32; 3],
+    cc: &ContactCoefficients<f32>,
+    swing: [f32; 2],
+    ld: f32,
+) -> Option<f32> {
+    let bottom = payload[2] - cc.bottom;
+    let reach = |half: f32, swing: f32| half + if swing > 0.0 { swing } else { 0.0 };
+    let [hx, hy] = cc.half;
+    let half = [reach(hx, swing[0]), reach(hy, swing[1])];
+    let probe = layout.probe(payload[0], payload[1], half, bottom, cc.collision_margin);
+    let ahead = if ld > 0.0 { ld * PERIOD_S } else { 0.0 };
+    probe.support.map(|(_, top)| bottom - top - ahead)
 }
 
 /// Soft landing's cap on the lowering speed [m/s] at a height `h` of the spreader's
@@ -496,6 +507,34 @@ mod tests {
     }
 
     #[test]
+    fn the_landing_clearance_reaches_as_far_as_the_load_swings() {
+        let mut layout = Layout::empty();
+        let quay = model_core::Support { x: [-50.0, 50.0], y: [-50.0, 50.0], top: 0.0, container: false };
+        layout.push(quay).unwrap();
+        // Beds 1.5 and 2.5 m high, their near edges 2 m beside the footprint in x, 3 m in y.
+        let bed_x = model_core::Support { x: [3.0, 6.0], y: [-20.0, 20.0], top: 1.5, container: false };
+        let bed_y = model_core::Support { x: [-20.0, 20.0], y: [4.0, 9.0], top: 2.5, container: false };
+        layout.push(bed_x).unwrap();
+        layout.push(bed_y).unwrap();
+        let mut cc = model_core::Coefficients::<f32>::new(&model_core::Params::default_crane()).contact;
+        (cc.bottom, cc.half, cc.collision_margin) = (2.0, [1.0, 1.0], 0.05);
+        // The bottom at 8 m: over the quay only, unless the swing reaches a bed.
+        let p = [0.0, 0.0, 10.0];
+        let h = |swing: [f32; 2], ld: f32| landing_clearance(&layout, p, &cc, swing, ld);
+        assert_eq!(h([0.0, 0.0], 0.0), Some(8.0));
+        assert_eq!(h([1.9, 0.0], 0.0), Some(8.0), "1.9 m of swing does not reach x = 3");
+        assert_eq!(h([2.1, 0.0], 0.0), Some(6.5), "2.1 m does: the bed at 1.5 m");
+        assert_eq!(h([0.0, 2.9], 0.0), Some(8.0));
+        assert_eq!(h([0.0, 3.1], 0.0), Some(5.5), "in y: the bed at 2.5 m");
+        assert_eq!(h([2.1, 3.1], 0.0), Some(5.5), "the highest in reach");
+        assert_eq!(h([-5.0, -5.0], 0.0), Some(8.0), "no amplitude is no reach");
+        // Looked ahead by one assist period at the lowering speed (not when hoisting).
+        assert!((h([0.0, 0.0], 2.0).unwrap() - (8.0 - 2.0 * PERIOD_S)).abs() < 1e-6);
+        assert_eq!(h([0.0, 0.0], -2.0), Some(8.0));
+        assert_eq!(landing_clearance(&Layout::empty(), p, &cc, [0.0, 0.0], 0.0), None);
+    }
+
+    #[test]
     fn soft_landing_cap_is_the_landing_speed_in_the_last_metre() {
         assert_eq!(landing_cap(Some(0.5)), LANDING_SPEED);
         assert_eq!(landing_cap(Some(LANDING_HEIGHT)), LANDING_SPEED);
@@ -697,6 +736,62 @@ mod tests {
         assert_eq!(a.update(set, &TravelInputs { hanging: false, ..i }, G), None);
         assert!(a.engaged() && a.holds(), "landed: the axis holds");
         assert_eq!(a.accel(), None);
+    }
+
+    #[test]
+    fn the_swing_amplitude_and_period_are_the_pendulums() {
+        // ψ = A sin ωt: at the extreme ψ = A, ψ̇ = 0; through the middle ψ = 0, ψ̇ = Aω.
+        let (l, amp) = (25.0f32, 0.04f32);
+        let w0 = (G / l).sqrt();
+        let set = AssistSet::NONE;
+        for (angle, rate) in [(amp, 0.0), (0.0, amp * w0), (-amp * 0.6, amp * w0 * 0.8)] {
+            let mut a = Travel::default();
+            a.update(set, &at(l, 0.0, 0.0, 0.0, angle, rate, None), G);
+            assert!((a.swing() - l * amp).abs() < 1e-4, "ψ {angle} ψ̇ {rate}: {}", a.swing());
+            assert!((a.period() - core::f32::consts::TAU / w0).abs() < 1e-4, "{}", a.period());
+        }
+        let mut a = Travel::default();
+        a.update(set, &TravelInputs { hanging: false, ..at(l, 0.0, 0.0, 0.0, amp, 0.0, None) }, G);
+        assert_eq!((a.swing(), a.period()), (0.0, 0.0), "a standing load does not swing");
+    }
+
+    #[test]
+    fn the_requests_are_what_each_update_left() {
+        let mut a = Assists::default();
+        for m in [Mechanism::Hoist, Mechanism::Trolley, Mechanism::Gantry] {
+            assert_eq!(*a.request(m), Request::NONE, "nothing asked before the first update");
+        }
+        // A swinging load with sway control: the acceleration and the swing it sees.
+        let sway = AssistSet { sway: true, ..AssistSet::NONE };
+        let i = at(25.0, 0.0, 0.0, 0.0, 0.04, 0.0, None);
+        a.update_travel(Mechanism::Gantry, sway, &i, G);
+        let g = a.travel_axes()[1];
+        let r = *a.request(Mechanism::Gantry);
+        assert_eq!((r.accel, r.swing, r.period), (g.accel(), g.swing(), g.period()));
+        assert!(r.accel.is_some() && r.swing > 0.9 && r.period > 9.0, "{r:?}");
+        assert_eq!((r.lo, r.hi), (f32::NEG_INFINITY, f32::INFINITY));
+        assert_eq!(*a.request(Mechanism::Trolley), Request::NONE, "the other axis untouched");
+        // Positioning engaged under a standing load: the axis held at zero both ways.
+        let pos = AssistSet { positioning: true, ..AssistSet::NONE };
+        let i = at(20.0, -1.0, 3.0, 0.0, 0.0, 0.0, Some(0.0));
+        a.update_travel(Mechanism::Trolley, pos, &i, G);
+        a.update_travel(Mechanism::Trolley, pos, &TravelInputs { hanging: false, ..i }, G);
+        let r = *a.request(Mechanism::Trolley);
+        assert_eq!((r.lo, r.hi, r.accel), (0.0, 0.0, None), "held");
+        // Soft landing caps lowering only while on and lowering.
+        let soft = AssistSet { soft_landing: true, ..AssistSet::NONE };
+        a.update_landing(soft, Some(0.5), 0.0);
+        assert_eq!(a.request(Mechanism::Hoist).lo, -LANDING_SPEED);
+        a.update_landing(soft, Some(0.5), -0.3);
+        assert_eq!(a.request(Mechanism::Hoist).lo, -LANDING_SPEED, "a swing coming up adds nothing");
+        a.update_landing(soft, Some(0.5), 0.05);
+        assert!((a.request(Mechanism::Hoist).lo + (LANDING_SPEED - 0.05)).abs() < 1e-6, "less the swing");
+        a.update_landing(soft, Some(0.5), 1.0);
+        assert_eq!(a.request(Mechanism::Hoist).lo, 0.0, "the rope stops, never hoists");
+        a.update_landing(soft, Some(0.5), f32::NAN);
+        assert_eq!(a.request(Mechanism::Hoist).lo, -LANDING_SPEED, "no number adds nothing");
+        a.update_landing(AssistSet::NONE, Some(0.5), 0.0);
+        assert_eq!(a.request(Mechanism::Hoist).lo, f32::NEG_INFINITY, "off");
     }
 
     #[test]
