@@ -145,12 +145,16 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 
     // The progress page: a plot per score with the criterion, the name escaped.
     let ben = query::sessions_of(&c, "Ben <b>").unwrap().unwrap();
-    let page = host_bridge::records::progress::page("Ben <b>", &ben, |id| format!("/replay?session={id}"));
+    let page = host_bridge::records::progress::page("Ben <b>", &ben, "../");
     assert!(page.contains("Progress: Ben &lt;b&gt;") && !page.contains("<b>"), "escaped");
     assert_eq!(page.matches("<svg").count(), 6);
     assert!(page.contains("criterion 0.3") && page.contains("criterion 2"), "the bounds drawn");
     assert_eq!(page.matches("fill=\"#c33\"").count(), 6 * MOVES / 2, "the failed moves in red, in each plot");
-    assert!(page.contains("/replay?session=3") && page.contains("fail: max_landing_mps"));
+    assert!(page.contains("href=\"../replay?session=3\"") && page.contains("fail: max_landing_mps"));
+    assert!(
+        !page.contains("<style") && !page.contains("<script") && !page.contains(" style="),
+        "CSP: no inline style"
+    );
 
     let csv = query::moves_csv(&c, "Ben <b>").unwrap().unwrap();
     let lines: Vec<&str> = csv.lines().collect();

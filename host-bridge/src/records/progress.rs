@@ -1,6 +1,12 @@
 //! A trainee's progress page: each assessed score of every move over the sessions, as a
 //! plot with the criterion's bound, and the sessions with their verdicts. One HTML page,
-//! plots as inline SVG, no script; every stored text escaped.
+//! plots as inline SVG, no script and no inline style (the station's Content-Security-Policy
+//! allows neither: the style sheet is [`STYLE`], served beside it); every stored text escaped.
+
+/// The page's style sheet (served by the station as `records.css`).
+pub const STYLE: &str =
+    "body{font-family:sans-serif;margin:2em;max-width:60em}table{border-collapse:collapse}\
+td,th{border:1px solid #bbb;padding:2px 6px}.fail{color:#b00;font-weight:bold}.pass{color:#383}\n";
 
 use super::query::SessionRow;
 use super::text::html;
@@ -108,14 +114,14 @@ fn svg(p: &Plot, points: &[Point], bound: Option<f64>, n: usize) -> String {
 }
 
 /// The page of `trainee` with `sessions` (oldest first, as `query::sessions_of` gives
-/// them). `replay` is the address of a session's replay given its id (the station's route).
-pub fn page(trainee: &str, sessions: &[SessionRow], replay: impl Fn(i64) -> String) -> String {
+/// them). `root` is the relative address of the station's root from the page (`../` for
+/// `trainees/NAME`): the style sheet is `{root}records.css`, a replay `{root}replay?session=ID`.
+pub fn page(trainee: &str, sessions: &[SessionRow], root: &str) -> String {
     let name = html(trainee);
+    let root = html(root);
     let mut o = format!(
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Progress: {name}</title><style>\
-         body{{font-family:sans-serif;margin:2em;max-width:60em}}table{{border-collapse:collapse}}\
-         td,th{{border:1px solid #bbb;padding:2px 6px}}.fail{{color:#b00;font-weight:bold}}.pass{{color:#383}}\
-         </style></head><body><h1>Progress: {name}</h1>"
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Progress: {name}</title>\
+         <link rel=\"stylesheet\" href=\"{root}records.css\"></head><body><h1>Progress: {name}</h1>"
     );
     let moves: Vec<(&SessionRow, &super::query::MoveRow)> =
         sessions.iter().flat_map(|s| s.moves.iter().map(move |m| (s, m))).collect();
@@ -143,7 +149,7 @@ pub fn page(trainee: &str, sessions: &[SessionRow], replay: impl Fn(i64) -> Stri
             None => "no criteria".into(),
         };
         let replay_link = if s.bus_log.is_some() {
-            format!("<a href=\"{}\">replay</a>", html(&replay(s.id)))
+            format!("<a href=\"{root}replay?session={}\">replay</a>", s.id)
         } else {
             String::new()
         };
