@@ -4,8 +4,8 @@
 
 use super::drill::{self, Drill, DrillResult};
 use super::rig::Rig;
+use host_bridge::records::live::rising;
 use host_bridge::records::{EventKind, Recorder, Session, SessionEnd, SessionInfo, SessionKind, WindSetting};
-use host_bridge::station::{ALARM_BITS, FAULT_BITS};
 use host_bridge::wbv::Exposure;
 use protocol::Frame;
 
@@ -57,15 +57,8 @@ impl Recording {
         }
         self.scores = report.scores.len();
         for e in &report.events[self.events..] {
-            for (bits, was, kind, table) in [
-                (e.faults, self.faults, EventKind::Fault, &FAULT_BITS[..]),
-                (e.alarms, self.alarms, EventKind::Alarm, &ALARM_BITS[..]),
-            ] {
-                for (b, name) in table {
-                    if bits & b != 0 && was & b == 0 {
-                        self.session.event(e.t, kind, name, "");
-                    }
-                }
+            for (kind, name) in rising((self.faults, self.alarms), (e.faults, e.alarms)) {
+                self.session.event(e.t, kind, name, "");
             }
             (self.faults, self.alarms) = (e.faults, e.alarms);
         }

@@ -7,6 +7,7 @@
 //! live bus. Tables and columns: host-bridge/README.md (Records).
 
 pub mod assess;
+pub mod live;
 pub mod norms;
 pub mod progress;
 pub mod query;
