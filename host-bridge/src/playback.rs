@@ -50,6 +50,12 @@ pub struct Playback {
     checkpoints: Vec<Checkpoint>,
 }
 
+impl std::fmt::Debug for Playback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Playback").field("frames", &self.frames.len()).field("pos", &self.pos).finish()
+    }
+}
+
 impl Playback {
     /// Reads a candump `-L` log; a log with malformed lines or bad timestamps is refused
     /// (its timing cannot be trusted), with the first problem's place.

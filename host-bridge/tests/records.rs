@@ -135,6 +135,9 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
     assert_eq!(kinds, [("instructor", "wind"), ("alarm", "wind")]);
     assert_eq!(s.exposure.map(|x| (x.rms, x.vdv, x.a8, x.t)), Some((0.1, 0.2, 0.01, 1.2)));
 
+    let (row, play) = query::replay(&db, &c, s.id).unwrap();
+    assert_eq!((row.id, play.span().0), (s.id, 0.0));
+    assert!(query::replay(&db, &c, 999).unwrap_err().contains("no session 999"));
     // The bus log beside the database plays back to the same scores.
     let log = query::bus_log_path(&db, s.bus_log.as_deref().unwrap()).unwrap();
     assert!(log.starts_with(&d), "{}", log.display());

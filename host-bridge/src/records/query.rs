@@ -399,3 +399,13 @@ pub fn moves_csv(c: &Connection, trainee: &str) -> rusqlite::Result<Option<Strin
     }
     Ok(Some(out))
 }
+
+/// A stored session ready to replay: its row and its bus log loaded; a clear reason when it
+/// cannot be (no such session, no log kept, the log missing or malformed).
+pub fn replay(db: &Path, c: &Connection, id: i64) -> Result<(SessionRow, crate::playback::Playback), String> {
+    let s = session(c, id).map_err(|e| format!("session {id}: {e}"))?.ok_or(format!("no session {id}"))?;
+    let rel = s.bus_log.as_deref().ok_or(format!("session {id} kept no bus log"))?;
+    let p = bus_log_path(db, rel)?;
+    let play = crate::playback::Playback::open(&p).map_err(|e| format!("session {id}: {e}"))?;
+    Ok((s, play))
+}
