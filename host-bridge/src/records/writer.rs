@@ -30,6 +30,10 @@ pub const DEFAULT_CAPACITY: usize = 4096;
 pub const FRAME_BATCH: usize = 64;
 /// Interface name in the sessions' candump logs.
 pub const LOG_IFACE: &str = "can0";
+/// Places in the queue for sessions' starts and ends and requests, beyond the capacity.
+pub const CONTROL_ROOM: usize = 64;
+/// Emptied frame buffers kept for reuse.
+const SPARE_BUFFERS: usize = 16;
 /// Records the writer takes into one transaction at most.
 pub const MAX_BATCH: usize = 1024;
 /// How long the writer waits for another program's write lock before a batch fails.
@@ -220,8 +224,13 @@ struct Counters {
 }
 
 struct Shared {
-    tx: mpsc::Sender<Op>,
+    /// Room for `capacity` bounded entries and [`CONTROL_ROOM`] more: a preallocated ring,
+    /// so handing over allocates nothing the writer would free.
+    tx: mpsc::SyncSender<Op>,
     capacity: usize,
+    /// Frame buffers the writer has emptied, for the next batches (none allocated on the
+    /// loop once the first few came back).
+    spare: Mutex<mpsc::Receiver<Vec<(f64, Frame)>>>,
     /// Shared with the writer (which holds no sender: it ends when every sender is gone).
     n: Arc<Counters>,
     next_key: AtomicU64,
@@ -236,7 +245,7 @@ impl Shared {
             self.n.dropped.fetch_add(n, Ordering::Relaxed);
             return false;
         }
-        if self.tx.send(op).is_err() {
+        if self.tx.try_send(op).is_err() {
             self.n.queued.fetch_sub(1, Ordering::AcqRel);
             self.n.dropped.fetch_add(n, Ordering::Relaxed);
             return false;
@@ -245,8 +254,20 @@ impl Shared {
     }
 
     /// Queues a session's start or end, or a request: never dropped while the writer runs.
+    /// It has [`CONTROL_ROOM`] places of its own; only with that many waiting (a writer
+    /// stuck for as many sessions) would it wait for one.
     fn control(&self, op: Op) -> bool {
-        self.tx.send(op).is_ok()
+        match self.tx.try_send(op) {
+            Ok(()) => true,
+            Err(mpsc::TrySendError::Full(op)) => self.tx.send(op).is_ok(),
+            Err(mpsc::TrySendError::Disconnected(_)) => false,
+        }
+    }
+
+    /// An empty frame buffer: one the writer gave back, else a new one.
+    fn buffer(&self) -> Vec<(f64, Frame)> {
+        let back = self.spare.try_lock().ok().and_then(|r| r.try_recv().ok());
+        back.unwrap_or_else(|| Vec::with_capacity(FRAME_BATCH))
     }
 }
 
@@ -272,12 +293,27 @@ impl Recorder {
     pub fn with_capacity(path: &Path, capacity: usize) -> Result<Recorder, OpenError> {
         let conn = schema::open(path)?;
         conn.busy_timeout(WRITE_LOCK_WAIT).map_err(|e| OpenError::from_sqlite(path, &e))?;
-        let (tx, rx) = mpsc::channel();
+        let (tx, rx) = mpsc::sync_channel(capacity + CONTROL_ROOM);
+        let (give_back, spare) = mpsc::sync_channel(SPARE_BUFFERS);
         let n = Arc::new(Counters::default());
-        let shared = Arc::new(Shared { tx, capacity, n: n.clone(), next_key: AtomicU64::new(1) });
+        let shared = Arc::new(Shared {
+            tx,
+            capacity,
+            spare: Mutex::new(spare),
+            n: n.clone(),
+            next_key: AtomicU64::new(1),
+        });
         let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
         let stem = path.file_stem().map_or("records".into(), |s| s.to_string_lossy().into_owned());
-        let w = Writer { conn, dir, logs: format!("{stem}-logs"), open: HashMap::new(), n };
+        let w = Writer {
+            conn,
+            dir,
+            logs: format!("{stem}-logs"),
+            open: HashMap::new(),
+            n,
+            give_back,
+            text: String::new(),
+        };
         let thread = std::thread::Builder::new()
             .name("records-writer".into())
             .spawn(move || w.run(rx))
@@ -397,7 +433,7 @@ impl Session {
             return;
         }
         let n = self.frames.len() as u64;
-        let frames = std::mem::replace(&mut self.frames, Vec::with_capacity(FRAME_BATCH));
+        let frames = std::mem::replace(&mut self.frames, self.shared.buffer());
         if !self.shared.data(Op::Frames { key: self.key, frames }) {
             self.dropped += n;
         }
@@ -483,6 +519,10 @@ struct Writer {
     logs: String,
     open: HashMap<u64, Open>,
     n: Arc<Counters>,
+    /// Emptied frame buffers back to the loops (dropped here when they hold enough).
+    give_back: mpsc::SyncSender<Vec<(f64, Frame)>>,
+    /// The candump text of a batch.
+    text: String,
 }
 
 impl Writer {
@@ -626,18 +666,26 @@ impl Writer {
                 self.open.insert(key, o);
                 Ok(())
             }
-            Op::Frames { key, frames } => {
-                let o = self.open.get_mut(&key).ok_or("frames of a session not begun")?;
-                if let (Some(l), Some(last)) = (o.log.as_mut(), frames.last()) {
-                    o.last_t = last.0;
-                    let mut text = String::with_capacity(frames.len() * 48);
-                    for (t, f) in &frames {
-                        push_line(&mut text, *t, LOG_IFACE, f);
-                        text.push('\n');
-                    }
-                    l.write_all(text.as_bytes()).map_err(|err| format!("bus log: {err}"))?;
-                }
-                Ok(())
+            Op::Frames { key, mut frames } => {
+                let r = match self.open.get_mut(&key) {
+                    None => Err("frames of a session not begun".to_string()),
+                    Some(o) => match (o.log.as_mut(), frames.last()) {
+                        (Some(l), Some(last)) => {
+                            o.last_t = last.0;
+                            self.text.clear();
+                            for (t, f) in &frames {
+                                push_line(&mut self.text, *t, LOG_IFACE, f);
+                                self.text.push('\n');
+                            }
+                            l.write_all(self.text.as_bytes()).map_err(|err| format!("bus log: {err}"))
+                        }
+                        _ => Ok(()),
+                    },
+                };
+                frames.clear();
+                // A loop that has enough spares lets this one go.
+                let _ = self.give_back.try_send(frames);
+                r
             }
             Op::Move { key, t, frame, score: s } => {
                 let o = self.open.get_mut(&key).ok_or("a move of a session not begun")?;
