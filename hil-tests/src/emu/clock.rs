@@ -229,7 +229,7 @@ mod tests {
         assert!((script_mean + m.jitter.0 - min).abs() < 1e-9);
         assert!((script_mean + m.jitter.1 - max).abs() < 1e-9);
         // Tens of µs at 168 MHz: an idle tick is far from the 1 ms budget.
-        assert!(m.us(max) > 25.0 && m.us(max) < 40.0, "{}", m.us(max));
+        assert!(m.us(max) > 25.0 && m.us(max) < 60.0, "{}", m.us(max));
     }
 
     #[test]

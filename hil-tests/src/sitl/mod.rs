@@ -11,3 +11,4 @@ pub mod record;
 pub mod rig;
 pub mod scenario;
 pub mod serve;
+pub mod serve_events;
