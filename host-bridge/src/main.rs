@@ -14,7 +14,9 @@ use host_bridge::can::Can;
 use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
 use host_bridge::files::{open_input, Output};
 use host_bridge::instructor::{parse_faults, Settings};
-use host_bridge::station::{self, CabEcho, CabExtras, RunInfo, Station, StationConfig};
+use host_bridge::records::live::BusRecording;
+use host_bridge::records::{EventKind, Recorder, SessionInfo, SessionKind, WindSetting};
+use host_bridge::station::{self, CabEcho, CabExtras, RunInfo, SessionChange, Station, StationConfig};
 use host_bridge::wbv::Exposure;
 use host_bridge::{plot, range, scores, table};
 use protocol::{CanMessage, HostHeartbeat, HostState, InstructorCmd, Msg, TxCounter};
@@ -94,6 +96,14 @@ enum Cmd {
         /// Stop after this many seconds, > 0 (default: run until killed).
         #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
+        /// The trainee records database: each session of a trainee signed in at the station
+        /// (default: training.sqlite in the working directory). One that cannot be used
+        /// leaves the station without records, saying why.
+        #[arg(long, value_name = "FILE", conflicts_with = "no_db")]
+        db: Option<PathBuf>,
+        /// No records.
+        #[arg(long)]
+        no_db: bool,
     },
     /// Send an instructor command (settings persist in --state between calls).
     Send {
@@ -301,8 +311,9 @@ fn main() -> ExitCode {
         Cmd::Run { can, visual, record, json, duration } => {
             run(&can, Some(&visual), record.as_deref(), json, duration, None)
         }
-        Cmd::Serve { can, http, visual, record, json, token_file, duration } => {
-            serve(&can, http, visual.as_deref(), record.as_deref(), json, token_file.as_deref(), duration)
+        Cmd::Serve { can, http, visual, record, json, token_file, duration, db, no_db } => {
+            let o = ServeOpts { http, token_file, db, no_db };
+            serve(&can, &o, visual.as_deref(), record.as_deref(), json, duration)
         }
         Cmd::Replay { file, visual, speed, max_gap, json } => replay(&file, &visual, speed, max_gap, json),
         Cmd::Send { iface, what, state, repeat } => send(&iface, what, &state, repeat),
@@ -400,26 +411,97 @@ struct Served {
     /// A command was sent: from then on the settings are re-sent every DBC period.
     commanded: bool,
     next_cmd: Instant,
+    /// The records' writer, and the session of the trainee signed in with its own exposure.
+    records: Option<Recorder>,
+    session: Option<(BusRecording, Exposure)>,
+}
+
+/// `serve`'s station options.
+struct ServeOpts {
+    http: SocketAddr,
+    token_file: Option<PathBuf>,
+    db: Option<PathBuf>,
+    no_db: bool,
 }
 
 fn serve(
     iface: &str,
-    http: SocketAddr,
+    o: &ServeOpts,
     visual: Option<&str>,
     record: Option<&Path>,
     json: bool,
-    token_file: Option<&Path>,
     duration: Option<f64>,
 ) -> Result<ExitCode, Fail> {
-    let token = token_file.map(station::token::read_token_file).transpose().bad()?;
-    station::check_bind(http, token.as_deref()).bad()?;
+    let token = o.token_file.as_deref().map(station::token::read_token_file).transpose().bad()?;
+    station::check_bind(o.http, token.as_deref()).bad()?;
     host_bridge::can::check_iface(iface).bad()?;
     let first = RunInfo { title: format!("bus {iface}"), ..Default::default() };
     let st = Station::new(StationConfig { cab: iface.into(), levers: false, token, run: first });
-    let served = station::spawn(st.clone(), http).bad()?;
+    let served = station::spawn(st.clone(), o.http).bad()?;
+    let (records, setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
+    st.set_records(setup);
     eprintln!("serving http://{}", served.addr);
-    let link = Served { st, seat: Exposure::new(100.0), commanded: false, next_cmd: Instant::now() };
+    for n in notes {
+        eprintln!("host-bridge: {n}");
+    }
+    let link = Served {
+        st,
+        seat: Exposure::new(100.0),
+        commanded: false,
+        next_cmd: Instant::now(),
+        records,
+        session: None,
+    };
     run(iface, visual, record, json, duration, Some(link))
+}
+
+impl Served {
+    /// Acts on a sign-in or end at the station: the session ends, a new one starts.
+    fn sessions(&mut self, iface: &str) {
+        let Some(change) = self.st.take_session_change() else { return };
+        if let Some((s, seat)) = self.session.take() {
+            s.end(None, Some(seat.summary()));
+        }
+        let (SessionChange::SignIn(trainee), Some(rec)) = (change, self.records.as_ref()) else { return };
+        let c = self.st.settings();
+        let info = SessionInfo {
+            cab: iface.into(),
+            trainee,
+            kind: SessionKind::Run,
+            name: self.st.title(),
+            assists: station::assist_names(c.sway, c.positioning, c.soft_landing)
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            wind: Some(WindSetting { mean: c.wind_mean, dir_deg: c.wind_dir.to_degrees(), gust: c.gust }),
+            seed: None,
+            criteria: None,
+            expected_moves: None,
+            scene: None,
+        };
+        match rec.begin(info) {
+            Ok(s) => self.session = Some((BusRecording::new(s), Exposure::new(100.0))),
+            Err(e) => eprintln!("host-bridge: records: {e}"),
+        }
+    }
+
+    /// What the station shows of the recording, and the notes as the session's events.
+    fn report(&mut self) {
+        let Some(rec) = self.records.as_ref() else { return };
+        if let Some((s, _)) = self.session.as_mut() {
+            for (kind, what) in self.st.take_notes() {
+                let k = if kind == "scenario" { EventKind::Note } else { EventKind::Instructor };
+                s.event(k, kind, &what);
+            }
+        }
+        let w = rec.stats();
+        self.st.report_recording(station::Recording {
+            trainee: self.st.trainee().filter(|_| self.session.is_some()),
+            dropped: w.dropped,
+            failed: w.failed,
+            last_error: w.last_error,
+        });
+    }
 }
 
 fn run(
@@ -476,6 +558,9 @@ fn run(
                 if let Some(w) = rec.as_mut() {
                     let _ = writeln!(w, "{}", format_line(now(), iface, &f));
                 }
+                if let Some((s, _)) = station.as_mut().and_then(|sv| sv.session.as_mut()) {
+                    s.frame(now(), &f);
+                }
             }
             if let Some(w) = rec.as_mut() {
                 // Flush every period: a killed bridge loses at most 100 ms of recording.
@@ -484,6 +569,8 @@ fn run(
             next_hb += hb_period;
         }
         if let Some(sv) = station.as_mut() {
+            sv.sessions(iface);
+            sv.report();
             // Every command since the last look, as one set of frames.
             let mut frames = sv.st.take_frames();
             if !frames.is_empty() {
@@ -502,7 +589,11 @@ fn run(
                 }
                 // The socket does not hear its own frames: what is on the bus for the cab is
                 // what the station shows as commanded.
-                let _ = mirror.on_frame(now(), f);
+                let t = now();
+                let (d, _) = mirror.on_frame(t, f);
+                if let Some((s, _)) = sv.session.as_mut() {
+                    s.on_frame(t, f, &d);
+                }
             }
         }
         let mut wait = next_hb.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
@@ -522,6 +613,14 @@ fn run(
                     let _ = writeln!(w, "{}", format_line(t, iface, &f));
                 }
                 let (r, snap) = mirror.on_frame(t, &f);
+                if let Some(sv) = station.as_mut() {
+                    if let Some((s, seat)) = sv.session.as_mut() {
+                        s.on_frame(t, &f, &r);
+                        if let Some(v) = &snap {
+                            seat.push(f64::from(v.cue_acc));
+                        }
+                    }
+                }
                 match r {
                     Err(issue) => eprintln!("host-bridge: {iface}: {issue}"),
                     Ok(msg) => {
@@ -564,6 +663,10 @@ fn run(
     }
     if let Some(mut w) = rec {
         w.flush().map_err(|e| e.to_string())?;
+    }
+    // The session of the trainee signed in ends with the bridge.
+    if let Some((s, seat)) = station.as_mut().and_then(|sv| sv.session.take()) {
+        s.end(None, Some(seat.summary()));
     }
     eprintln!("host-bridge: stats {:?}, other bad frames {other_bad}", mirror.stats);
     if !moves.is_empty() {

@@ -33,6 +33,7 @@ fn info(trainee: &str, seed: u64) -> SessionInfo {
         seed: Some(seed),
         criteria: Some(Criteria { max_landing_mps: Some(0.3), max_attempts: Some(2), ..Default::default() }),
         expected_moves: Some(MOVES),
+        scene: None,
     }
 }
 

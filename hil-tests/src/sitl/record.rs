@@ -66,6 +66,12 @@ impl Recording {
         self.seat.push(f64::from(rig.hw.servo.acceleration()));
     }
 
+    /// An instructor's (or a scenario's) note at the latest frame's time.
+    pub fn note(&mut self, kind: &str, what: &str) {
+        let k = if kind == "instructor" { EventKind::Instructor } else { EventKind::Note };
+        self.session.event(self.last_t, k, kind, what);
+    }
+
     /// Records dropped so far (the writer's queue was full).
     pub fn dropped(&self) -> u64 {
         self.session.dropped()
@@ -112,6 +118,7 @@ pub fn drill_session(d: &Drill, assists: bool, trainee: &str) -> SessionInfo {
         seed: Some(d.seed),
         criteria: d.criteria,
         expected_moves: Some(d.targets.len()),
+        scene: serde_json::to_string(&super::serve::bay_of(&d.setup(assists))).ok(),
     }
 }
 
@@ -196,6 +203,7 @@ pub fn scenario_session(
         seed: Some(seed.unwrap_or(setup.seed)),
         criteria: None,
         expected_moves: None,
+        scene: None,
     };
     (info, instructor)
 }

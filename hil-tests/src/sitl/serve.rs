@@ -16,9 +16,11 @@
 use super::cycle::{Action, CycleSetup, Event};
 use super::job::JobError;
 use super::operator::lever_for;
+use super::record::Recording;
 use super::rig::Rig;
 use super::serve_events::{self, Step};
 use host_bridge::bridge::Mirror;
+use host_bridge::records::{Recorder, SessionInfo, SessionKind, WindSetting};
 use host_bridge::station::{
     self, BayView, CabEcho, CabExtras, Geometry, Levers, RunChoice, RunInfo, RunList, Runs, Station,
     StationConfig, SupportView, LEVER_HOLD_S,
@@ -55,6 +57,14 @@ pub struct ServeOptions {
     /// Stop after this many seconds of wall time, > 0 (default: run until killed).
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = seconds)]
     pub duration: Option<f64>,
+    /// The trainee records database: each session of a trainee signed in at the station,
+    /// with its moves and bus log (default: training.sqlite in the working directory). One
+    /// that cannot be used leaves the station without records, saying why.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_db")]
+    pub db: Option<PathBuf>,
+    /// No records.
+    #[arg(long)]
+    pub no_db: bool,
 }
 
 fn seconds(s: &str) -> Result<f64, String> {
@@ -73,6 +83,8 @@ struct Run {
     setup: CycleSetup,
     info: RunInfo,
     steps: Vec<Step>,
+    /// What a trainee's session of it is stored as: kind and name.
+    session: (SessionKind, String),
 }
 
 /// Which kind of file.
@@ -103,8 +115,8 @@ impl Kind {
     }
 }
 
-/// The bay of `s` as the page draws it.
-fn bay_of(s: &CycleSetup) -> BayView {
+/// The bay of `s` as the page draws it (and a stored session keeps for its replay).
+pub(crate) fn bay_of(s: &CycleSetup) -> BayView {
     let p = &s.cfg.params;
     let f = |v: f64| v as f32;
     BayView {
@@ -125,14 +137,21 @@ fn bay_of(s: &CycleSetup) -> BayView {
 
 impl Run {
     fn new(setup: CycleSetup, title: String, choice: RunChoice, events: &[Event]) -> Run {
+        let kind = match &choice {
+            RunChoice::Default => SessionKind::Run,
+            RunChoice::Scenario(_) => SessionKind::Scenario,
+            RunChoice::Drill(_) => SessionKind::Drill,
+        };
         let info = RunInfo {
-            title,
+            title: title.clone(),
             choice: Some(choice),
             bay: Some(bay_of(&setup)),
             // A lever series drives the levers to its last row.
             script_levers_until: setup.levers.as_ref().and_then(|l| l.last()).map(|r| f64::from(r[0])),
+            criteria: None,
+            expected_moves: None,
         };
-        Run { steps: serve_events::steps(events), setup, info }
+        Run { steps: serve_events::steps(events), setup, info, session: (kind, title) }
     }
 }
 
@@ -148,7 +167,12 @@ fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
             .map(|(mean, dir, gust)| Event { t: 0.0, action: Action::Wind { mean, dir, gust } })
             .into_iter()
             .collect();
-        return Ok(Run::new(s, format!("drill {} ({name})", d.name), kind.choice(name), &events));
+        let mut run = Run::new(s, format!("drill {} ({name})", d.name), kind.choice(name), &events);
+        run.info.criteria = d.criteria;
+        run.info.expected_moves = Some(d.targets.len());
+        // Sessions of a drill go by its name (the norms' key).
+        run.session.1 = d.name;
+        return Ok(run);
     }
     let s = super::scenario::load(path)?;
     let events = s.events.clone();
@@ -364,7 +388,19 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
             JobError::Run(e)
         }
     })?;
+    let (records, records_setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
+    st.set_records(records_setup);
     eprintln!("serving http://{}", served.addr);
+    for n in notes {
+        eprintln!("sitl serve: {n}");
+    }
+    let mut desk = Desk {
+        records,
+        recording: None,
+        session: run.session.clone(),
+        info: run.info.clone(),
+        seed: setup.seed,
+    };
 
     let mut cal = setup.cfg.levers.into_array();
     let mut mirror = Mirror::new();
@@ -377,13 +413,18 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     loop {
         let t = rig.time();
         if o.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+            desk.end(&rig);
             return Ok(());
         }
         if served.thread.is_finished() {
             return Err(JobError::Run("the station's server stopped".into()));
         }
+        desk.sessions(&st, &rig, false);
         // A run chosen on the page: the newest replaces the cab, from power-on.
         if let Some(run) = run_rx.try_iter().last() {
+            // The trainee's session of the old run ends; one of the new run starts.
+            desk.end(&rig);
+            (desk.session, desk.info, desk.seed) = (run.session.clone(), run.info.clone(), run.setup.seed);
             rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
             setup = run.setup;
             cal = setup.cfg.levers.into_array();
@@ -395,6 +436,7 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
             // What the old run's pages sent is dropped; the station starts the new run afresh.
             st.begin_run(run.info);
             let _ = (st.take_frames(), st.take_levers());
+            desk.sessions(&st, &rig, true);
             sim_origin = start.elapsed();
             continue;
         }
@@ -431,7 +473,9 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
         }
         rig.step();
         seat.push(f64::from(rig.hw.servo.acceleration()));
-        for (us, f) in rig.hw.bus.take_log() {
+        let frames = rig.hw.bus.take_log();
+        desk.tick(&st, &rig, &frames);
+        for &(us, f) in &frames {
             let (msg, snap) = mirror.on_frame(us as f64 * 1e-6, &f);
             if let Ok(Msg::MoveScore(s)) = msg {
                 st.publish_score(us as f64 * 1e-6, &s);
@@ -449,6 +493,87 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
             std::thread::sleep(due - now);
         } else if now - due > MAX_LAG {
             sim_origin += now - due;
+        }
+    }
+}
+
+/// The loop's side of the records: the writer, the session of the trainee signed in, and
+/// what the current run's sessions are stored as.
+struct Desk {
+    records: Option<Recorder>,
+    recording: Option<Recording>,
+    session: (SessionKind, String),
+    info: RunInfo,
+    seed: u64,
+}
+
+impl Desk {
+    /// Acts on a sign-in or an end at the station; `restarted`: the run was just replaced,
+    /// so the trainee signed in starts a session of the new one.
+    fn sessions(&mut self, st: &Station, rig: &Rig, restarted: bool) {
+        let change = st.take_session_change();
+        let trainee = match change {
+            Some(station::SessionChange::SignIn(t)) => Some(t),
+            Some(station::SessionChange::End) => {
+                self.end(rig);
+                None
+            }
+            None if restarted => st.trainee(),
+            None => None,
+        };
+        let Some(trainee) = trainee.filter(|_| self.records.is_some()) else { return };
+        self.end(rig);
+        let Some(rec) = self.records.as_ref() else { return };
+        let c = st.settings();
+        let info = SessionInfo {
+            cab: "sitl".into(),
+            trainee,
+            kind: self.session.0,
+            name: self.session.1.clone(),
+            assists: station::assist_names(c.sway, c.positioning, c.soft_landing)
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            wind: Some(WindSetting { mean: c.wind_mean, dir_deg: c.wind_dir.to_degrees(), gust: c.gust }),
+            seed: Some(self.seed),
+            criteria: self.info.criteria,
+            expected_moves: self.info.expected_moves,
+            scene: self.info.bay.as_ref().and_then(|b| serde_json::to_string(b).ok()),
+        };
+        match Recording::begin(rec, info, &[]) {
+            Ok(r) => self.recording = Some(r),
+            Err(e) => eprintln!("sitl serve: records: {e}"),
+        }
+    }
+
+    /// After each tick: the frames, moves and events to the session; every 100 ms what the
+    /// station shows of it.
+    fn tick(&mut self, st: &Station, rig: &Rig, frames: &[(u64, protocol::Frame)]) {
+        let Some(rec) = self.records.as_ref() else { return };
+        if let Some(r) = self.recording.as_mut() {
+            r.tick(rig, frames);
+        }
+        if rig.c.ticks().is_multiple_of(100) {
+            if let Some(r) = self.recording.as_mut() {
+                for (kind, what) in st.take_notes() {
+                    r.note(kind, &what);
+                }
+            }
+            let w = rec.stats();
+            st.report_recording(station::Recording {
+                trainee: st.trainee().filter(|_| self.recording.is_some()),
+                dropped: w.dropped,
+                failed: w.failed,
+                last_error: w.last_error,
+            });
+        }
+    }
+
+    /// Ends the session being recorded, if any (a drill's is finished with a move per target).
+    fn end(&mut self, rig: &Rig) {
+        if let Some(r) = self.recording.take() {
+            let finished = self.info.expected_moves.map(|n| rig.host.report.scores.len() >= n);
+            r.end(finished);
         }
     }
 }

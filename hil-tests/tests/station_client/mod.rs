@@ -21,11 +21,15 @@ impl Drop for Sitl {
     }
 }
 
-/// Starts `sitl serve ARGS`; its address, or its stderr when it refused to start.
+/// Starts `sitl serve ARGS` (without records unless ARGS give `--db`); its address, or its
+/// stderr when it refused to start.
 pub fn serve(args: &[&str]) -> Result<Sitl, String> {
+    let records: &[&str] =
+        if args.iter().any(|a| *a == "--db" || *a == "--no-db") { &[] } else { &["--no-db"] };
     let mut child = Command::new(env!("CARGO_BIN_EXE_sitl"))
         .arg("serve")
         .args(args)
+        .args(records)
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()

@@ -56,6 +56,12 @@ impl BusRecording {
         }
     }
 
+    /// A frame for the log only (one the bridge sent and did not decode).
+    pub fn frame(&mut self, t: f64, f: &Frame) {
+        self.last_t = t;
+        self.session.frame(t, f);
+    }
+
     /// An instructor's action (or a remark) at the latest frame's time.
     pub fn event(&mut self, kind: EventKind, name: &str, detail: &str) {
         self.session.event(self.last_t, kind, name, detail);

@@ -168,3 +168,37 @@ pub fn page(trainee: &str, sessions: &[SessionRow], root: &str) -> String {
     o.push_str("</table></body></html>");
     o
 }
+
+/// The list of trainees, each with their progress page and CSV export. `root` as for
+/// [`page`].
+pub fn index(trainees: &[super::query::Trainee], root: &str) -> String {
+    let root = html(root);
+    let mut o = format!(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Trainees</title>\
+         <link rel=\"stylesheet\" href=\"{root}records.css\"></head><body><h1>Trainees</h1>"
+    );
+    if trainees.is_empty() {
+        o.push_str("<p>No trainee in the records yet: sign one in at the station.</p>");
+    } else {
+        o.push_str("<table><tr><th>trainee</th><th>sessions</th><th></th><th></th></tr>");
+        for t in trainees {
+            let url: String = t
+                .name
+                .bytes()
+                .map(
+                    |b| if b.is_ascii_alphanumeric() { (b as char).to_string() } else { format!("%{b:02X}") },
+                )
+                .collect();
+            let _ = write!(
+                o,
+                "<tr><td>{}</td><td>{}</td><td><a href=\"{root}trainees/{url}\">progress</a></td>\
+                 <td><a href=\"{root}api/trainees/{url}/moves.csv\">moves (CSV)</a></td></tr>",
+                html(&t.name),
+                t.sessions
+            );
+        }
+        o.push_str("</table>");
+    }
+    o.push_str(&format!("<p><a href=\"{root}./\">back to the station</a></p></body></html>"));
+    o
+}

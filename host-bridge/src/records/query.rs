@@ -168,6 +168,9 @@ pub struct SessionRow {
     pub dropped: i64,
     /// The bus log, relative to the database's directory.
     pub bus_log: Option<String>,
+    /// What the station's scene drew of the run (JSON), for the replay.
+    #[serde(skip)]
+    pub scene: Option<String>,
     /// The seat's exposure.
     pub exposure: Option<ExposureRow>,
     /// Faults, alarms and instructor actions.
@@ -193,7 +196,7 @@ pub fn trainees(c: &Connection) -> rusqlite::Result<Vec<Trainee>> {
 const SESSION_COLUMNS: &str = "s.id, s.cab, t.name, s.kind, s.name, s.started,
     strftime('%Y-%m-%dT%H:%M:%SZ', s.started, 'unixepoch'), s.ended, s.sim_time, s.assists, s.wind_mean,
     s.wind_dir_deg, s.wind_gust, s.seed, s.criteria, s.expected_moves, s.finished, s.pass, s.failed,
-    s.dropped, s.bus_log";
+    s.dropped, s.bus_log, s.scene";
 
 fn session_row(r: &Row) -> rusqlite::Result<SessionRow> {
     let wind =
@@ -222,6 +225,7 @@ fn session_row(r: &Row) -> rusqlite::Result<SessionRow> {
         failed: list(r.get(18)?),
         dropped: r.get(19)?,
         bus_log: r.get(20)?,
+        scene: r.get(21)?,
         exposure: None,
         events: Vec::new(),
         moves: Vec::new(),

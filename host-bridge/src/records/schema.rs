@@ -51,7 +51,8 @@ CREATE TABLE sessions (
     pass INTEGER,
     failed TEXT,
     dropped INTEGER NOT NULL DEFAULT 0,
-    bus_log TEXT
+    bus_log TEXT,
+    scene TEXT
 );
 CREATE INDEX sessions_by_trainee ON sessions(trainee_id, started);
 CREATE TABLE moves (

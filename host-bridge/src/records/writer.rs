@@ -94,6 +94,8 @@ pub struct SessionInfo {
     pub criteria: Option<Criteria>,
     /// Moves the drill has (its targets).
     pub expected_moves: Option<usize>,
+    /// What the station's scene draws of the run (its bay, JSON), for the replay.
+    pub scene: Option<String>,
 }
 
 impl SessionInfo {
@@ -622,7 +624,8 @@ impl Writer {
                 let w = info.wind;
                 c.execute(
                     "INSERT INTO sessions (cab, trainee_id, kind, name, started, assists, wind_mean, wind_dir_deg,
-                     wind_gust, seed, criteria, expected_moves) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+                     wind_gust, seed, criteria, expected_moves, scene)
+                     VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
                     params![
                         info.cab,
                         trainee,
@@ -636,6 +639,7 @@ impl Writer {
                         info.seed.map(|s| s as i64),
                         criteria,
                         info.expected_moves.map(|n| n as i64),
+                        info.scene,
                     ],
                 )
                 .map_err(e)?;

@@ -19,6 +19,8 @@
 //! - [`driver`]: who holds the levers;
 //! - [`scene`]: the run's bay for the drawing;
 //! - `history`, `report`: the debrief, one record per run;
+//! - [`records`]: the trainee signed in and the records read back; `replay`: a stored
+//!   session played back on a WebSocket of its own;
 //! - `clear`: clear faults and reset, as a sequence;
 //! - `server`, `ws`: the routes and the WebSocket client.
 
@@ -29,6 +31,8 @@ mod history;
 pub mod listen;
 pub mod msg;
 pub mod rate;
+pub mod records;
+mod replay;
 mod report;
 pub mod scene;
 mod server;
@@ -38,6 +42,7 @@ mod ws;
 pub use clear::blockers;
 pub use driver::{Holder, Source};
 pub use msg::*;
+pub use records::{Recording, RecordsSetup, SessionChange};
 pub use scene::{BayView, Geometry, SupportView};
 pub use server::{check_bind, router, spawn, Served};
 
@@ -104,6 +109,7 @@ pub struct Station {
     http_rate: rate::PerAddress,
     clients: AtomicU64,
     clearing: AtomicBool,
+    desk: Mutex<records::Desk>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -134,6 +140,7 @@ impl Station {
             http_rate: rate::PerAddress::default(),
             clients: AtomicU64::new(0),
             clearing: AtomicBool::new(false),
+            desk: Mutex::new(records::Desk::default()),
         })
     }
 
@@ -240,7 +247,8 @@ impl Station {
     /// Takes one `MoveScore` frame that arrived at `t`.
     pub fn publish_score(&self, t: f64, s: &MoveScore) {
         let mut h = lock(&self.history);
-        let msg = ScoreMsg::new(&self.cfg.cab, h.current.scores.len() + 1, t, s);
+        let criteria = lock(&self.run).criteria;
+        let msg = ScoreMsg::new(&self.cfg.cab, h.current.scores.len() + 1, t, s).graded(criteria.as_ref(), s);
         let json: Arc<str> = serde_json::to_string(&msg).unwrap_or_default().into();
         h.current.score(msg);
         drop(h);
@@ -251,7 +259,9 @@ impl Station {
     /// Notes what happened in the run at the latest state's time, for the debrief (the
     /// cab's side: a scenario's e-stop, a lost heartbeat, ...).
     pub fn note(&self, kind: &'static str, what: impl Into<String>) {
-        lock(&self.history).current.note(kind, what.into());
+        let what = what.into();
+        self.desk_note(kind, &what);
+        lock(&self.history).current.note(kind, what);
     }
 
     /// The latest state as JSON.

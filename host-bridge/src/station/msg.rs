@@ -262,9 +262,25 @@ pub struct ScoreMsg {
     pub attempts: u8,
     /// Collisions.
     pub collisions: u8,
+    /// Met every criterion of the run's drill (none: the run has no criteria).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pass: Option<bool>,
+    /// The criteria it failed.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failed: Vec<String>,
 }
 
 impl ScoreMsg {
+    /// The score graded against `criteria`.
+    pub fn graded(mut self, criteria: Option<&crate::records::Criteria>, s: &MoveScore) -> ScoreMsg {
+        if let Some(c) = criteria {
+            let f = c.judge(s);
+            self.pass = Some(f.is_empty());
+            self.failed = f.iter().map(|f| f.criterion.to_string()).collect();
+        }
+        self
+    }
+
     /// The `n`th score of `cab`, arrived at `t`.
     pub fn new(cab: &str, n: usize, t: f64, s: &MoveScore) -> ScoreMsg {
         ScoreMsg {
@@ -284,6 +300,8 @@ impl ScoreMsg {
             align_error: s.align_error,
             attempts: s.attempts,
             collisions: s.collisions,
+            pass: None,
+            failed: Vec::new(),
         }
     }
 }
@@ -392,4 +410,8 @@ pub struct RunInfo {
     /// A scripted lever series drives the levers until this cab time [s] (a scenario's
     /// `[[lever]]` rows); pages are view-only meanwhile.
     pub script_levers_until: Option<f64>,
+    /// The drill's assessment criteria: each score is graded against them.
+    pub criteria: Option<crate::records::Criteria>,
+    /// Moves the drill has (its targets).
+    pub expected_moves: Option<usize>,
 }

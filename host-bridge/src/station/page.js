@@ -13,6 +13,8 @@
   const perf = (window.stationPerf = { frames: 0, intervals: [], latencies: [], inputs: [], arrivals: [], states: 0 });
 
   let cfg = { cab: "?", levers: false, token_needed: false, runs: false, faults: [], assists: [] };
+  // A stored session played back (`replay?session=N`): its own stream, no command path.
+  const replaySession = /\/replay$/.test(location.pathname) ? new URLSearchParams(location.search).get("session") : null;
   let run = { title: "", choice: null, bay: null };
   let me = null; // this page's client number
   let holder = { holder: "free" };
@@ -52,11 +54,12 @@
   function title() { $("cab").textContent = "cab " + cfg.cab + (run.title ? " · " + run.title : ""); }
 
   function connect() {
-    const url = new URL("ws", location.href);
+    const url = replaySession ? new URL("ws/replay?session=" + encodeURIComponent(replaySession), location.href) : new URL("ws", location.href);
     url.protocol = location.protocol === "https:" ? "wss:" : "ws:";
     ws = new WebSocket(url);
     ws.onopen = () => { set("link", "textContent", "live"); };
     ws.onclose = () => {
+      if (replaySession) { stale("replay stream closed: reload the page to play it again"); return; }
       stale("lost, reconnecting");
       waiting.forEach((f) => f({ ok: false, error: "the stream was lost" }));
       waiting.clear();
@@ -72,10 +75,12 @@
       else if (m.type === "run") newRun(m);
       else if (m.type === "bay") { run.bay = m.bay; }
       else if (m.type === "driver") { holder = m; showDriver(); }
+      else if (m.type === "timeline") showTimeline(m);
+      else if (m.type === "session") showSession(m);
       else if (m.type === "hello") { me = m.client; authed = m.authed || !m.token_needed; showDriver(); authenticate(); }
       else if (m.type === "reply") {
         const f = waiting.get(m.id);
-        if (f) { waiting.delete(m.id); f(m); } else if (!m.ok) say(m.error);
+        if (f) { waiting.delete(m.id); f(m); } else if (!m.ok) { say(m.error); if (replaySession) $("r-msg").textContent = m.error; }
       }
     };
   }
@@ -90,6 +95,7 @@
     });
   }
   function command(cmd) {
+    if (replaySession) { say("a replay sends no command: nothing reaches a cab"); return Promise.resolve({ ok: false }); }
     say("");
     return send(cmd).then((r) => {
       if (!r.ok) { say(r.error); if (/token/.test(r.error || "") && cfg.token_needed) { authed = false; askToken(r.error); } }
@@ -137,6 +143,11 @@
   function newRun(m) {
     run = m;
     title();
+    if (replaySession && m.verdict) {
+      const v = m.verdict;
+      $("r-verdict").textContent = v.pass === true ? "session: PASS" : v.pass === false ? "session: FAIL (" + v.failed.join(", ") + ")" : "";
+      $("r-verdict").className = v.pass === false ? "bad" : "ok";
+    }
     states.length = 0; hist.length = 0; offset = null; last = null; pending = null;
     clearScores();
     for (const k of Object.keys(dirty)) delete dirty[k];
@@ -220,8 +231,10 @@
   function addScore(m) {
     const r = $("scores").insertRow(-1);
     [m.n, m.mv, m.cycle_time.toFixed(1), m.max_swing.toFixed(3), m.residual_swing.toFixed(4),
-      m.landing_speed.toFixed(2) + (m.hard_landing ? " HARD" : ""), (m.align_error * 1000).toFixed(1), m.attempts, m.collisions]
+      m.landing_speed.toFixed(2) + (m.hard_landing ? " HARD" : ""), (m.align_error * 1000).toFixed(1), m.attempts, m.collisions,
+      m.pass === true ? "yes" : m.pass === false ? "no: " + m.failed.join(", ") : "–"]
       .forEach((v) => { r.insertCell(-1).textContent = v; });
+    if (m.pass === false) r.className = "bad";
   }
 
   // The state at display time, linear between the two around it (the stream arrives at
@@ -502,6 +515,7 @@
   }
   // `since`: when the input that changed the levers happened (an event's timeStamp).
   function sendLevers(force, since) {
+    if (replaySession) return;
     if (!cfg.levers || !iDrive() || !authed || !ws || ws.readyState !== 1) return;
     const l = levers();
     const js = JSON.stringify({ levers: l });
@@ -546,6 +560,50 @@
     sendLevers(false);
   }
 
+  // --- the trainee signed in at the cab, and the records ---
+  function post(path, body) {
+    const headers = { "Content-Type": "application/json" };
+    if (cfg.token_needed && token()) headers.Authorization = "Bearer " + token();
+    return fetch(path, { method: "POST", headers, body: JSON.stringify(body) })
+      .then((r) => (r.ok ? r.json().then((m) => { showSession(m); say(""); }) : r.text().then((t) => say(t))))
+      .catch((e) => say(String(e)));
+  }
+  $("signin").onsubmit = (e) => { e.preventDefault(); post("api/session", { trainee: $("trainee").value }); };
+  $("end-session").onclick = () => post("api/session", { end: true });
+  function showSession(m) {
+    const r = m.records || {};
+    let t;
+    if (!r.on) t = "records off: " + (r.off || "none here");
+    else if (m.trainee) {
+      const rec = m.recording || {};
+      t = "signed in: " + m.trainee + (rec.trainee ? " (recording" + (rec.dropped ? ", " + rec.dropped + " records dropped" : "") + ")" : " (starting)") + " · " + r.db;
+    } else t = "no trainee signed in · records in " + r.db;
+    set("session", "textContent", t);
+    $("end-session").disabled = !m.trainee;
+  }
+
+  // --- a replay's timeline ---
+  let seeking = false;
+  function control(c) { if (ws && ws.readyState === 1) ws.send(JSON.stringify(c)); }
+  function showTimeline(m) {
+    const seek = $("r-seek");
+    seek.min = m.start; seek.max = m.end;
+    if (!seeking) seek.value = m.position;
+    set("r-pos", "textContent", (m.position - m.start).toFixed(1) + " / " + (m.end - m.start).toFixed(1) + " s" + (m.playing ? "" : " (paused)"));
+    if (document.activeElement !== $("r-speed")) $("r-speed").value = String(m.speed);
+    perf.timeline = m;
+  }
+  if (replaySession) {
+    document.body.classList.add("replay");
+    $("replay-bar").hidden = false;
+    $("replay-title").textContent = "REPLAY of session " + replaySession + " (nothing reaches a cab)";
+    $("r-play").onclick = () => control({ play: true });
+    $("r-pause").onclick = () => control({ pause: true });
+    $("r-seek").addEventListener("input", () => { seeking = true; });
+    $("r-seek").addEventListener("change", () => { seeking = false; control({ seek: +$("r-seek").value }); });
+    $("r-speed").onchange = () => control({ speed: +$("r-speed").value });
+  }
+
   // The station's own data, then the stream.
   fetch("api/config").then((r) => r.json()).then((c) => {
     cfg = c;
@@ -562,7 +620,8 @@
       $("inject").appendChild(b);
     });
     if (!cfg.levers) { $("keys-panel").hidden = true; }
-    if (cfg.runs) listRuns();
+    if (cfg.runs && !replaySession) listRuns();
+    if (!replaySession) fetch("api/session").then((r) => r.json()).then(showSession).catch(() => {});
     showDriver();
     connect();
     requestAnimationFrame(frame);

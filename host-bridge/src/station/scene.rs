@@ -3,13 +3,13 @@
 //! its own: a container locked on leaves the layout, one unlocked stands where it was set
 //! down. The bus does not carry the layout, only the lock state and the payload position.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Supports kept at most (the model holds 24; set-downs add one each).
 pub const MAX_SUPPORTS: usize = 64;
 
 /// One support box: ground, a hatch cover, a chassis or a container.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SupportView {
     /// x range [m].
     pub x: [f32; 2],
@@ -22,7 +22,7 @@ pub struct SupportView {
 }
 
 /// The crane's geometry the drawing needs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Geometry {
     /// Height of the rope's suspension point [m].
     pub suspension_height: f32,
@@ -37,7 +37,7 @@ pub struct Geometry {
 }
 
 /// A bay.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BayView {
     /// The supports now.
     pub supports: Vec<SupportView>,

@@ -17,7 +17,7 @@ use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-const PAGE: &str = include_str!("page.html");
+pub(super) const PAGE: &str = include_str!("page.html");
 const SCRIPT: &str = include_str!("page.js");
 const STYLE: &str = include_str!("page.css");
 const REPORT_STYLE: &str = include_str!("report.css");
@@ -48,6 +48,7 @@ pub fn router(st: Arc<Station>) -> Router {
         .route("/api/command", post(command))
         .route("/ws", get(ws))
         .route("/report", get(report))
+        .merge(super::records::routes())
         .with_state(st)
         .layer(axum::middleware::from_fn(guard::guard))
 }
@@ -60,11 +61,11 @@ fn asset(kind: &'static str, body: &'static str) -> Response {
     ([(header::CONTENT_TYPE, kind)], body).into_response()
 }
 
-fn json(body: impl Into<String>) -> Response {
+pub(super) fn json(body: impl Into<String>) -> Response {
     ([(header::CONTENT_TYPE, "application/json")], body.into()).into_response()
 }
 
-fn text(code: StatusCode, msg: impl std::fmt::Display) -> Response {
+pub(super) fn text(code: StatusCode, msg: impl std::fmt::Display) -> Response {
     (code, format!("{msg}\n")).into_response()
 }
 
@@ -113,12 +114,12 @@ async fn report(State(st): State<Arc<Station>>, Query(q): Query<HashMap<String, 
     }
 }
 
-fn authorised(st: &Station, headers: &HeaderMap) -> bool {
+pub(super) fn authorised(st: &Station, headers: &HeaderMap) -> bool {
     let given = headers.get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()).and_then(token::bearer);
     st.authorised(given)
 }
 
-const NEED_TOKEN: &str = "commands need the station's token (Authorization: Bearer TOKEN)";
+pub(super) const NEED_TOKEN: &str = "commands need the station's token (Authorization: Bearer TOKEN)";
 
 async fn command(
     State(st): State<Arc<Station>>,
@@ -126,27 +127,9 @@ async fn command(
     headers: HeaderMap,
     body: Body,
 ) -> Response {
-    // The rate first: a wrong token costs a command, so guessing is as slow as commanding.
-    if let Err(wait) = st.http_rate(conn.peer.ip()) {
-        let secs = wait.as_secs_f64().ceil().max(1.0).to_string();
-        let mut r = text(StatusCode::TOO_MANY_REQUESTS, "too many commands from this address; slow down");
-        if let Ok(v) = secs.parse() {
-            r.headers_mut().insert(header::RETRY_AFTER, v);
-        }
-        return r;
-    }
-    if !authorised(&st, &headers) {
-        return text(StatusCode::UNAUTHORIZED, NEED_TOKEN);
-    }
-    let body = match tokio::time::timeout(BODY_TIMEOUT, axum::body::to_bytes(body, MAX_BODY_BYTES)).await {
-        Err(_) => return text(StatusCode::REQUEST_TIMEOUT, "the body did not arrive in time"),
-        Ok(Err(_)) => {
-            return text(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!("a command is at most {MAX_BODY_BYTES} bytes"),
-            )
-        }
-        Ok(Ok(b)) => b,
+    let body = match admit(&st, &conn, &headers, body).await {
+        Ok(b) => b,
+        Err(r) => return r,
     };
     let cmd: super::CommandMsg = match serde_json::from_slice(&body) {
         Ok(c) => c,
@@ -164,6 +147,34 @@ async fn command(
     match st.command(&cmd, Source::Http) {
         Ok(()) => json("{\"ok\":true}"),
         Err(e) => text(StatusCode::BAD_REQUEST, e),
+    }
+}
+
+/// What every command's request passes: its address's rate (a wrong token costs a command,
+/// so guessing is as slow as commanding), the token, a bounded body arriving in time.
+pub(super) async fn admit(
+    st: &Station,
+    conn: &Conn,
+    headers: &HeaderMap,
+    body: Body,
+) -> Result<axum::body::Bytes, Response> {
+    if let Err(wait) = st.http_rate(conn.peer.ip()) {
+        let secs = wait.as_secs_f64().ceil().max(1.0).to_string();
+        let mut r = text(StatusCode::TOO_MANY_REQUESTS, "too many commands from this address; slow down");
+        if let Ok(v) = secs.parse() {
+            r.headers_mut().insert(header::RETRY_AFTER, v);
+        }
+        return Err(r);
+    }
+    if !authorised(st, headers) {
+        return Err(text(StatusCode::UNAUTHORIZED, NEED_TOKEN));
+    }
+    match tokio::time::timeout(BODY_TIMEOUT, axum::body::to_bytes(body, MAX_BODY_BYTES)).await {
+        Err(_) => Err(text(StatusCode::REQUEST_TIMEOUT, "the body did not arrive in time")),
+        Ok(Err(_)) => {
+            Err(text(StatusCode::PAYLOAD_TOO_LARGE, format!("a command is at most {MAX_BODY_BYTES} bytes")))
+        }
+        Ok(Ok(b)) => Ok(b),
     }
 }
 

@@ -92,6 +92,7 @@ pub(super) async fn client(mut sock: WebSocket, st: Arc<Station>, mut authed: bo
         st.run_msg().to_string(),
         st.driver_msg().to_string(),
         format!("{{\"type\":\"scores\",\"scores\":{}}}", st.scores_json()),
+        st.session_msg().to_string(),
     ];
     let mut bucket = Bucket::new(std::time::Instant::now());
     let mut queue: VecDeque<(Option<u64>, CommandMsg)> = VecDeque::new();
