@@ -6,8 +6,10 @@
 //! second page is view-only and never moves a held lever; that a fault button lights from
 //! the bus (a click's injection, a scenario's injection and its clearing) and clear faults +
 //! reset after an e-stop reaches Ready; that the run choice restarts the cab with a drill
-//! and a drill's name stays text; the layout at 1024 px and at twice the pixel density; and
-//! that a lost stream greys the page. Measures the display frame interval and the
+//! and a drill's name stays text; that a trainee signed in from the page is recorded and
+//! the session opens as a replay (marked, the drill's scene, paused and sped up from its
+//! timeline); the layout at 1024 px and at twice the pixel density; and that a lost stream
+//! greys the page. Measures the display frame interval and the
 //! lever-key-to-state latency, and saves a screenshot.
 //!
 //! Skips with a message when the browser is missing, unless HIL_BROWSER_REQUIRED=1 (CI).
@@ -204,9 +206,12 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
          [[event]]\nt = 3.0\ninject = []\n",
     )
     .unwrap();
+    let db = lib.join("records.sqlite");
     let mut sitl = Command::new(env!("CARGO_BIN_EXE_sitl"))
         .args(["serve", "--http", "127.0.0.1:0", "--library"])
         .arg(&lib)
+        .arg("--db")
+        .arg(&db)
         .process_group(0)
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
@@ -421,6 +426,43 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         // Its quay and three stacks, and the box it starts with on the spreader.
         let scene = cdp.eval("[window.stationPerf.scene.supports.length, window.stationPerf.scene.carried]").await;
         assert_eq!(scene, json!([4, true]), "the drill's stacks and carried box drawn");
+
+        // A trainee signed in from the page's field is recorded while the cab runs; the end
+        // of the session is the page's button too. The live page has no replay bar.
+        assert_eq!(cdp.eval("getComputedStyle(document.getElementById('replay-bar')).display").await, json!("none"));
+        cdp.eval("document.getElementById('trainee').value = 'Ana <i>x'; document.getElementById('signin').requestSubmit()").await;
+        cdp.wait(10.0, "the trainee recorded", "document.getElementById('session').textContent.startsWith('signed in: Ana <i>x (recording')").await;
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        cdp.eval("document.getElementById('end-session').click()").await;
+        cdp.wait(5.0, "the session ended", "document.getElementById('session').textContent.startsWith('no trainee signed in')").await;
+
+        // That session replayed from its bus log: marked, the same scene and stream, the
+        // instructor's controls gone, the timeline paused and sped up from the page.
+        let (p3, p3_target) = cdp.open(&format!("http://{addr}/replay?session=1")).await;
+        cdp.session = Some(p3.clone());
+        cdp.call("Runtime.enable", json!({})).await;
+        cdp.wait(10.0, "the replay bar", "!document.getElementById('replay-bar').hidden && document.body.classList.contains('replay')").await;
+        cdp.wait(10.0, "replayed states", "window.stationPerf.states > 20 && document.getElementById('mode').textContent !== '–'").await;
+        assert!(cdp.text("cab").await.contains("replay of session 1: Ana <i>x, drill stack top"), "{}", cdp.text("cab").await);
+        assert_eq!(cdp.eval("getComputedStyle(document.getElementById('instructor-panel')).display").await, json!("none"));
+        assert_eq!(cdp.eval("[window.stationPerf.scene.supports.length, window.stationPerf.scene.carried]").await, json!([4, true]), "the drill's bay drawn");
+        cdp.wait(3.0, "the timeline playing", "window.stationPerf.timeline && window.stationPerf.timeline.playing").await;
+        cdp.eval("document.getElementById('r-pause').click()").await;
+        cdp.wait(3.0, "the timeline paused", "window.stationPerf.timeline.playing === false").await;
+        let t1 = cdp.number("time").await;
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        assert_eq!(cdp.number("time").await, t1, "paused: the replay stands still");
+        cdp.eval("const s = document.getElementById('r-speed'); s.value = '4'; s.dispatchEvent(new Event('change'))").await;
+        cdp.eval("document.getElementById('r-play').click()").await;
+        cdp.wait(3.0, "4x", "window.stationPerf.timeline.speed === 4 && window.stationPerf.timeline.playing").await;
+        let shot = cdp.call("Page.captureScreenshot", json!({"format": "png"})).await;
+        let png = base64::engine::general_purpose::STANDARD.decode(shot["data"].as_str().unwrap()).unwrap();
+        let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("station-replay.png");
+        std::fs::write(&out, png).unwrap();
+        eprintln!("station browser: replay screenshot {}", out.display());
+        cdp.session = None;
+        cdp.call("Target.closeTarget", json!({"targetId": p3_target})).await;
+        cdp.session = Some(p1.clone());
 
         // At 1024 px everything is on the screen; at twice the pixel density the canvases
         // have twice the pixels.

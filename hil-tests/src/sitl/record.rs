@@ -19,6 +19,7 @@ pub struct Recording {
     alarms: u16,
     seat: Exposure,
     last_t: f64,
+    moves: usize,
 }
 
 impl Recording {
@@ -41,6 +42,7 @@ impl Recording {
             alarms: 0,
             seat: Exposure::new(1000.0),
             last_t: 0.0,
+            moves: 0,
         })
     }
 
@@ -54,6 +56,7 @@ impl Recording {
         let report = &rig.host.report;
         for (t, s, f) in &report.scores[self.scores..] {
             self.session.score(*t, f, s);
+            self.moves += 1;
         }
         self.scores = report.scores.len();
         for e in &report.events[self.events..] {
@@ -70,6 +73,11 @@ impl Recording {
     pub fn note(&mut self, kind: &str, what: &str) {
         let k = if kind == "instructor" { EventKind::Instructor } else { EventKind::Note };
         self.session.event(self.last_t, k, kind, what);
+    }
+
+    /// Moves recorded in the session.
+    pub fn moves(&self) -> usize {
+        self.moves
     }
 
     /// Records dropped so far (the writer's queue was full).

@@ -413,17 +413,17 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     loop {
         let t = rig.time();
         if o.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
-            desk.end(&rig);
+            desk.end();
             return Ok(());
         }
         if served.thread.is_finished() {
             return Err(JobError::Run("the station's server stopped".into()));
         }
-        desk.sessions(&st, &rig, false);
+        desk.sessions(&st, false);
         // A run chosen on the page: the newest replaces the cab, from power-on.
         if let Some(run) = run_rx.try_iter().last() {
             // The trainee's session of the old run ends; one of the new run starts.
-            desk.end(&rig);
+            desk.end();
             (desk.session, desk.info, desk.seed) = (run.session.clone(), run.info.clone(), run.setup.seed);
             rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
             setup = run.setup;
@@ -436,7 +436,7 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
             // What the old run's pages sent is dropped; the station starts the new run afresh.
             st.begin_run(run.info);
             let _ = (st.take_frames(), st.take_levers());
-            desk.sessions(&st, &rig, true);
+            desk.sessions(&st, true);
             sim_origin = start.elapsed();
             continue;
         }
@@ -510,19 +510,19 @@ struct Desk {
 impl Desk {
     /// Acts on a sign-in or an end at the station; `restarted`: the run was just replaced,
     /// so the trainee signed in starts a session of the new one.
-    fn sessions(&mut self, st: &Station, rig: &Rig, restarted: bool) {
+    fn sessions(&mut self, st: &Station, restarted: bool) {
         let change = st.take_session_change();
         let trainee = match change {
             Some(station::SessionChange::SignIn(t)) => Some(t),
             Some(station::SessionChange::End) => {
-                self.end(rig);
+                self.end();
                 None
             }
             None if restarted => st.trainee(),
             None => None,
         };
         let Some(trainee) = trainee.filter(|_| self.records.is_some()) else { return };
-        self.end(rig);
+        self.end();
         let Some(rec) = self.records.as_ref() else { return };
         let c = st.settings();
         let info = SessionInfo {
@@ -570,9 +570,9 @@ impl Desk {
     }
 
     /// Ends the session being recorded, if any (a drill's is finished with a move per target).
-    fn end(&mut self, rig: &Rig) {
+    fn end(&mut self) {
         if let Some(r) = self.recording.take() {
-            let finished = self.info.expected_moves.map(|n| rig.host.report.scores.len() >= n);
+            let finished = self.info.expected_moves.map(|n| r.moves() >= n);
             r.end(finished);
         }
     }

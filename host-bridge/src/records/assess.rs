@@ -33,7 +33,7 @@ pub struct Criteria {
 
 /// A session that did not finish its drill (or scored fewer moves than it has targets)
 /// fails on this name.
-pub const UNFINISHED: &str = "finished";
+pub const UNFINISHED: &str = "unfinished";
 
 /// One criterion: its name, the `MoveScore` field, the factor from the criterion's unit to
 /// the field's, and the unit.

@@ -60,6 +60,9 @@ pub(crate) struct RunRecord {
     pub states: u64,
     /// The latest state (its vibration exposure is the run's).
     pub last: Option<StateMsg>,
+    /// The drill's criteria and its number of moves, for the debrief's assessment.
+    pub criteria: Option<crate::records::Criteria>,
+    pub expected_moves: Option<usize>,
     /// Raised during start-up and not cleared yet.
     startup: Option<Vec<Event>>,
 }

@@ -129,7 +129,11 @@ impl Station {
         driver.script(cfg.run.script_levers_until);
         Arc::new(Station {
             run: Mutex::new(cfg.run.clone()),
-            history: Mutex::new(History::new(&cfg.run.title)),
+            history: Mutex::new({
+                let mut h = History::new(&cfg.run.title);
+                (h.current.criteria, h.current.expected_moves) = (cfg.run.criteria, cfg.run.expected_moves);
+                h
+            }),
             runs,
             cfg,
             console: Mutex::new(Console::default()),
@@ -190,7 +194,11 @@ impl Station {
     /// the new one's first): the instructor settings start afresh, the debrief starts a new
     /// record (the old one stays listed), and every page is told.
     pub fn begin_run(&self, run: RunInfo) {
-        lock(&self.history).begin(&run.title);
+        {
+            let mut h = lock(&self.history);
+            h.begin(&run.title);
+            (h.current.criteria, h.current.expected_moves) = (run.criteria, run.expected_moves);
+        }
         {
             let mut c = lock(&self.console);
             // The counter goes on: the cab accepts any first counter, a page may still send.

@@ -271,6 +271,22 @@ pub struct ScoreMsg {
 }
 
 impl ScoreMsg {
+    /// The `MoveScore` it carries (the assists aside, which it does not).
+    pub fn score(&self) -> MoveScore {
+        MoveScore {
+            cycle_time: self.cycle_time,
+            max_swing: self.max_swing,
+            residual_swing: self.residual_swing,
+            landing_speed: self.landing_speed,
+            align_error: self.align_error,
+            attempts: self.attempts,
+            collisions: self.collisions,
+            kind: if self.mv == "pick" { MoveKind::Pick } else { MoveKind::Place },
+            hard_landing: self.hard_landing,
+            ..MoveScore::default()
+        }
+    }
+
     /// The score graded against `criteria`.
     pub fn graded(mut self, criteria: Option<&crate::records::Criteria>, s: &MoveScore) -> ScoreMsg {
         if let Some(c) = criteria {

@@ -389,3 +389,53 @@ async fn replay_ws(
         .max_frame_size(super::ws::MAX_MESSAGE_BYTES)
         .on_upgrade(move |sock| super::replay::client(sock, row, play, slot))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{RunInfo, StationConfig};
+    use super::*;
+    use crate::records::Criteria;
+    use protocol::MoveScore;
+
+    fn station(criteria: Option<Criteria>) -> Arc<Station> {
+        let run = RunInfo { title: "drill".into(), criteria, expected_moves: Some(2), ..Default::default() };
+        Station::new(StationConfig { cab: "c".into(), run, ..Default::default() })
+    }
+
+    #[test]
+    fn scores_are_graded_on_the_page_and_in_the_debrief_where_the_drill_has_criteria() {
+        let st = station(Some(Criteria { max_landing_mps: Some(0.3), ..Default::default() }));
+        st.publish_score(1.0, &MoveScore { landing_speed: 0.2, attempts: 1, ..Default::default() });
+        st.publish_score(2.0, &MoveScore { landing_speed: 0.45, attempts: 1, ..Default::default() });
+        let s: serde_json::Value = serde_json::from_str(&st.scores_json()).unwrap();
+        assert_eq!((&s[0]["pass"], &s[1]["pass"]), (&serde_json::json!(true), &serde_json::json!(false)));
+        assert_eq!(s[1]["failed"], serde_json::json!(["max_landing_mps"]));
+        let r = st.report_html(None).unwrap();
+        assert!(r.contains("Assessment: FAIL: max_landing_mps 0.45 &gt; 0.3 m/s (move 2)"), "{r}");
+        assert!(r.contains("no: max_landing_mps"));
+        // Without criteria nothing is graded.
+        let st = station(None);
+        st.publish_score(1.0, &MoveScore { landing_speed: 2.0, ..Default::default() });
+        assert!(!st.scores_json().contains("pass") && !st.report_html(None).unwrap().contains("Assessment"));
+    }
+
+    #[test]
+    fn sign_in_needs_records_and_a_good_name_and_the_cab_side_takes_each_change_once() {
+        let st = station(None);
+        assert!(st.sign_in("Ana", Source::Http).unwrap_err().contains("records are off"));
+        st.set_records(RecordsSetup { db: Some("x.sqlite".into()), off: None });
+        assert!(st.sign_in("a/b", Source::Http).is_err());
+        assert_eq!(st.take_session_change(), None, "a refused name changes nothing");
+        assert_eq!(st.sign_in(" Ana ", Source::Http).unwrap(), "Ana");
+        st.note("instructor", "wind 5 m/s");
+        assert_eq!(st.take_session_change(), Some(SessionChange::SignIn("Ana".into())));
+        assert_eq!(st.take_session_change(), None);
+        assert!(st.take_notes().iter().any(|(_, w)| w == "wind 5 m/s"), "notes while signed in");
+        st.end_session(Source::Http).unwrap();
+        assert_eq!(st.take_session_change(), Some(SessionChange::End));
+        assert!(st.end_session(Source::Http).unwrap_err().contains("no trainee"));
+        st.take_notes();
+        st.note("instructor", "freeze on");
+        assert!(st.take_notes().is_empty(), "no notes kept with nobody signed in");
+    }
+}

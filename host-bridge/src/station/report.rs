@@ -159,18 +159,31 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
     }
 
     o.push_str("<h2>Moves</h2>");
+    if let Some(c) = &r.criteria {
+        // The run graded as a stored session is: every move, and a move per target.
+        let moves: Vec<protocol::MoveScore> = r.scores.iter().map(|s| s.score()).collect();
+        let v = crate::records::Verdict::of(c, &moves, r.expected_moves, None);
+        let cls = if v.pass { "" } else { " class=\"over\"" };
+        let _ = write!(o, "<p{cls}>Assessment: {}</p>", esc(&v.line()));
+    }
     if r.scores.is_empty() {
         o.push_str("<p>No move scored.</p>");
     } else {
         o.push_str(
             "<table><tr><th>#</th><th>move</th><th>t [s]</th><th>cycle [s]</th><th>max swing [rad]</th>\
-             <th>residual [rad]</th><th>landing [m/s]</th><th>align [mm]</th><th>attempts</th><th>collisions</th></tr>",
+             <th>residual [rad]</th><th>landing [m/s]</th><th>align [mm]</th><th>attempts</th><th>collisions</th>\
+             <th>pass</th></tr>",
         );
         for s in &r.scores {
+            let pass = match s.pass {
+                Some(true) => "yes".to_string(),
+                Some(false) => format!("no: {}", esc(&s.failed.join(", "))),
+                None => "–".into(),
+            };
             let _ = write!(
                 o,
                 "<tr><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.3}</td><td>{:.4}</td>\
-                 <td{}>{:.2}</td><td>{:.1}</td><td>{}</td><td>{}</td></tr>",
+                 <td{}>{:.2}</td><td>{:.1}</td><td>{}</td><td>{}</td><td{}>{pass}</td></tr>",
                 s.n,
                 s.mv,
                 s.t,
@@ -181,7 +194,8 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
                 s.landing_speed,
                 s.align_error * 1e3,
                 s.attempts,
-                s.collisions
+                s.collisions,
+                if s.pass == Some(false) { " class=\"over\"" } else { "" },
             );
         }
         o.push_str("</table>");
