@@ -179,6 +179,11 @@ fn sitl_norms_stores_the_distributions_and_a_move_gets_its_percentile() {
     for f in host_bridge::records::norms::FIELDS {
         assert!((0.0..=100.0).contains(&p[f]) && p[f] > 0.0, "{f}: {}", p[f]);
     }
+    let page = host_bridge::records::progress::page("Ana", &[s.clone()], "../");
+    assert!(
+        page.contains(&format!("{:.2} ({:.0})", s.moves[0].landing_speed, p["landing_speed"])),
+        "the percentile shown"
+    );
     let norm = host_bridge::records::norms::load(&c, "stack top", "").unwrap().unwrap();
     assert_eq!(norm.runs, 3);
     assert_eq!(norm.values(1, "landing_speed").unwrap().len(), 3);

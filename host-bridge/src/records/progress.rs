@@ -165,8 +165,54 @@ pub fn page(trainee: &str, sessions: &[SessionRow], root: &str) -> String {
             s.moves.len(),
         );
     }
-    o.push_str("</table></body></html>");
+    o.push_str("</table>");
+    moves_table(&mut o, sessions);
+    o.push_str("</body></html>");
     o
+}
+
+/// Every move with its scores, each followed by its percentile among the expert's runs of
+/// the drill where a norm is stored (`sitl norms`).
+fn moves_table(o: &mut String, sessions: &[SessionRow]) {
+    o.push_str(
+        "<h2>Moves</h2><p>In brackets: the percentile among the expert's runs of the drill with the same \
+         assists (0: better than every one, 100: worse than all), where norms are stored.</p>\
+         <table><tr><th>session</th><th>#</th><th>move</th><th>landing [m/s]</th><th>residual [rad]</th>\
+         <th>align [mm]</th><th>attempts</th><th>cycle [s]</th><th>max swing [rad]</th><th>result</th></tr>",
+    );
+    for s in sessions {
+        for m in &s.moves {
+            let p = |f: &str| {
+                m.percentile.as_ref().and_then(|p| p.get(f)).map_or(String::new(), |v| format!(" ({v:.0})"))
+            };
+            let result = match m.pass {
+                Some(true) => "<span class=\"pass\">pass</span>".to_string(),
+                Some(false) => format!("<span class=\"fail\">fail: {}</span>", html(&m.failed.join(", "))),
+                None => String::new(),
+            };
+            let _ = write!(
+                o,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.2}{}</td><td>{:.4}{}</td><td>{:.1}{}</td><td>{}{}</td>\
+                 <td>{:.1}{}</td><td>{:.3}{}</td><td>{result}</td></tr>",
+                s.id,
+                m.n,
+                m.mv,
+                m.landing_speed,
+                p("landing_speed"),
+                m.residual_swing,
+                p("residual_swing"),
+                m.align_error * 1e3,
+                p("align_error"),
+                m.attempts,
+                p("attempts"),
+                m.cycle_time,
+                p("cycle_time"),
+                m.max_swing,
+                p("max_swing"),
+            );
+        }
+    }
+    o.push_str("</table>");
 }
 
 /// The list of trainees, each with their progress page and CSV export. `root` as for
