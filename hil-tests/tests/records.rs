@@ -179,7 +179,7 @@ fn sitl_norms_stores_the_distributions_and_a_move_gets_its_percentile() {
     for f in host_bridge::records::norms::FIELDS {
         assert!((0.0..=100.0).contains(&p[f]) && p[f] > 0.0, "{f}: {}", p[f]);
     }
-    let page = host_bridge::records::progress::page("Ana", &[s.clone()], "../");
+    let page = host_bridge::records::progress::page("Ana", std::slice::from_ref(s), "../");
     assert!(
         page.contains(&format!("{:.2} ({:.0})", s.moves[0].landing_speed, p["landing_speed"])),
         "the percentile shown"
