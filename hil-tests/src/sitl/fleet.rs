@@ -199,7 +199,7 @@ pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
             let stop = stop.clone();
             std::thread::Builder::new().name(format!("cab{}", i + 1)).spawn(move || {
                 let cpu0 = crate::cpu::thread_time();
-                let r = cab.run(|| stop.load(Ordering::Relaxed).then_some(Ok(())));
+                let r = cab.run(None, || stop.load(Ordering::Relaxed).then_some(Ok(())));
                 (r, crate::cpu::thread_time().saturating_sub(cpu0))
             })
         })
