@@ -79,9 +79,16 @@ pub fn check_trainee(name: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// Who is in the seat: the trainee signed in at the station, else the one the command line
+/// named.
+fn seated(st: &Station, given: Option<&str>) -> Option<String> {
+    st.trainee().or_else(|| given.map(String::from))
+}
+
 /// What a centre that starts after the cab needs: the run, the runs on offer, the scores
 /// and the trainee.
 fn info(st: &Station, trainee: Option<&str>) -> String {
+    let trainee = seated(st, trainee);
     let scores: Value = serde_json::from_str(&st.scores_json()).unwrap_or_default();
     json!({"type": "info", "cab": st.config().cab, "run": st.run_msg(), "runs": st.runs(),
         "scores": scores, "levers": st.config().levers, "trainee": trainee})
@@ -91,7 +98,11 @@ fn info(st: &Station, trainee: Option<&str>) -> String {
 /// The alarms message of the latest state, and what it is compared by.
 fn alarms(st: &Station, trainee: Option<&str>) -> Option<(String, String)> {
     let s = st.last_state()?;
-    let what = format!("{}|{:?}|{:?}|{}|{}", s.mode_name, s.fault_names, s.alarm_names, s.host_ok, s.frozen);
+    let trainee = seated(st, trainee);
+    let what = format!(
+        "{}|{:?}|{:?}|{}|{}|{:?}",
+        s.mode_name, s.fault_names, s.alarm_names, s.host_ok, s.frozen, trainee
+    );
     let m = json!({"type": "alarms", "cab": s.cab, "t": s.t, "mode_name": s.mode_name,
         "fault_names": s.fault_names, "alarm_names": s.alarm_names, "host_ok": s.host_ok, "frozen": s.frozen,
         "trainee": trainee});
