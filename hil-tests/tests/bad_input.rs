@@ -344,3 +344,49 @@ fn serve_refuses_bad_files_options_and_addresses_before_serving() {
     );
     one_line(&e);
 }
+
+#[test]
+fn fleet_and_serve_refuse_bad_cabs_runs_and_zenoh_options_before_serving() {
+    let d = dir();
+    let fleet = |args: &[&str], want: &[&str]| {
+        let mut all =
+            vec!["fleet", "--http", "127.0.0.1:0", "--zenoh-listen", "tcp/127.0.0.1:0", "--duration", "30"];
+        all.extend_from_slice(args);
+        let e = refused(&all, want);
+        assert!(!e.contains("serving http://"), "{args:?}: served anyway: {e}");
+        e
+    };
+    for n in ["0", "65", "x"] {
+        fleet(&["--cabs", n], &["--cabs"]);
+    }
+    one_line(&fleet(&["--cabs", "3", "--run", "cab4=drills/stack-top.toml"], &["--run", "cab1…cab3"]));
+    one_line(&fleet(&["--cabs", "3", "--run", "cab1=stack-top.toml"], &["--run", "drill:FILE"]));
+    let missing = d.join("drills").join("missing.toml");
+    one_line(&fleet(
+        &["--cabs", "2", "--run", &format!("cab2={}", missing.display())],
+        &["missing.toml:1:1:"],
+    ));
+    one_line(&fleet(&["--cabs", "2", "--trainee", "cab2="], &["--trainee", "1 to 64"]));
+    // A listener off loopback needs a configuration with the router's authentication.
+    let e = refused(
+        &[
+            "fleet",
+            "--cabs",
+            "1",
+            "--http",
+            "127.0.0.1:0",
+            "--zenoh-listen",
+            "tcp/0.0.0.0:0",
+            "--duration",
+            "30",
+        ],
+        &["--zenoh-listen tcp/0.0.0.0", "--zenoh-config"],
+    );
+    one_line(&e);
+    one_line(&fleet(&["--cabs", "1", "--zenoh-config", missing.to_str().unwrap()], &["--zenoh-config"]));
+    // sitl serve: a cab name that could hide a key expression, a listener off loopback.
+    serve_refused(&["--cab", "a/b"], &["cab name", "not allowed"], true);
+    serve_refused(&["--cab", "*"], &["cab name"], true);
+    serve_refused(&["--zenoh-listen", "tcp/10.0.0.2:7447"], &["--zenoh-listen", "--zenoh-config"], true);
+    serve_refused(&["--zenoh-listen", "nonsense"], &["--zenoh-listen nonsense"], true);
+}

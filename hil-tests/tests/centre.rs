@@ -285,6 +285,7 @@ fn a_cab_that_stops_publishing_is_shown_lost() {
             &endpoint,
             "--duration",
             "120",
+            "--no-db",
         ])
     };
     let (mut east, _) = cab("east");
