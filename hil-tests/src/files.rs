@@ -9,6 +9,19 @@ use std::path::{Path, PathBuf};
 /// Largest input file read [bytes] (a CSV of 64 MiB is some 10⁶ rows).
 pub const MAX_INPUT_BYTES: u64 = 64 << 20;
 
+/// Longest error message shown [characters]; an input's long text is cut, not echoed whole.
+pub const MAX_MESSAGE_CHARS: usize = 400;
+
+/// `msg` cut to [`MAX_MESSAGE_CHARS`], saying how much was left out.
+pub fn cut_message(msg: &str) -> String {
+    let n = msg.chars().count();
+    if n <= MAX_MESSAGE_CHARS {
+        return msg.to_string();
+    }
+    let head: String = msg.chars().take(MAX_MESSAGE_CHARS).collect();
+    format!("{head}… ({} more characters not shown)", n - MAX_MESSAGE_CHARS)
+}
+
 /// 1-based line and column (in characters) of byte `offset` of `text`.
 pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let mut offset = offset.min(text.len());
@@ -92,6 +105,9 @@ pub fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Res
                 return Err(format!("{what} -: {other} already writes to standard output"));
             }
             continue;
+        }
+        if p.as_os_str().as_encoded_bytes().ends_with(b"/") || p.file_name().is_none() {
+            return Err(format!("{what} {}: names a directory; expected a file name", p.display()));
         }
         if let Ok(m) = fs::metadata(p) {
             if !m.is_file() {

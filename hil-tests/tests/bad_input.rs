@@ -344,3 +344,90 @@ fn serve_refuses_bad_files_options_and_addresses_before_serving() {
     );
     one_line(&e);
 }
+
+#[test]
+fn bus_and_servo_values_beyond_their_physical_range_are_refused() {
+    // Added to a simulated microsecond clock these overflowed it.
+    scenario_probe(
+        "[[event]]\nt = 1\nbus = { delay_us = 9223372036854775807 }\n",
+        &["s.toml:4:7:", "delay_us = 9223372036854775807", "at most 1000000"],
+    );
+    scenario_probe(
+        "[[event]]\nt = 1\nflood = { id = 0x090, duration = 1.0, period_us = 9223372036854775807 }\n",
+        &["s.toml:4:9:", "period_us = 9223372036854775807", "at most 1000000"],
+    );
+    scenario_probe(
+        "[[event]]\nt = 1\nservo = { feedback_offset = 1e30 }\n",
+        &["s.toml:4:9:", "feedback_offset = 1000000", "-0.1…0.1 m"],
+    );
+    // The largest values accepted still run.
+    let d = dir();
+    let ok = "max_time = 2.0\n[[event]]\nt = 1\nbus = { delay_us = 1000000 }\n[[event]]\nt = 1\n\
+              flood = { id = 0x090, duration = 0.5, period_us = 1000000 }\n[[event]]\nt = 1\n\
+              servo = { feedback_offset = -0.1 }\n";
+    let s = write(&d, "ok.toml", ok);
+    let (code, _, stderr, _) = sitl(&["--scenario", &s]);
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn e_stop_chatter_is_bounded_before_it_is_expanded() {
+    // Eight hour-long events at 2 ms: 14.4 million periods, each two level changes in memory.
+    let mut body = String::from("max_time = 3600.0\n");
+    for _ in 0..8 {
+        body.push_str(
+            "[[event]]\nt = 0.5\nestop_chatter = { duration = 3599.0, open_ms = 1, period_ms = 2 }\n",
+        );
+    }
+    let d = dir();
+    let s = write(&d, "chatter.toml", &body);
+    let e = refused(&["--scenario", &s], &["chatter.toml:4:17:", "estop_chatter", "at most 1000000"]);
+    one_line(&e);
+    // The first event alone is over the bound; half a second of it runs.
+    let ok = "max_time = 1.0\n[[event]]\nt = 0.1\nestop_chatter = { duration = 0.5, open_ms = 1, period_ms = 2 }\n";
+    let s = write(&d, "short.toml", ok);
+    let (code, _, stderr, _) = sitl(&["--scenario", &s]);
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn a_lever_csv_recorded_at_1_khz_is_read_whole() {
+    let d = dir();
+    let mut csv = String::from("t,hoist,trolley,gantry\n");
+    for k in 0..=2000 {
+        csv.push_str(&format!("{},0,0.1,0\n", f64::from(k) * 1e-3));
+    }
+    write(&d, "run.csv", &csv);
+    let s = write(&d, "csv.toml", "levers_csv = \"run.csv\"\n");
+    let (code, _, stderr, _) = sitl(&["--scenario", &s]);
+    assert_eq!(code, Some(0), "a 1 ms recording (0.032 then 0.033 s, ...) is 1 ms apart: {stderr}");
+    // Closer than a tick is still refused, at its line.
+    write(&d, "fast.csv", "t,hoist,trolley,gantry\n0,0,0,0\n0.001,0,0,0\n0.0015,0,0,0\n");
+    let s = write(&d, "fast.toml", "levers_csv = \"fast.csv\"\n");
+    refused(&["--scenario", &s], &["fast.csv:4:1:", "at least 1 ms apart"]);
+}
+
+#[test]
+fn an_output_named_as_a_directory_is_refused_before_the_run() {
+    let d = dir();
+    let out = format!("{}/x.csv/", d.display());
+    let e = refused(&["--csv", &out], &["--csv", "names a directory"]);
+    one_line(&e);
+    let out = format!("{}/..", d.display());
+    refused(&["--candump", &out], &["--candump", "names a directory"]);
+    assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0, "nothing written");
+}
+
+#[test]
+fn a_huge_unknown_key_gives_a_short_error_line() {
+    let key = "k".repeat(5 << 20);
+    let d = dir();
+    let s = write(&d, "key.toml", &format!("{key} = 1\n"));
+    let e = refused(&["--scenario", &s], &["key.toml:1:1:", "unknown field", "more characters not shown"]);
+    one_line(&e);
+    assert!(e.len() < 1000, "{} bytes", e.len());
+    let dr =
+        write(&d, "key-drill.toml", &DRILL.replace("loaded = false", &format!("loaded = false\n{key} = 1")));
+    let e = refused(&["drill", &dr], &["key-drill.toml:", "more characters not shown"]);
+    assert!(e.len() < 1000, "{} bytes", e.len());
+}

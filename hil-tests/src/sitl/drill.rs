@@ -137,7 +137,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
     let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
     let place = |span: std::ops::Range<usize>, what: String| {
         let (line, col) = line_col(text, span.start);
-        format!("{}:{line}:{col}: {what}", path.display())
+        format!("{}:{line}:{col}: {}", path.display(), crate::files::cut_message(&what))
     };
     let p = Config::default_crane().params;
     let check = |v: &Spanned<f32>, q: Quantity, what: &str| match outside(&p, q, f64::from(*v.get_ref())) {

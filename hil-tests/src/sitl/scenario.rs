@@ -238,12 +238,20 @@ pub(crate) fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> String
     } else {
         msg
     };
-    format!("{}:{line}:{col}: {msg}", path.display())
+    format!("{}:{line}:{col}: {}", path.display(), crate::files::cut_message(&msg))
 }
 
 /// Longest tick cost and stall accepted [µs] (a tick of 100 ms, a stall of a minute).
 const MAX_TICK_COST_US: u32 = 100_000;
 const MAX_STALL_US: u64 = 60_000_000;
+/// Longest bus delay and flood period accepted [µs]: a second, past every link timeout.
+const MAX_BUS_DELAY_US: u64 = 1_000_000;
+const MAX_FLOOD_PERIOD_US: u64 = 1_000_000;
+/// Largest seat feedback offset [m]: twice the ±50 mm stroke (beyond it reads as a rail).
+const MAX_FEEDBACK_OFFSET_M: f32 = 0.1;
+/// E-stop chatter periods a scenario may hold in all (each one two level changes in memory):
+/// about 28 minutes at the shortest period of 2 ms.
+const MAX_CHATTER_PERIODS: u64 = 1_000_000;
 
 /// Parses scenario text (named `path` in errors), runs bounded by the default
 /// [`crate::envelope::MAX_SIM_TIME`].
@@ -258,7 +266,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
     let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
     let place = |span: std::ops::Range<usize>, what: &str| {
         let (line, col) = line_col(text, span.start);
-        format!("{}:{line}:{col}: {what}", path.display())
+        format!("{}:{line}:{col}: {}", path.display(), crate::files::cut_message(what))
     };
     let mut s = CycleSetup::trainee_cycle();
     let params = s.cfg.params;
@@ -381,6 +389,7 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
     let (gust_lo, gust_hi) = envelope::gust();
     let tau = std::f32::consts::TAU;
     let end = s.max_time;
+    let mut chatter_periods = 0u64;
     for (i, e) in f.event.into_iter().enumerate() {
         let t = *e.t.get_ref();
         if let Some(m) = outside_time(t, limit) {
@@ -460,6 +469,12 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
             if let Some((name, p)) = probs.iter().find(|(_, p)| !(0.0..=1.0).contains(p)) {
                 return Err(place(span, &format!("bus: {name} = {p}: probabilities are in 0…1")));
             }
+            if b.delay_us > MAX_BUS_DELAY_US {
+                return Err(place(
+                    span,
+                    &format!("bus: delay_us = {}: expected at most {MAX_BUS_DELAY_US} µs", b.delay_us),
+                ));
+            }
             push(Action::Bus(BusFaults {
                 loss_to_host: b.loss_to_host,
                 loss_to_cab: b.loss_to_cab,
@@ -503,6 +518,15 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
             if c.open_ms == 0 || c.open_ms >= c.period_ms {
                 return Err(place(span, "estop_chatter: open_ms must be above 0 and below period_ms"));
             }
+            chatter_periods += (c.duration / (f64::from(c.period_ms) * 1e-3)).ceil() as u64;
+            if chatter_periods > MAX_CHATTER_PERIODS {
+                return Err(place(
+                    span,
+                    &format!(
+                        "estop_chatter: {chatter_periods} open/close periods in this scenario so far; at most {MAX_CHATTER_PERIODS} (shorten duration or lengthen period_ms)"
+                    ),
+                ));
+            }
             push(Action::EStopChatter { duration: c.duration, open_ms: c.open_ms, period_ms: c.period_ms });
         }
         if let Some(us) = e.stall_us {
@@ -524,6 +548,15 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
                 return Err(place(
                     span,
                     &format!("flood: duration must be a positive number of seconds, ending within --max-sim-time {limit} s"),
+                ));
+            }
+            if fl.period_us > MAX_FLOOD_PERIOD_US {
+                return Err(place(
+                    span,
+                    &format!(
+                        "flood: period_us = {}: expected at most {MAX_FLOOD_PERIOD_US} µs",
+                        fl.period_us
+                    ),
                 ));
             }
             push(Action::Flood { id: fl.id, len: fl.len, duration: fl.duration, period_us: fl.period_us });
@@ -552,9 +585,12 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
                 (Some(FeedbackName::Ok), _) => Some(FeedbackFault::Ok),
                 (Some(FeedbackName::Stuck), _) => Some(FeedbackFault::Stuck),
                 (Some(FeedbackName::Rail), _) => Some(FeedbackFault::Rail),
-                (None, Some(o)) if o.is_finite() => Some(FeedbackFault::Offset(o)),
-                (None, Some(_)) => {
-                    return Err(place(span, "servo: feedback_offset must be a finite number of metres"))
+                (None, Some(o)) if o.abs() <= MAX_FEEDBACK_OFFSET_M => Some(FeedbackFault::Offset(o)),
+                (None, Some(o)) => {
+                    return Err(place(
+                        span,
+                        &format!("servo: feedback_offset = {o}: expected -{MAX_FEEDBACK_OFFSET_M}…{MAX_FEEDBACK_OFFSET_M} m"),
+                    ))
                 }
                 (None, None) => None,
             };
@@ -589,6 +625,7 @@ pub fn lever_csv_text(path: &Path, text: &str, limit: f64) -> Result<LeverSeries
     // The data lines as the parser counts them, for the places of range errors.
     let lines = crate::csv::data_lines(text).skip(1);
     let mut out: LeverSeries = Vec::with_capacity(table.rows.len());
+    let mut prev_t: Option<f64> = None;
     for (row, (n, line)) in table.rows.iter().zip(lines) {
         let cell_col = |k: usize| line.split(',').take(k).map(|c| c.chars().count() + 1).sum::<usize>() + 1;
         let r = [row[idx[0]], row[idx[1]], row[idx[2]], row[idx[3]]];
@@ -602,11 +639,13 @@ pub fn lever_csv_text(path: &Path, text: &str, limit: f64) -> Result<LeverSeries
                 &format!("`t` = {}: the run would end beyond --max-sim-time (5 s after the last row)", r[0]),
             ));
         }
-        if let Some(p) = out.last() {
-            if r[0] - f64::from(p[0]) < 1e-3 - 1e-9 {
+        // Against the previous row as written, not its f32: 0.032 then 0.033 is 1 ms.
+        if let Some(p) = prev_t {
+            if r[0] - p < 1e-3 - 1e-9 {
                 return Err(err(idx[0], "rows must be at least 1 ms apart (the Controller's tick)"));
             }
         }
+        prev_t = Some(r[0]);
         for (k, v) in [1, 2, 3].iter().map(|&k| (idx[k], r[k])) {
             if !(-1.0..=1.0).contains(&v) {
                 return Err(err(
