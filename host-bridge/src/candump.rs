@@ -281,57 +281,117 @@ impl TimeCheck {
     }
 }
 
-/// Reads a whole log: good entries and the errors of bad lines (blank lines are skipped,
-/// everything else that does not parse is reported with its line and column). Timestamps
-/// must not decrease and must be all relative or all epoch; entries breaking that are
-/// returned and reported. Reading stops at the first read error (e.g. a directory) and
-/// after [`MAX_ERRORS`] bad lines. Entries come with their 1-based line numbers.
-pub fn read_log(mut r: impl BufRead) -> (Vec<(usize, LogEntry)>, Vec<LineError>) {
+/// Reads a whole log: good entries and the errors of bad lines ([`LogReader`] collected).
+pub fn read_log(r: impl BufRead) -> (Vec<(usize, LogEntry)>, Vec<LineError>) {
     let mut entries = Vec::new();
     let mut errors = Vec::new();
-    let mut times = TimeCheck::default();
-    let mut buf = Vec::with_capacity(MAX_LINE + 1);
-    let mut line_no = 0usize;
-    loop {
-        line_no += 1;
-        buf.clear();
-        let bad = |col: usize, msg: String| LineError { line: line_no, col, msg };
-        match read_line_bounded(&mut r, &mut buf) {
-            Err(e) => {
-                errors.push(bad(1, format!("read error: {e}; stopped reading")));
-                break;
-            }
-            Ok(Line::Eof) => break,
-            Ok(Line::TooLong) => errors.push(bad(
-                MAX_LINE + 1,
-                format!("line longer than {MAX_LINE} bytes; expected a candump -L line"),
-            )),
-            Ok(Line::Complete) => match std::str::from_utf8(&buf) {
-                Err(e) => {
-                    let col = String::from_utf8_lossy(&buf[..e.valid_up_to()]).chars().count() + 1;
-                    errors.push(bad(col, "not UTF-8 text; expected a candump -L line".into()));
-                }
-                Ok(l) if l.trim().is_empty() => {}
-                Ok(l) => match parse_line(l) {
-                    Ok(e) => {
-                        let ts_col = l.chars().take_while(|c| c.is_whitespace()).count() + 1;
-                        errors.extend(times.check(line_no, ts_col, e.time));
-                        entries.push((line_no, e));
-                    }
-                    Err(p) => errors.push(bad(p.col, p.msg)),
-                },
-            },
-        }
-        if errors.len() >= MAX_ERRORS {
-            errors.push(LineError {
-                line: line_no,
-                col: 1,
-                msg: format!("{MAX_ERRORS} bad lines: not a candump -L log; stopped reading"),
-            });
-            break;
+    for item in LogReader::new(r) {
+        match item {
+            Ok(e) => entries.push(e),
+            Err(e) => errors.push(e),
         }
     }
     (entries, errors)
+}
+
+/// A log read line by line, in line order: each good entry with its 1-based line number, or
+/// the error of a bad line (blank lines are skipped, everything else that does not parse is
+/// reported with its line and column). Timestamps must not decrease and must be all
+/// relative or all epoch; an entry breaking that is reported, then returned. Reading stops
+/// at the first read error (e.g. a directory) and after [`MAX_ERRORS`] bad lines. Memory
+/// is one line's, whatever the log's length.
+pub struct LogReader<R> {
+    r: R,
+    buf: Vec<u8>,
+    line_no: usize,
+    times: TimeCheck,
+    errors: usize,
+    /// An entry waiting behind its own timestamp error.
+    held: Option<(usize, LogEntry)>,
+    done: bool,
+}
+
+impl<R: BufRead> LogReader<R> {
+    /// Reads from `r`.
+    pub fn new(r: R) -> Self {
+        Self {
+            r,
+            buf: Vec::with_capacity(MAX_LINE + 1),
+            line_no: 0,
+            times: TimeCheck::default(),
+            errors: 0,
+            held: None,
+            done: false,
+        }
+    }
+
+    fn error(&mut self, e: LineError) -> Option<Result<(usize, LogEntry), LineError>> {
+        self.errors += 1;
+        Some(Err(e))
+    }
+}
+
+impl<R: BufRead> Iterator for LogReader<R> {
+    type Item = Result<(usize, LogEntry), LineError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(e) = self.held.take() {
+            return Some(Ok(e));
+        }
+        if self.done {
+            return None;
+        }
+        if self.errors >= MAX_ERRORS {
+            self.done = true;
+            return Some(Err(LineError {
+                line: self.line_no,
+                col: 1,
+                msg: format!("{MAX_ERRORS} bad lines: not a candump -L log; stopped reading"),
+            }));
+        }
+        loop {
+            self.line_no += 1;
+            self.buf.clear();
+            let line = self.line_no;
+            let bad = |col: usize, msg: String| LineError { line, col, msg };
+            match read_line_bounded(&mut self.r, &mut self.buf) {
+                Err(e) => {
+                    self.done = true;
+                    return self.error(bad(1, format!("read error: {e}; stopped reading")));
+                }
+                Ok(Line::Eof) => {
+                    self.done = true;
+                    return None;
+                }
+                Ok(Line::TooLong) => {
+                    return self.error(bad(
+                        MAX_LINE + 1,
+                        format!("line longer than {MAX_LINE} bytes; expected a candump -L line"),
+                    ))
+                }
+                Ok(Line::Complete) => match std::str::from_utf8(&self.buf) {
+                    Err(e) => {
+                        let col = String::from_utf8_lossy(&self.buf[..e.valid_up_to()]).chars().count() + 1;
+                        return self.error(bad(col, "not UTF-8 text; expected a candump -L line".into()));
+                    }
+                    Ok(l) if l.trim().is_empty() => {}
+                    Ok(l) => match parse_line(l) {
+                        Ok(e) => {
+                            let ts_col = l.chars().take_while(|c| c.is_whitespace()).count() + 1;
+                            return match self.times.check(line, ts_col, e.time) {
+                                Some(err) => {
+                                    self.held = Some((line, e));
+                                    self.error(err)
+                                }
+                                None => Some(Ok((line, e))),
+                            };
+                        }
+                        Err(p) => return self.error(bad(p.col, p.msg)),
+                    },
+                },
+            }
+        }
+    }
 }
 
 #[cfg(test)]

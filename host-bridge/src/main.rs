@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use host_bridge::bridge::{cycle_frames, Mirror, VisualState};
 use host_bridge::can::Can;
-use host_bridge::candump::{format_line, read_log, LineError, LogEntry};
+use host_bridge::candump::{format_line, read_log, LineError, LogEntry, LogReader};
 use host_bridge::files::{open_input, Output};
 use host_bridge::instructor::{parse_faults, Settings};
 use host_bridge::records::live::BusRecording;
@@ -115,7 +115,7 @@ enum Cmd {
         #[arg(long, default_value = "/tmp/host-bridge-instructor.json")]
         state: PathBuf,
         /// Frames to send (100 ms apart, 1 to 100), so one lost frame does not lose the command.
-        #[arg(long, default_value_t = 3, value_parser = parse_repeat)]
+        #[arg(long, default_value_t = 3, value_parser = parse_repeat, allow_negative_numbers = true)]
         repeat: usize,
     },
     /// Print a readable table of a recording.
@@ -148,8 +148,8 @@ enum Cmd {
     Plot {
         /// candump -L log file.
         file: PathBuf,
-        /// Output PNG (written complete or not at all; not the input).
-        #[arg(long, default_value = "swing.png")]
+        /// Output PNG, named `*.png` (written complete or not at all; not the input).
+        #[arg(long, default_value = "swing.png", value_parser = parse_png)]
         out: PathBuf,
     },
     /// Write a synthetic recording (for trying decode/plot/replay without a cab).
@@ -263,6 +263,16 @@ fn parse_duration(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err("expected seconds > 0".into())
+    }
+}
+
+/// The plot's image format follows the name; only PNG is built in.
+fn parse_png(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) && !s.ends_with('/') {
+        Ok(p)
+    } else {
+        Err("expected a file name ending in .png (the plot is a PNG image)".into())
     }
 }
 
@@ -768,26 +778,54 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
     Ok(ExitCode::SUCCESS)
 }
 
+/// Streams the table: memory is one line's and the mirror's, whatever the log's length.
 fn decode(file: &Path) -> Result<ExitCode, Fail> {
-    let (entries, errs) = load_log(file)?;
-    let d = table::decode_log(&entries, &errs);
-    // A closed pipe (e.g. `| head`) ends the output; it is not an error worth a panic.
-    let _ = std::io::stdout().lock().write_all(d.table.as_bytes());
+    let f = open_input(file, "a candump -L log file").bad()?;
+    let mut out = BufWriter::new(std::io::stdout().lock());
     let mut r = Report::new(file, usize::MAX);
-    d.problems.iter().for_each(|p| r.add(p));
-    Ok(if d.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    let mut d = table::Decoder::new();
+    let mut malformed = 0;
+    // A closed pipe (e.g. `| head`) ends the output, not the checks.
+    let mut open = out.write_all(table::Decoder::header().as_bytes()).is_ok();
+    for item in LogReader::new(BufReader::new(f)) {
+        match item {
+            Ok((line, e)) => {
+                let row = d.row(line, &e, &mut |p| r.add(&p));
+                open = open && out.write_all(row.as_bytes()).is_ok();
+            }
+            Err(e) => {
+                malformed += 1;
+                r.add(&e);
+            }
+        }
+    }
+    if open {
+        let _ = out.write_all(d.summary(malformed).as_bytes());
+        let _ = out.flush();
+    }
+    Ok(if r.total == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
+/// Streams the log; only the `MoveScore` rows are kept.
 fn scores_cmd(file: &Path) -> Result<ExitCode, Fail> {
-    let (entries, errs) = load_log(file)?;
-    let s = scores::collect(&entries, &errs);
-    let _ = std::io::stdout().lock().write_all(scores::table(&s.rows).as_bytes());
+    let f = open_input(file, "a candump -L log file").bad()?;
     let mut r = Report::new(file, usize::MAX);
-    s.problems.iter().for_each(|p| r.add(p));
-    if s.rows.is_empty() {
+    let mut rows = Vec::new();
+    for item in LogReader::new(BufReader::new(f)) {
+        match item {
+            Ok((line, e)) => match scores::score_row(line, &e) {
+                Some(Ok(row)) => rows.push(row),
+                Some(Err(p)) => r.add(&p),
+                None => {}
+            },
+            Err(e) => r.add(&e),
+        }
+    }
+    let _ = std::io::stdout().lock().write_all(scores::table(&rows).as_bytes());
+    if rows.is_empty() {
         eprintln!("{}: no MoveScore frames", file.display());
     }
-    Ok(if s.problems.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(2) })
+    Ok(if r.total == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
 }
 
 fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {

@@ -227,20 +227,29 @@ pub fn collect(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> Sco
     let mut problems = parse_errors.to_vec();
     let mut rows = Vec::new();
     for (line, e) in entries {
-        if e.frame.id != MoveScore::ID {
-            continue;
-        }
-        match MoveScore::decode(&e.frame) {
-            Ok(score) => rows.push(MoveRow { line: *line, time: e.time, score }),
-            Err(err) => {
-                let col =
-                    if matches!(err, DecodeError::WrongLength { .. }) { e.data_col() } else { e.frame_col };
-                problems.push(LineError { line: *line, col, msg: format!("MoveScore: {err}") })
-            }
+        match score_row(*line, e) {
+            Some(Ok(r)) => rows.push(r),
+            Some(Err(p)) => problems.push(p),
+            None => {}
         }
     }
     problems.sort_by_key(|p| p.line);
     Scores { rows, problems }
+}
+
+/// The score row of entry `e` (at `line`): `None` for any frame but a `MoveScore`, the
+/// problem of one that does not decode.
+pub fn score_row(line: usize, e: &LogEntry) -> Option<Result<MoveRow, LineError>> {
+    if e.frame.id != MoveScore::ID {
+        return None;
+    }
+    Some(match MoveScore::decode(&e.frame) {
+        Ok(score) => Ok(MoveRow { line, time: e.time, score }),
+        Err(err) => {
+            let col = if matches!(err, DecodeError::WrongLength { .. }) { e.data_col() } else { e.frame_col };
+            Err(LineError { line, col, msg: format!("MoveScore: {err}") })
+        }
+    })
 }
 
 #[cfg(test)]

@@ -57,11 +57,43 @@ pub struct Decoded {
 pub fn decode_log(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> Decoded {
     let mut table = String::new();
     let mut problems = parse_errors.to_vec();
-    let mut mirror = Mirror::new();
-    let _ = writeln!(table, "{:>12}  {:>5}  {:<14} signals", "time [s]", "ID", "message");
+    let mut d = Decoder::new();
+    table.push_str(&Decoder::header());
     for (line, e) in entries {
-        let (r, _) = mirror.on_frame(e.time, &e.frame);
-        problems.extend(frame_problems(*line, e, &r));
+        table.push_str(&d.row(*line, e, &mut |p| problems.push(p)));
+    }
+    problems.sort_by_key(|p| p.line);
+    table.push_str(&d.summary(parse_errors.len()));
+    Decoded { table, problems, mirror: d.mirror }
+}
+
+/// The table made a row at a time, so a log of any length is decoded in constant memory.
+pub struct Decoder {
+    /// The mirror that saw every frame so far.
+    pub mirror: Mirror,
+}
+
+impl Default for Decoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Decoder {
+    /// Before the first frame.
+    pub fn new() -> Self {
+        Self { mirror: Mirror::new() }
+    }
+
+    /// The table's header line.
+    pub fn header() -> String {
+        format!("{:>12}  {:>5}  {:<14} signals\n", "time [s]", "ID", "message")
+    }
+
+    /// The row of entry `e` (at `line`); its problems go to `problem`.
+    pub fn row(&mut self, line: usize, e: &LogEntry, problem: &mut impl FnMut(LineError)) -> String {
+        let (r, _) = self.mirror.on_frame(e.time, &e.frame);
+        frame_problems(line, e, &r).into_iter().for_each(&mut *problem);
         match r {
             Ok(msg) => {
                 let mut sigs = Vec::new();
@@ -69,38 +101,33 @@ pub fn decode_log(entries: &[(usize, LogEntry)], parse_errors: &[LineError]) -> 
                     let mark = if range::outside(info, v) { format!(" {RANGE_MARK}") } else { String::new() };
                     sigs.push(format!("{}={}{mark}", info.field, fmt_value(v, info.unit)))
                 });
-                let _ = writeln!(
-                    table,
-                    "{:>12.6}  0x{:03X}  {:<14} {}",
-                    e.time,
-                    e.frame.id,
-                    msg.name(),
-                    sigs.join("  ")
-                );
+                format!("{:>12.6}  0x{:03X}  {:<14} {}\n", e.time, e.frame.id, msg.name(), sigs.join("  "))
             }
-            Err(issue) => {
-                let _ = writeln!(table, "{:>12.6}  0x{:03X}  {:<14} {issue}", e.time, e.frame.id, "ERROR");
-            }
+            Err(issue) => format!("{:>12.6}  0x{:03X}  {:<14} {issue}\n", e.time, e.frame.id, "ERROR"),
         }
     }
-    problems.sort_by_key(|p| p.line);
-    let s = mirror.stats;
-    let _ = write!(
-        table,
-        "-- {} frames, {} decoded, {} unknown ID, {} wrong length, {} invalid value, {} bad CRC, {} bad counter, {} malformed lines",
-        s.frames, s.decoded, s.unknown_id, s.wrong_length, s.invalid_value, s.bad_crc, s.bad_counter, parse_errors.len()
-    );
-    // Only when there are some: a good log's summary stays as it was.
-    if s.out_of_range > 0 {
-        let _ = write!(table, ", {} values out of DBC range ({RANGE_MARK})", s.out_of_range);
-    }
-    table.push('\n');
-    if let Some(score) = mirror.last_score {
-        let _ = writeln!(
+
+    /// The closing lines: the mirror's counts, with `malformed` bad lines, and the last score.
+    pub fn summary(&self, malformed: usize) -> String {
+        let mut table = String::new();
+        let s = self.mirror.stats;
+        let _ = write!(
             table,
-            "-- last move score: cycle {:.2} s, max swing {:.3} rad, residual {:.4} rad, landing {:.2} m/s, align {:.3} m, attempts {}, collisions {}",
-            score.cycle_time, score.max_swing, score.residual_swing, score.landing_speed, score.align_error, score.attempts, score.collisions
+            "-- {} frames, {} decoded, {} unknown ID, {} wrong length, {} invalid value, {} bad CRC, {} bad counter, {} malformed lines",
+            s.frames, s.decoded, s.unknown_id, s.wrong_length, s.invalid_value, s.bad_crc, s.bad_counter, malformed
         );
+        // Only when there are some: a good log's summary stays as it was.
+        if s.out_of_range > 0 {
+            let _ = write!(table, ", {} values out of DBC range ({RANGE_MARK})", s.out_of_range);
+        }
+        table.push('\n');
+        if let Some(score) = self.mirror.last_score {
+            let _ = writeln!(
+                table,
+                "-- last move score: cycle {:.2} s, max swing {:.3} rad, residual {:.4} rad, landing {:.2} m/s, align {:.3} m, attempts {}, collisions {}",
+                score.cycle_time, score.max_swing, score.residual_swing, score.landing_speed, score.align_error, score.attempts, score.collisions
+            );
+        }
+        table
     }
-    Decoded { table, problems, mirror }
 }

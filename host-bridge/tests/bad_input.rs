@@ -325,7 +325,8 @@ fn plot_never_writes_over_its_input_or_leaves_partial_output() {
     let dir = tmp("plot-out");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("in.log");
+    // Named as a PNG, so the name passes and the same-file guard is what refuses.
+    let log = dir.join("in.png");
     std::fs::write(&log, cycles(1000.0, 5).join("\n") + "\n").unwrap();
     let before = std::fs::read(&log).unwrap();
 
@@ -339,7 +340,7 @@ fn plot_never_writes_over_its_input_or_leaves_partial_output() {
 
     let (code, _, err) = run(&[os("plot"), log.as_os_str(), os("--out"), dir.as_os_str()], LIMIT);
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("is a directory; expected a file to write"), "{err}");
+    assert!(err.contains("--out") && err.contains("ending in .png"), "{err}");
 
     // A malformed line: refused before anything is written.
     let bad = dir.join("bad.log");
@@ -349,12 +350,12 @@ fn plot_never_writes_over_its_input_or_leaves_partial_output() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains(&format!("{}:1:1: timestamp \"not\" is not \"(seconds)\"", bad.display())), "{err}");
     assert!(err.contains("1 bad line; nothing plotted"), "{err}");
-    assert_eq!(files_in(&dir), ["bad.log", "in.log"], "no output, no temporary file");
+    assert_eq!(files_in(&dir), ["bad.log", "in.png"], "no output, no temporary file");
 
     let (code, _, err) =
         run(&[os("plot"), log.as_os_str(), os("--out"), png.as_os_str()], Duration::from_secs(60));
     assert_eq!(code, Some(0), "{err}");
-    assert_eq!(files_in(&dir), ["bad.log", "in.log", "out.png"], "the finished PNG only");
+    assert_eq!(files_in(&dir), ["bad.log", "in.png", "out.png"], "the finished PNG only");
 }
 
 #[test]
@@ -475,4 +476,105 @@ fn a_missing_file_is_bad_input() {
     let (code, _, err) = run(&[os("decode"), os("/nonexistent/x.log")], LIMIT);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.starts_with("host-bridge: /nonexistent/x.log: No such file"), "{err}");
+}
+
+#[test]
+fn plot_refuses_an_image_name_it_cannot_write_before_reading_the_log() {
+    let dir = tmp("plot-names");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("in.log");
+    std::fs::write(&log, cycles(1000.0, 5).join("\n") + "\n").unwrap();
+    for out in ["x.exe", "noext", "-", "x.png/"] {
+        let target = if out == "-" { out.to_string() } else { dir.join(out).display().to_string() };
+        let (code, _, err) = run(&[os("plot"), log.as_os_str(), os("--out"), os(&target)], LIMIT);
+        assert_eq!(code, Some(2), "{out}: {err}");
+        assert!(err.contains("--out") && err.contains("ending in .png"), "{out}: {err}");
+        assert_eq!(
+            err.lines().filter(|l| !l.is_empty()).count(),
+            2,
+            "clap's line and its --help hint: {err}"
+        );
+    }
+    assert_eq!(files_in(&dir), ["in.log"], "nothing written");
+    let (code, _, err) = run(
+        &[os("plot"), log.as_os_str(), os("--out"), dir.join("Y.PNG").as_os_str()],
+        Duration::from_secs(60),
+    );
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
+fn send_names_repeat_for_a_negative_count() {
+    let state = tmp("repeat-state.json");
+    for bad in ["-1", "0", "101", "x"] {
+        let (code, _, err) = run(
+            &[
+                os("send"),
+                os("vcan0"),
+                os("--state"),
+                state.as_os_str(),
+                os("--repeat"),
+                os(bad),
+                os("reset"),
+            ],
+            LIMIT,
+        );
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(err.contains("--repeat") && err.contains("1 to 100"), "{bad}: {err}");
+    }
+}
+
+/// Peak resident memory [kB] of `host-bridge args` (its output discarded), sampled from
+/// /proc until it exits; and its exit code.
+fn peak_kb(args: &[&OsStr]) -> (u64, Option<i32>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_host-bridge"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let status = format!("/proc/{}/status", child.id());
+    let mut peak = 0;
+    let start = Instant::now();
+    loop {
+        // VmHWM is the high-water mark so far; a zombie has none.
+        let hwm = std::fs::read_to_string(&status).ok().and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse::<u64>().ok()
+        });
+        if let Some(kb) = hwm {
+            peak = peak.max(kb);
+        }
+        if let Some(st) = child.try_wait().unwrap() {
+            return (peak, st.code());
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "still running");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn decode_and_scores_memory_does_not_grow_with_the_log() {
+    let short = tmp("mem-short.log");
+    let long = tmp("mem-long.log");
+    for (p, s) in [(&short, "30"), (&long, "600")] {
+        let (code, _, err) =
+            run(&[os("demo-log"), p.as_os_str(), os("--seconds"), os(s)], Duration::from_secs(60));
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let bytes = std::fs::metadata(&long).unwrap().len();
+    assert!(bytes > 15 << 20, "{bytes} bytes: 20 times the short log");
+    for cmd in ["decode", "scores"] {
+        let (small, c1) = peak_kb(&[os(cmd), short.as_os_str()]);
+        let (large, c2) = peak_kb(&[os(cmd), long.as_os_str()]);
+        // The demo log has no MoveScore frames: `scores` exits 0 with a note; decode exits 0.
+        assert_eq!((c1, c2), (Some(0), Some(0)), "{cmd}");
+        // Holding the log (its entries, the table) grew by some 150 bytes a line: ~70 MB here.
+        assert!(
+            large < small + 8 * 1024,
+            "{cmd}: peak {small} kB on 1 MB of log, {large} kB on {} MB",
+            bytes >> 20
+        );
+    }
 }
