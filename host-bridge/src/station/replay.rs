@@ -127,7 +127,11 @@ impl Replay {
         let now = self.now();
         match c {
             Control::Play => self.tl.play(now),
-            Control::Pause => self.tl.pause(now),
+            Control::Pause => {
+                self.tl.pause(now);
+                // The state where it stopped goes before the reply, so none follows "paused".
+                self.step(out);
+            }
             Control::Speed(s) => self.tl.set_speed(s, now)?,
             Control::Seek(t) => {
                 self.tl.seek(t, now)?;
