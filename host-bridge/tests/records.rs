@@ -249,6 +249,7 @@ fn a_kill_during_writes_leaves_the_database_whole_and_every_finished_session_int
     let db = d.join("t.sqlite");
     let exe = std::env::current_exe().unwrap();
     let mut finished = 0u64;
+    let mut open_before = 0;
     for round in 0..3u64 {
         let mut child = Command::new(&exe)
             .args(["--exact", "kill_child", "--nocapture", "--test-threads", "1"])
@@ -276,7 +277,10 @@ fn a_kill_during_writes_leaves_the_database_whole_and_every_finished_session_int
         let sessions = query::sessions_of(&c, "Ana").unwrap().unwrap();
         let done: Vec<_> = sessions.iter().filter(|s| s.ended.is_some()).collect();
         assert!(done.len() as u64 >= finished + 3, "round {round}: earlier sessions kept");
-        assert!(sessions.len() - done.len() <= 1, "at most the one being written is open");
+        // Each kill leaves at most the session it interrupted open (named unfinished).
+        let open = sessions.len() - done.len();
+        assert!(open <= open_before + 1, "round {round}: {open} open, {open_before} before");
+        open_before = open;
         eprintln!("round {round}: {} finished, {} open", done.len(), sessions.len() - done.len());
         for s in &done {
             let seed = s.seed.unwrap() as u64;
