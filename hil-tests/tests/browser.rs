@@ -78,6 +78,11 @@ struct Cdp {
 
 impl Cdp {
     async fn call(&mut self, method: &str, params: Value) -> Value {
+        self.try_call(method, params).await.unwrap_or_else(|v| panic!("CDP {method}: {v}"))
+    }
+
+    /// The answer, or the error CDP gave.
+    async fn try_call(&mut self, method: &str, params: Value) -> Result<Value, Value> {
         self.id += 1;
         let mut msg = json!({"id": self.id, "method": method, "params": params});
         if let Some(s) = &self.session {
@@ -91,8 +96,10 @@ impl Cdp {
             let Some(Ok(Message::Text(t))) = m else { panic!("CDP connection ended during {method}") };
             let v: Value = serde_json::from_str(&t).expect("CDP JSON");
             if v["id"] == self.id {
-                assert!(v.get("error").is_none(), "CDP {method}: {v}");
-                return v["result"].clone();
+                return match v.get("error") {
+                    Some(_) => Err(v),
+                    None => Ok(v["result"].clone()),
+                };
             }
         }
     }
@@ -121,7 +128,10 @@ impl Cdp {
         // False, not an error, while the page is still loading.
         let safe = format!("(() => {{ try {{ return !!({expr}); }} catch (e) {{ return false; }} }})()");
         while t0.elapsed().as_secs_f64() < secs {
-            if self.eval(&safe).await == json!(true) {
+            // An evaluation the page's navigation cut short counts as not yet.
+            let r =
+                self.try_call("Runtime.evaluate", json!({"expression": safe, "returnByValue": true})).await;
+            if r.is_ok_and(|r| r["result"]["value"] == json!(true)) {
                 return;
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
@@ -250,7 +260,7 @@ fn the_centre_overview_and_one_cab_in_a_real_browser() {
         eprintln!("centre browser: screenshot {}", out.display());
 
         // The tile opens cab2's full station; its freeze reaches cab2 alone.
-        cdp.eval("document.getElementById('tile-cab2').click()").await;
+        cdp.eval("setTimeout(() => document.getElementById('tile-cab2').click(), 0)").await;
         cdp.wait(10.0, "cab2's station", "location.pathname === '/cab/cab2/'").await;
         cdp.wait(20.0, "cab2 Ready", "document.getElementById('mode').textContent === 'Ready'").await;
         assert!(cdp.text("cab").await.starts_with("cab cab2"), "{}", cdp.text("cab").await);
@@ -259,7 +269,8 @@ fn the_centre_overview_and_one_cab_in_a_real_browser() {
         assert!(cdp.number("time").await > t1 + 0.3, "cab2's time runs");
         cdp.eval("document.getElementById('freeze').click()").await;
         cdp.wait(5.0, "cab2 FROZEN", "document.getElementById('frozen').textContent === 'FROZEN'").await;
-        cdp.eval("history.back()").await;
+        // After this evaluation has answered: a navigation during it cuts it off.
+        cdp.eval("setTimeout(() => history.back(), 0)").await;
         cdp.wait(10.0, "the overview again", &format!("{} === 'Ready'", mode("cab1"))).await;
         cdp.wait(5.0, "cab2's tile frozen", "document.querySelector('#tile-cab2 td[data-k=time]').textContent.includes('FROZEN')").await;
         let t = cdp.eval("document.querySelector('#tile-cab1 td[data-k=time]').textContent").await;
