@@ -6,7 +6,7 @@ use super::scene::BayView;
 use crate::bridge::{flags, Mirror, VisualState};
 use crate::instructor::{ASSIST_NAMES, FAULT_NAMES};
 use crate::wbv::ExposureSummary;
-use protocol::{alarm, fault, InstructorCmd, MoveKind, MoveScore};
+use protocol::{alarm, fault, CtrlMode, InstructorCmd, MoveKind, MoveScore};
 use serde::{Deserialize, Serialize};
 
 /// Latched fault bits (`protocol::fault`) by name.
@@ -34,8 +34,6 @@ pub const ALARM_BITS: [(u16, &str); 9] = [
     (alarm::CAN_TX_DROP, "can_tx_drop"),
     (alarm::CAN_RX_REJECT, "can_rx_reject"),
 ];
-/// `CtrlMode` raw values by name (the DBC's value table).
-pub const MODE_NAMES: [&str; 6] = ["PowerOn", "WaitLeversZero", "Ready", "Running", "EStop", "Fault"];
 
 /// The names of the set bits.
 pub fn names(bits: u16, table: &[(u16, &'static str)]) -> Vec<&'static str> {
@@ -227,9 +225,9 @@ impl StateMsg {
     }
 }
 
-/// `CtrlMode`'s raw value by name.
+/// `CtrlMode`'s raw value by the DBC's name; "unknown" for a value the DBC does not define.
 pub fn mode_name(raw: u8) -> &'static str {
-    MODE_NAMES.get(usize::from(raw)).copied().unwrap_or("unknown")
+    CtrlMode::from_raw(raw).map_or("unknown", CtrlMode::name)
 }
 
 /// One scored move of one cab (the cab's `MoveScore` frame).

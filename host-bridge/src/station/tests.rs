@@ -239,3 +239,14 @@ fn the_bay_follows_the_twistlocks_and_pages_hear_of_it() {
     assert_eq!(msg["bay"]["loaded"], true);
     assert_eq!(st.run_info().bay.unwrap().supports.len(), 2, "ground and hatch stay");
 }
+
+#[test]
+fn a_mode_is_named_as_the_dbc_names_it_and_a_value_it_does_not_define_is_unknown() {
+    use super::msg::mode_name;
+    let named: Vec<_> = (0..8).map(mode_name).collect();
+    assert_eq!(
+        named,
+        ["PowerOn", "WaitLeversZero", "Ready", "Running", "EStop", "Fault", "unknown", "unknown"]
+    );
+    assert_eq!(mode_name(255), "unknown");
+}
