@@ -202,7 +202,15 @@ fn a_database_that_cannot_be_used_leaves_the_station_without_records_saying_so()
     let junk = d.join("junk.sqlite");
     std::fs::write(&junk, "not a database ".repeat(400)).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_sitl"))
-        .args(["serve", "--http", "127.0.0.1:0", "--db", junk.to_str().unwrap()])
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--zenoh-listen",
+            "tcp/127.0.0.1:0",
+            "--db",
+            junk.to_str().unwrap(),
+        ])
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
@@ -210,7 +218,8 @@ fn a_database_that_cannot_be_used_leaves_the_station_without_records_saying_so()
     let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
     let mut line = String::new();
     let mut lines = Vec::new();
-    for _ in 0..2 {
+    // `serving http://…`, `zenoh: …`, then what the records are.
+    for _ in 0..3 {
         line.clear();
         std::io::BufRead::read_line(&mut err, &mut line).unwrap();
         lines.push(line.trim().to_string());
@@ -218,7 +227,7 @@ fn a_database_that_cannot_be_used_leaves_the_station_without_records_saying_so()
     let _kill = Kill(child);
     let a = lines[0].strip_prefix("serving http://").unwrap().to_string();
     assert!(
-        lines[1].contains("records off") && lines[1].contains("not a records database or damaged"),
+        lines[2].contains("records off") && lines[2].contains("not a records database or damaged"),
         "{lines:?}"
     );
     ready(&a);
@@ -235,7 +244,7 @@ fn a_database_that_cannot_be_used_leaves_the_station_without_records_saying_so()
 fn without_db_the_station_keeps_training_sqlite_in_the_working_directory_and_says_so() {
     let d = temp_dir("records-default");
     let mut child = Command::new(env!("CARGO_BIN_EXE_sitl"))
-        .args(["serve", "--http", "127.0.0.1:0"])
+        .args(["serve", "--http", "127.0.0.1:0", "--zenoh-listen", "tcp/127.0.0.1:0"])
         .current_dir(&d)
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
@@ -243,13 +252,13 @@ fn without_db_the_station_keeps_training_sqlite_in_the_working_directory_and_say
         .unwrap();
     let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
     let mut lines = Vec::new();
-    for _ in 0..2 {
+    for _ in 0..3 {
         let mut line = String::new();
         std::io::BufRead::read_line(&mut err, &mut line).unwrap();
         lines.push(line);
     }
     let _kill = Kill(child);
-    assert!(lines[1].contains("no --db given: training.sqlite in the working directory"), "{lines:?}");
+    assert!(lines[2].contains("no --db given: training.sqlite in the working directory"), "{lines:?}");
     assert!(d.join("training.sqlite").is_file());
 }
 
