@@ -55,6 +55,16 @@ impl AssistSet {
     /// Every assist off.
     pub const NONE: AssistSet = AssistSet { sway: false, positioning: false, soft_landing: false };
 
+    /// The set from its flags, in the order of `protocol::ASSIST_NAMES`.
+    pub const fn from_flags([sway, positioning, soft_landing]: [bool; 3]) -> AssistSet {
+        AssistSet { sway, positioning, soft_landing }
+    }
+
+    /// Its flags, in the order of `protocol::ASSIST_NAMES`.
+    pub const fn flags(self) -> [bool; 3] {
+        [self.sway, self.positioning, self.soft_landing]
+    }
+
     /// The assists on in either set.
     pub fn union(self, o: AssistSet) -> AssistSet {
         AssistSet {

@@ -52,21 +52,17 @@ pub const FAULT_NAMES: [(&str, u16); 12] = [
 ];
 
 /// Names of the crane assists, as `send assists` and the station take them.
-pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
+pub use protocol::ASSIST_NAMES;
 
 /// Sets the assists from names (`none` switches every one off); an unknown name is an error.
 pub fn set_assists(s: &mut Settings, names: &[String]) -> Result<(), String> {
-    let (mut sway, mut positioning, mut soft) = (false, false, false);
-    for n in names {
-        match n.as_str() {
-            "none" => {}
-            "sway" => sway = true,
-            "positioning" => positioning = true,
-            "soft-landing" => soft = true,
-            _ => return Err(format!("unknown assist {n:?}; known: none, {}", ASSIST_NAMES.join(", "))),
-        }
+    let mut on = [false; ASSIST_NAMES.len()];
+    for n in names.iter().filter(|n| *n != "none") {
+        let i = protocol::assist_index(n)
+            .ok_or_else(|| format!("unknown assist {n:?}; known: none, {}", ASSIST_NAMES.join(", ")))?;
+        on[i] = true;
     }
-    (s.sway, s.positioning, s.soft_landing) = (sway, positioning, soft);
+    [s.sway, s.positioning, s.soft_landing] = on;
     Ok(())
 }
 

@@ -15,6 +15,7 @@
 //! - [`Msg`] and [`decode_any`]: the enum over all messages.
 //! - [`seal`], [`TxCounter`], [`RxGuard`]: rolling counter and CRC-8 of host → cab frames.
 //! - [`MESSAGES`], [`BITRATE`]: the DBC's message table (used e.g. by the bus-load test).
+//! - [`ASSIST_NAMES`], [`assist_index`]: the assists' names, in the order of their bits.
 //!
 //! # Encoding rules
 //! - Out-of-range physical values saturate to the DBC's `[min|max]` range, never wrap; the
@@ -50,6 +51,16 @@ mod generated {
     include!(concat!(env!("OUT_DIR"), "/crane_gen.rs"));
 }
 pub use generated::*;
+
+/// The assists by name, in the order of their bits in every frame that carries them
+/// (`…Sway`, `…Positioning`, `…SoftLanding`): the one list the station, `send`, the
+/// scenarios and the records name them by.
+pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
+
+/// Where `name` is in [`ASSIST_NAMES`]; `None` for a name that is not an assist's.
+pub fn assist_index(name: &str) -> Option<usize> {
+    ASSIST_NAMES.iter().position(|n| *n == name)
+}
 
 /// A classic CAN data frame with an 11-bit identifier.
 ///

@@ -217,3 +217,26 @@ fn periods_and_ids_come_from_the_dbc() {
     // Every host -> cab frame is protected.
     assert!(MESSAGES.iter().filter(|m| m.from_host).all(|m| m.e2e));
 }
+
+/// The assists' names follow their bits' order in every frame that carries them: a name
+/// written without its dash and capitals is the signal's name after its message's prefix.
+#[test]
+fn assist_names_follow_the_order_of_their_bits_in_every_frame_that_carries_them() {
+    let bare = |s: &str| s.replace('-', "").to_lowercase();
+    for (signals, prefix) in [
+        (InstructorCmd::SIGNALS, "Instructor"),
+        (CtrlStatus::SIGNALS, "Ctrl"),
+        (MoveScore::SIGNALS, "Move"),
+    ] {
+        let found: Vec<String> = signals
+            .iter()
+            .filter_map(|s| s.name.strip_prefix(prefix))
+            .map(str::to_lowercase)
+            .filter(|n| ASSIST_NAMES.iter().any(|a| bare(a) == *n))
+            .collect();
+        let want: Vec<String> = ASSIST_NAMES.iter().map(|a| bare(a)).collect();
+        assert_eq!(found, want, "{prefix}");
+    }
+    assert_eq!(assist_index("soft-landing"), Some(2));
+    assert_eq!(assist_index("softlanding"), None);
+}

@@ -109,7 +109,7 @@ pub fn drill_instructor(d: &super::drill::Drill, assists: bool) -> Vec<(f64, Str
 }
 
 /// The assists' names (as the station's command takes them).
-pub const ASSISTS: [&str; 3] = ["sway", "positioning", "soft-landing"];
+pub use protocol::ASSIST_NAMES as ASSISTS;
 
 /// The cab's name in the sessions the SITL records.
 pub const CAB: &str = "sitl";
@@ -187,10 +187,7 @@ pub fn scenario_session(
             Action::Freeze(on) => ("freeze", if *on { "on" } else { "off" }.to_string()),
             Action::Assists(a) => {
                 let on: Vec<&str> =
-                    [(a.sway, ASSISTS[0]), (a.positioning, ASSISTS[1]), (a.soft_landing, ASSISTS[2])]
-                        .into_iter()
-                        .filter_map(|(on, n)| on.then_some(n))
-                        .collect();
+                    ASSISTS.into_iter().zip(a.flags()).filter_map(|(n, on)| on.then_some(n)).collect();
                 if e.t == 0.0 {
                     assists = on.iter().map(|s| s.to_string()).collect();
                 }

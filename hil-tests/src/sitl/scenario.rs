@@ -210,21 +210,15 @@ struct EventRow {
     assists: Option<Sp<Vec<String>>>,
 }
 
-/// The instructor's assists by name.
-pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
-
-/// Assist names into the set; an unknown name is the error's text.
+/// Assist names ([`protocol::ASSIST_NAMES`]) into the set; an unknown name is the error's text.
 pub fn parse_assists(names: &[String]) -> Result<firmware::assists::AssistSet, String> {
-    let mut set = firmware::assists::AssistSet::NONE;
+    let mut on = [false; protocol::ASSIST_NAMES.len()];
     for n in names {
-        match n.as_str() {
-            "sway" => set.sway = true,
-            "positioning" => set.positioning = true,
-            "soft-landing" => set.soft_landing = true,
-            _ => return Err(format!("unknown assist {n:?}; known: {}", ASSIST_NAMES.join(", "))),
-        }
+        let i = protocol::assist_index(n)
+            .ok_or_else(|| format!("unknown assist {n:?}; known: {}", protocol::ASSIST_NAMES.join(", ")))?;
+        on[i] = true;
     }
-    Ok(set)
+    Ok(firmware::assists::AssistSet::from_flags(on))
 }
 
 pub(crate) use crate::files::line_col;

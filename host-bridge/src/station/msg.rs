@@ -45,7 +45,7 @@ pub fn inject_names(bits: u16) -> Vec<&'static str> {
     FAULT_NAMES.iter().filter(|(_, b)| bits & b != 0).map(|(n, _)| *n).collect()
 }
 
-/// The assist names (`instructor::ASSIST_NAMES`) of the three assist bits.
+/// The assist names ([`ASSIST_NAMES`]) of the three assist bits.
 pub fn assist_names(sway: bool, positioning: bool, soft_landing: bool) -> Vec<&'static str> {
     let on = [sway, positioning, soft_landing];
     ASSIST_NAMES.iter().zip(on).filter(|(_, on)| *on).map(|(n, _)| *n).collect()
