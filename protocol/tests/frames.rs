@@ -223,11 +223,9 @@ fn periods_and_ids_come_from_the_dbc() {
 #[test]
 fn assist_names_follow_the_order_of_their_bits_in_every_frame_that_carries_them() {
     let bare = |s: &str| s.replace('-', "").to_lowercase();
-    for (signals, prefix) in [
-        (InstructorCmd::SIGNALS, "Instructor"),
-        (CtrlStatus::SIGNALS, "Ctrl"),
-        (MoveScore::SIGNALS, "Move"),
-    ] {
+    for (signals, prefix) in
+        [(InstructorCmd::SIGNALS, "Instructor"), (CtrlStatus::SIGNALS, "Ctrl"), (MoveScore::SIGNALS, "Move")]
+    {
         let found: Vec<String> = signals
             .iter()
             .filter_map(|s| s.name.strip_prefix(prefix))
