@@ -35,6 +35,7 @@ use super::operator::Target;
 use crate::emu::adc::Wiring;
 use crate::emu::bus::BusFaults;
 use crate::emu::servo::FeedbackFault;
+use crate::envelope::{self, outside, outside_time, Quantity};
 use model_core::State;
 use serde::Deserialize;
 use std::path::Path;
@@ -256,51 +257,90 @@ pub fn parse(path: &Path, text: &str) -> Result<CycleSetup, String> {
 /// Parses scenario text; the run (`max_time`, the last lever row, every event) must end
 /// within `limit` simulated seconds.
 pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, String> {
-    use crate::envelope::{self, outside, outside_time, Quantity};
     let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
-    let place = |span: std::ops::Range<usize>, what: &str| {
-        let (line, col) = line_col(text, span.start);
-        format!("{}:{line}:{col}: {}", path.display(), crate::files::cut_message(what))
-    };
+    let p = Place { path, text };
     let mut s = CycleSetup::trainee_cycle();
-    let params = s.cfg.params;
-    let check = |v: &Sp<f32>, q: Quantity, what: &str| match outside(&params, q, f64::from(*v.get_ref())) {
-        Some(m) => Err(place(v.span(), &format!("{what} = {}: {m}", v.get_ref()))),
-        None => Ok(*v.get_ref()),
-    };
     if let Some(seed) = f.seed {
         s.seed = seed;
         s.cfg.wind_seed = seed;
     }
     if let Some(m) = &f.max_time {
-        let v = *m.get_ref();
-        if v.is_nan() || v <= 0.0 {
-            return Err(place(m.span(), "max_time must be a positive number of seconds"));
-        }
-        if let Some(e) = outside_time(v, limit) {
-            return Err(place(m.span(), &format!("max_time = {} s: {e}", envelope::num(v))));
-        }
-        s.max_time = v;
+        s.max_time = max_time(&p, m, limit)?;
     }
     if let Some(st) = &f.start {
+        let params = s.cfg.params;
         let (x, y, l) = (
-            check(&st.x, Quantity::X, "[start] x")?,
-            check(&st.y, Quantity::Y, "[start] y")?,
-            check(&st.l, Quantity::L, "[start] l")?,
+            p.check(&params, &st.x, Quantity::X, "[start] x")?,
+            p.check(&params, &st.y, Quantity::Y, "[start] y")?,
+            p.check(&params, &st.l, Quantity::L, "[start] l")?,
         );
         s.cfg.initial = State::at_rest(x, y, l);
     }
     if let Some(sv) = &f.servo {
-        let p = sv.get_ref().position;
-        let full = firmware::Limits::from_params(&s.cfg.params).cylinder.full_stroke;
-        if !(p.is_finite() && p.abs() <= full) {
-            return Err(place(sv.span(), &format!("[servo] position must be within ±{full} m (the stroke)")));
-        }
-        s.servo_start = p;
+        s.servo_start = servo_start(&p, &s.cfg.params, sv)?;
     }
+    levers(&p, &f, limit, &mut s)?;
+    let mut chatter_periods = 0u64;
+    for (i, e) in f.event.into_iter().enumerate() {
+        let end = s.max_time;
+        event(&p, i + 1, e, (limit, end), &mut chatter_periods, &mut s.events)?;
+    }
+    Ok(s)
+}
+
+/// The scenario file, for the place of an error.
+struct Place<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Place<'_> {
+    /// `FILE:LINE:COLUMN: what` for the value at `span`.
+    fn at(&self, span: std::ops::Range<usize>, what: &str) -> String {
+        let (line, col) = line_col(self.text, span.start);
+        format!("{}:{line}:{col}: {}", self.path.display(), crate::files::cut_message(what))
+    }
+
+    /// `v` if it is within the crane's envelope for `q`.
+    fn check(
+        &self,
+        params: &model_core::Params,
+        v: &Sp<f32>,
+        q: Quantity,
+        what: &str,
+    ) -> Result<f32, String> {
+        match outside(params, q, f64::from(*v.get_ref())) {
+            Some(m) => Err(self.at(v.span(), &format!("{what} = {}: {m}", v.get_ref()))),
+            None => Ok(*v.get_ref()),
+        }
+    }
+}
+
+fn max_time(p: &Place, m: &Sp<f64>, limit: f64) -> Result<f64, String> {
+    let v = *m.get_ref();
+    if v.is_nan() || v <= 0.0 {
+        return Err(p.at(m.span(), "max_time must be a positive number of seconds"));
+    }
+    if let Some(e) = outside_time(v, limit) {
+        return Err(p.at(m.span(), &format!("max_time = {} s: {e}", envelope::num(v))));
+    }
+    Ok(v)
+}
+
+fn servo_start(p: &Place, params: &model_core::Params, sv: &Sp<ServoStart>) -> Result<f32, String> {
+    let pos = sv.get_ref().position;
+    let full = firmware::Limits::from_params(params).cylinder.full_stroke;
+    if !(pos.is_finite() && pos.abs() <= full) {
+        return Err(p.at(sv.span(), &format!("[servo] position must be within ±{full} m (the stroke)")));
+    }
+    Ok(pos)
+}
+
+/// What the trainee does: `[[target]]` rows, `[[lever]]` rows or a `levers_csv`, one of them.
+fn levers(p: &Place, f: &File, limit: f64, s: &mut CycleSetup) -> Result<(), String> {
     if let Some(b) = &f.levers_between {
         if f.lever.is_empty() && f.levers_csv.is_none() {
-            return Err(place(b.span(), "levers_between needs [[lever]] rows or levers_csv"));
+            return Err(p.at(b.span(), "levers_between needs [[lever]] rows or levers_csv"));
         }
     }
     s.between = match f.levers_between.as_ref().map(|b| *b.get_ref()) {
@@ -309,9 +349,9 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
     };
     if let Some(csv) = &f.levers_csv {
         if !f.lever.is_empty() || !f.target.is_empty() {
-            return Err(place(csv.span(), "levers_csv replaces [[lever]] and [[target]]: give one of them"));
+            return Err(p.at(csv.span(), "levers_csv replaces [[lever]] and [[target]]: give one of them"));
         }
-        let file = path.parent().unwrap_or(Path::new(".")).join(csv.get_ref());
+        let file = p.path.parent().unwrap_or(Path::new(".")).join(csv.get_ref());
         let series =
             lever_csv_limited(&file, if f.max_time.is_some() { f64::INFINITY } else { limit - 5.0 })?;
         let last = series.last().map_or(0.0, |r| r[0]);
@@ -320,284 +360,322 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
         s.max_time = f.max_time.as_ref().map_or(f64::from(last) + 5.0, |m| *m.get_ref());
     }
     if let (Some(t), false) = (f.target.first(), f.lever.is_empty()) {
-        return Err(place(
-            t.span(),
-            "give either [[target]] (the trainee) or [[lever]] (a lever series), not both",
-        ));
+        return Err(
+            p.at(t.span(), "give either [[target]] (the trainee) or [[lever]] (a lever series), not both")
+        );
     }
     if !f.target.is_empty() {
         let mut targets = Vec::new();
         for t in &f.target {
             let r = t.get_ref();
-            let x = check(&r.x, Quantity::X, &format!("[[target]] \"{}\" x", r.name))?;
-            let l = check(&r.l, Quantity::L, &format!("[[target]] \"{}\" l", r.name))?;
+            let x = p.check(&s.cfg.params, &r.x, Quantity::X, &format!("[[target]] \"{}\" x", r.name))?;
+            let l = p.check(&s.cfg.params, &r.l, Quantity::L, &format!("[[target]] \"{}\" l", r.name))?;
             targets.push(Target { name: r.name.clone(), x, l });
         }
         s.targets = targets;
     }
-    if !f.lever.is_empty() {
-        let mut prev = f32::NEG_INFINITY;
-        let mut rows = Vec::with_capacity(f.lever.len());
-        for r in &f.lever {
-            let row = r.get_ref();
-            let t = *row.t.get_ref();
-            if let Some(e) = outside_time(f64::from(t), limit) {
-                return Err(place(row.t.span(), &format!("[[lever]] t = {}: {e}", envelope::num(t.into()))));
-            }
-            if t <= prev {
-                return Err(place(
-                    row.t.span(),
-                    &format!("[[lever]] t = {t}: t must increase (after {prev})"),
-                ));
-            }
-            prev = t;
-            let mut v = [t, 0.0, 0.0, 0.0];
-            for (k, (name, p)) in [("hoist", &row.hoist), ("trolley", &row.trolley), ("gantry", &row.gantry)]
-                .into_iter()
-                .enumerate()
-            {
-                if let Some(p) = p {
-                    if !(-1.0..=1.0).contains(p.get_ref()) {
-                        return Err(place(
-                            p.span(),
-                            &format!("[[lever]] {name} = {}: lever positions are in -1…1", p.get_ref()),
-                        ));
-                    }
-                    v[k + 1] = *p.get_ref();
-                }
-            }
-            rows.push(v);
-        }
-        if f.max_time.is_none() && f64::from(prev) + 5.0 > limit {
-            let last = &f.lever[f.lever.len() - 1].get_ref().t;
-            return Err(place(
-                last.span(),
-                &format!("[[lever]] t = {prev}: the run (to 5 s after it) would end beyond --max-sim-time {limit} s"),
+    if let Some(last) = f.lever.last() {
+        let (rows, end) = lever_rows(p, &f.lever, limit)?;
+        if f.max_time.is_none() && f64::from(end) + 5.0 > limit {
+            return Err(p.at(
+                last.get_ref().t.span(),
+                &format!("[[lever]] t = {end}: the run (to 5 s after it) would end beyond --max-sim-time {limit} s"),
             ));
         }
         s.levers = Some(rows);
         s.targets.clear();
-        s.max_time = f.max_time.as_ref().map_or(f64::from(prev) + 5.0, |m| *m.get_ref());
+        s.max_time = f.max_time.as_ref().map_or(f64::from(end) + 5.0, |m| *m.get_ref());
     }
+    Ok(())
+}
+
+/// `[[lever]]` rows as `[t, hoist, trolley, gantry]`, and the last row's time.
+fn lever_rows(p: &Place, rows: &[Sp<LeverRow>], limit: f64) -> Result<(LeverSeries, f32), String> {
+    let mut prev = f32::NEG_INFINITY;
+    let mut out = Vec::with_capacity(rows.len());
+    for r in rows {
+        let row = r.get_ref();
+        let t = *row.t.get_ref();
+        if let Some(e) = outside_time(f64::from(t), limit) {
+            return Err(p.at(row.t.span(), &format!("[[lever]] t = {}: {e}", envelope::num(t.into()))));
+        }
+        if t <= prev {
+            return Err(p.at(row.t.span(), &format!("[[lever]] t = {t}: t must increase (after {prev})")));
+        }
+        prev = t;
+        let mut v = [t, 0.0, 0.0, 0.0];
+        for (k, (name, lever)) in [("hoist", &row.hoist), ("trolley", &row.trolley), ("gantry", &row.gantry)]
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(lever) = lever {
+                if !(-1.0..=1.0).contains(lever.get_ref()) {
+                    return Err(p.at(
+                        lever.span(),
+                        &format!("[[lever]] {name} = {}: lever positions are in -1…1", lever.get_ref()),
+                    ));
+                }
+                v[k + 1] = *lever.get_ref();
+            }
+        }
+        out.push(v);
+    }
+    Ok((out, prev))
+}
+
+/// Event `n` (from 1) at its time, each of its actions checked by its own validator, in the
+/// file format's order; `(limit, end)`: the bound on the run and the run's end [s].
+fn event(
+    p: &Place,
+    n: usize,
+    e: EventRow,
+    (limit, end): (f64, f64),
+    chatter_periods: &mut u64,
+    events: &mut Vec<Event>,
+) -> Result<(), String> {
+    let t = *e.t.get_ref();
+    if let Some(m) = outside_time(t, limit) {
+        return Err(p.at(e.t.span(), &format!("[[event]] {n} t = {}: {m}", envelope::num(t))));
+    }
+    if t > end {
+        return Err(p.at(
+            e.t.span(),
+            &format!("[[event]] {n} t = {t}: after the run's end (max_time {end} s); it would never happen"),
+        ));
+    }
+    let mut push = |action| events.push(Event { t, action });
+    if let Some(w) = e.wind {
+        push(wind(p, w)?);
+    }
+    if let Some(names) = e.inject {
+        let bits = host_bridge::instructor::parse_faults(names.get_ref())
+            .map_err(|m| p.at(names.span(), &format!("[[event]] {n} inject: {m}")))?;
+        push(Action::Inject(bits));
+    }
+    if let Some(o) = e.estop_open {
+        push(Action::EStop(o));
+    }
+    if e.reset == Some(true) {
+        push(Action::Reset);
+    }
+    if let Some(w) = e.wiring {
+        push(wiring(&w));
+    }
+    if let Some(h) = e.heartbeat {
+        push(Action::Heartbeat(h));
+    }
+    if let Some(b) = e.bus {
+        push(bus(p, b)?);
+    }
+    if let Some(c) = e.tick_cost_us {
+        if *c.get_ref() > MAX_TICK_COST_US {
+            return Err(p.at(
+                c.span(),
+                &format!("tick_cost_us = {}: expected at most {MAX_TICK_COST_US} µs", c.get_ref()),
+            ));
+        }
+        push(Action::TickCost(*c.get_ref()));
+    }
+    if let Some(k) = e.key {
+        push(Action::Key(k));
+    }
+    if let Some(fr) = e.freeze {
+        push(Action::Freeze(fr));
+    }
+    if let Some(a) = &e.assists {
+        let set = parse_assists(a.get_ref()).map_err(|m| p.at(a.span(), &format!("assists: {m}")))?;
+        push(Action::Assists(set));
+    }
+    if let Some(c) = e.estop_chatter {
+        push(chatter(p, c, (t, limit), chatter_periods)?);
+    }
+    if let Some(us) = e.stall_us {
+        if *us.get_ref() > MAX_STALL_US {
+            return Err(
+                p.at(us.span(), &format!("stall_us = {}: expected at most {MAX_STALL_US} µs", us.get_ref()))
+            );
+        }
+        push(Action::Stall(*us.get_ref()));
+    }
+    if let Some(fl) = e.flood {
+        push(flood(p, fl, (t, limit))?);
+    }
+    let mut unjam = None;
+    if let Some(sv) = e.servo {
+        let (actions, jam) = servo(p, sv, (t, limit))?;
+        actions.into_iter().for_each(&mut push);
+        unjam = jam.map(|d| Event { t: t + d, action: Action::Servo(ServoAction::Jam(false)) });
+    }
+    events.extend(unjam);
+    Ok(())
+}
+
+fn wind(p: &Place, w: WindRow) -> Result<Action, String> {
     let (mean_lo, mean_hi) = envelope::wind_mean();
     let (gust_lo, gust_hi) = envelope::gust();
     let tau = std::f32::consts::TAU;
-    let end = s.max_time;
-    let mut chatter_periods = 0u64;
-    for (i, e) in f.event.into_iter().enumerate() {
-        let t = *e.t.get_ref();
-        if let Some(m) = outside_time(t, limit) {
-            return Err(place(e.t.span(), &format!("[[event]] {} t = {}: {m}", i + 1, envelope::num(t))));
-        }
-        if t > end {
-            return Err(place(
-                e.t.span(),
-                &format!(
-                    "[[event]] {} t = {t}: after the run's end (max_time {end} s); it would never happen",
-                    i + 1
-                ),
+    let mean = *w.mean.get_ref();
+    if !(mean_lo..=mean_hi).contains(&f64::from(mean)) {
+        return Err(p.at(
+            w.mean.span(),
+            &format!("wind mean = {mean}: expected {mean_lo}..={mean_hi} m/s (the DBC's InstructorWindMean)"),
+        ));
+    }
+    let dir = w.dir.as_ref().map_or(0.0, |d| *d.get_ref());
+    if let Some(d) = w.dir.as_ref().filter(|_| !(dir.is_finite() && dir.abs() <= tau)) {
+        return Err(p.at(d.span(), &format!("wind dir = {dir}: expected -{tau}..={tau} rad")));
+    }
+    let gust = w.gust.as_ref().map_or(0.0, |g| *g.get_ref());
+    if let Some(g) = w.gust.as_ref().filter(|_| !(gust_lo..=gust_hi).contains(&f64::from(gust))) {
+        return Err(p.at(
+            g.span(),
+            &format!("wind gust = {gust}: expected {gust_lo}..={gust_hi} (the DBC's InstructorGust)"),
+        ));
+    }
+    Ok(Action::Wind { mean, dir, gust })
+}
+
+fn wiring(w: &WiringRow) -> Action {
+    let axis = match w.axis {
+        AxisName::Hoist => 0,
+        AxisName::Trolley => 1,
+        AxisName::Gantry => 2,
+    };
+    let fault = match w.fault {
+        WiringName::Ok => Wiring::Ok,
+        WiringName::Break => Wiring::Break,
+        WiringName::Short => Wiring::Short,
+    };
+    Action::Wiring(axis, fault)
+}
+
+fn bus(p: &Place, b: Sp<BusRow>) -> Result<Action, String> {
+    let span = b.span();
+    let b = b.into_inner();
+    let probs = [
+        ("loss_to_host", b.loss_to_host),
+        ("loss_to_cab", b.loss_to_cab),
+        ("corrupt_to_host", b.corrupt_to_host),
+        ("corrupt_to_cab", b.corrupt_to_cab),
+        ("tx_error", b.tx_error),
+    ];
+    if let Some((name, pr)) = probs.iter().find(|(_, pr)| !(0.0..=1.0).contains(pr)) {
+        return Err(p.at(span, &format!("bus: {name} = {pr}: probabilities are in 0…1")));
+    }
+    if b.delay_us > MAX_BUS_DELAY_US {
+        return Err(
+            p.at(span, &format!("bus: delay_us = {}: expected at most {MAX_BUS_DELAY_US} µs", b.delay_us))
+        );
+    }
+    Ok(Action::Bus(BusFaults {
+        loss_to_host: b.loss_to_host,
+        loss_to_cab: b.loss_to_cab,
+        corrupt_to_host: b.corrupt_to_host,
+        corrupt_to_cab: b.corrupt_to_cab,
+        delay_us: b.delay_us,
+        bus_off: b.bus_off,
+        tx_error: b.tx_error,
+    }))
+}
+
+/// A duration `d` from `t` that ends within `limit`.
+fn within(d: f64, (t, limit): (f64, f64)) -> bool {
+    d > 0.0 && d.is_finite() && t + d <= limit
+}
+
+fn chatter(p: &Place, c: Sp<ChatterRow>, at: (f64, f64), periods: &mut u64) -> Result<Action, String> {
+    let span = c.span();
+    let c = c.into_inner();
+    if !within(c.duration, at) {
+        return Err(p.at(
+            span,
+            &format!(
+                "estop_chatter: duration must be a positive number of seconds, ending within --max-sim-time {} s",
+                at.1
+            ),
+        ));
+    }
+    if c.open_ms == 0 || c.open_ms >= c.period_ms {
+        return Err(p.at(span, "estop_chatter: open_ms must be above 0 and below period_ms"));
+    }
+    *periods += (c.duration / (f64::from(c.period_ms) * 1e-3)).ceil() as u64;
+    if *periods > MAX_CHATTER_PERIODS {
+        return Err(p.at(
+            span,
+            &format!(
+                "estop_chatter: {periods} open/close periods in this scenario so far; at most {MAX_CHATTER_PERIODS} (shorten duration or lengthen period_ms)"
+            ),
+        ));
+    }
+    Ok(Action::EStopChatter { duration: c.duration, open_ms: c.open_ms, period_ms: c.period_ms })
+}
+
+fn flood(p: &Place, fl: Sp<FloodRow>, at: (f64, f64)) -> Result<Action, String> {
+    let span = fl.span();
+    let fl = fl.into_inner();
+    if fl.id > 0x7FF || fl.len > 8 {
+        return Err(p.at(span, "flood: id is an 11-bit identifier (0…0x7FF), len 0…8"));
+    }
+    if !within(fl.duration, at) {
+        return Err(p.at(
+            span,
+            &format!(
+                "flood: duration must be a positive number of seconds, ending within --max-sim-time {} s",
+                at.1
+            ),
+        ));
+    }
+    if fl.period_us > MAX_FLOOD_PERIOD_US {
+        return Err(p.at(
+            span,
+            &format!("flood: period_us = {}: expected at most {MAX_FLOOD_PERIOD_US} µs", fl.period_us),
+        ));
+    }
+    Ok(Action::Flood { id: fl.id, len: fl.len, duration: fl.duration, period_us: fl.period_us })
+}
+
+/// The seat's faults, in order, and how long a jam lasts [s].
+fn servo(p: &Place, sv: Sp<ServoRow>, at: (f64, f64)) -> Result<(Vec<Action>, Option<f64>), String> {
+    let span = sv.span();
+    let sv = sv.into_inner();
+    if sv.jam.is_none() && sv.feedback.is_none() && sv.feedback_offset.is_none() && sv.ready.is_none() {
+        return Err(p.at(span, "servo: give jam, feedback, feedback_offset or ready"));
+    }
+    if sv.feedback.is_some() && sv.feedback_offset.is_some() {
+        return Err(p.at(span, "servo: feedback and feedback_offset exclude each other"));
+    }
+    let mut actions = Vec::new();
+    if let Some(d) = sv.jam {
+        if !within(d, at) {
+            return Err(p.at(
+                span,
+                "servo: jam is how long the cylinder stays jammed, in seconds > 0 (within --max-sim-time)",
             ));
         }
-        // A duration that would run past the bound.
-        let long = |d: f64| t + d > limit;
-        let mut unjam = None;
-        let mut push = |action| s.events.push(Event { t, action });
-        if let Some(w) = e.wind {
-            let mean = *w.mean.get_ref();
-            if !(mean_lo..=mean_hi).contains(&f64::from(mean)) {
-                return Err(place(
-                    w.mean.span(),
-                    &format!("wind mean = {mean}: expected {mean_lo}..={mean_hi} m/s (the DBC's InstructorWindMean)"),
-                ));
-            }
-            let dir = w.dir.as_ref().map_or(0.0, |d| *d.get_ref());
-            if let Some(d) = w.dir.as_ref().filter(|_| !(dir.is_finite() && dir.abs() <= tau)) {
-                return Err(place(d.span(), &format!("wind dir = {dir}: expected -{tau}..={tau} rad")));
-            }
-            let gust = w.gust.as_ref().map_or(0.0, |g| *g.get_ref());
-            if let Some(g) = w.gust.as_ref().filter(|_| !(gust_lo..=gust_hi).contains(&f64::from(gust))) {
-                return Err(place(
-                    g.span(),
-                    &format!("wind gust = {gust}: expected {gust_lo}..={gust_hi} (the DBC's InstructorGust)"),
-                ));
-            }
-            push(Action::Wind { mean, dir, gust });
-        }
-        if let Some(names) = e.inject {
-            let bits = host_bridge::instructor::parse_faults(names.get_ref())
-                .map_err(|m| place(names.span(), &format!("[[event]] {} inject: {m}", i + 1)))?;
-            push(Action::Inject(bits));
-        }
-        if let Some(o) = e.estop_open {
-            push(Action::EStop(o));
-        }
-        if e.reset == Some(true) {
-            push(Action::Reset);
-        }
-        if let Some(w) = e.wiring {
-            let axis = match w.axis {
-                AxisName::Hoist => 0,
-                AxisName::Trolley => 1,
-                AxisName::Gantry => 2,
-            };
-            let fault = match w.fault {
-                WiringName::Ok => Wiring::Ok,
-                WiringName::Break => Wiring::Break,
-                WiringName::Short => Wiring::Short,
-            };
-            push(Action::Wiring(axis, fault));
-        }
-        if let Some(h) = e.heartbeat {
-            push(Action::Heartbeat(h));
-        }
-        if let Some(b) = e.bus {
-            let span = b.span();
-            let b = b.into_inner();
-            let probs = [
-                ("loss_to_host", b.loss_to_host),
-                ("loss_to_cab", b.loss_to_cab),
-                ("corrupt_to_host", b.corrupt_to_host),
-                ("corrupt_to_cab", b.corrupt_to_cab),
-                ("tx_error", b.tx_error),
-            ];
-            if let Some((name, p)) = probs.iter().find(|(_, p)| !(0.0..=1.0).contains(p)) {
-                return Err(place(span, &format!("bus: {name} = {p}: probabilities are in 0…1")));
-            }
-            if b.delay_us > MAX_BUS_DELAY_US {
-                return Err(place(
-                    span,
-                    &format!("bus: delay_us = {}: expected at most {MAX_BUS_DELAY_US} µs", b.delay_us),
-                ));
-            }
-            push(Action::Bus(BusFaults {
-                loss_to_host: b.loss_to_host,
-                loss_to_cab: b.loss_to_cab,
-                corrupt_to_host: b.corrupt_to_host,
-                corrupt_to_cab: b.corrupt_to_cab,
-                delay_us: b.delay_us,
-                bus_off: b.bus_off,
-                tx_error: b.tx_error,
-            }));
-        }
-        if let Some(c) = e.tick_cost_us {
-            if *c.get_ref() > MAX_TICK_COST_US {
-                return Err(place(
-                    c.span(),
-                    &format!("tick_cost_us = {}: expected at most {MAX_TICK_COST_US} µs", c.get_ref()),
-                ));
-            }
-            push(Action::TickCost(*c.get_ref()));
-        }
-        if let Some(k) = e.key {
-            push(Action::Key(k));
-        }
-        if let Some(fr) = e.freeze {
-            push(Action::Freeze(fr));
-        }
-        if let Some(a) = &e.assists {
-            let set = parse_assists(a.get_ref()).map_err(|m| place(a.span(), &format!("assists: {m}")))?;
-            push(Action::Assists(set));
-        }
-        if let Some(c) = e.estop_chatter {
-            let span = c.span();
-            let c = c.into_inner();
-            if !(c.duration > 0.0 && c.duration.is_finite()) || long(c.duration) {
-                return Err(place(
-                    span,
-                    &format!(
-                        "estop_chatter: duration must be a positive number of seconds, ending within --max-sim-time {limit} s"
-                    ),
-                ));
-            }
-            if c.open_ms == 0 || c.open_ms >= c.period_ms {
-                return Err(place(span, "estop_chatter: open_ms must be above 0 and below period_ms"));
-            }
-            chatter_periods += (c.duration / (f64::from(c.period_ms) * 1e-3)).ceil() as u64;
-            if chatter_periods > MAX_CHATTER_PERIODS {
-                return Err(place(
-                    span,
-                    &format!(
-                        "estop_chatter: {chatter_periods} open/close periods in this scenario so far; at most {MAX_CHATTER_PERIODS} (shorten duration or lengthen period_ms)"
-                    ),
-                ));
-            }
-            push(Action::EStopChatter { duration: c.duration, open_ms: c.open_ms, period_ms: c.period_ms });
-        }
-        if let Some(us) = e.stall_us {
-            if *us.get_ref() > MAX_STALL_US {
-                return Err(place(
-                    us.span(),
-                    &format!("stall_us = {}: expected at most {MAX_STALL_US} µs", us.get_ref()),
-                ));
-            }
-            push(Action::Stall(*us.get_ref()));
-        }
-        if let Some(fl) = e.flood {
-            let span = fl.span();
-            let fl = fl.into_inner();
-            if fl.id > 0x7FF || fl.len > 8 {
-                return Err(place(span, "flood: id is an 11-bit identifier (0…0x7FF), len 0…8"));
-            }
-            if !(fl.duration > 0.0 && fl.duration.is_finite()) || long(fl.duration) {
-                return Err(place(
-                    span,
-                    &format!("flood: duration must be a positive number of seconds, ending within --max-sim-time {limit} s"),
-                ));
-            }
-            if fl.period_us > MAX_FLOOD_PERIOD_US {
-                return Err(place(
-                    span,
-                    &format!(
-                        "flood: period_us = {}: expected at most {MAX_FLOOD_PERIOD_US} µs",
-                        fl.period_us
-                    ),
-                ));
-            }
-            push(Action::Flood { id: fl.id, len: fl.len, duration: fl.duration, period_us: fl.period_us });
-        }
-        if let Some(sv) = e.servo {
-            let span = sv.span();
-            let sv = sv.into_inner();
-            if sv.jam.is_none() && sv.feedback.is_none() && sv.feedback_offset.is_none() && sv.ready.is_none()
-            {
-                return Err(place(span, "servo: give jam, feedback, feedback_offset or ready"));
-            }
-            if sv.feedback.is_some() && sv.feedback_offset.is_some() {
-                return Err(place(span, "servo: feedback and feedback_offset exclude each other"));
-            }
-            if let Some(d) = sv.jam {
-                if !(d > 0.0 && d.is_finite()) || long(d) {
-                    return Err(place(
-                        span,
-                        "servo: jam is how long the cylinder stays jammed, in seconds > 0 (within --max-sim-time)",
-                    ));
-                }
-                push(Action::Servo(ServoAction::Jam(true)));
-                unjam = Some(Event { t: t + d, action: Action::Servo(ServoAction::Jam(false)) });
-            }
-            let fb = match (sv.feedback, sv.feedback_offset) {
-                (Some(FeedbackName::Ok), _) => Some(FeedbackFault::Ok),
-                (Some(FeedbackName::Stuck), _) => Some(FeedbackFault::Stuck),
-                (Some(FeedbackName::Rail), _) => Some(FeedbackFault::Rail),
-                (None, Some(o)) if o.abs() <= MAX_FEEDBACK_OFFSET_M => Some(FeedbackFault::Offset(o)),
-                (None, Some(o)) => {
-                    return Err(place(
-                        span,
-                        &format!("servo: feedback_offset = {o}: expected -{MAX_FEEDBACK_OFFSET_M}…{MAX_FEEDBACK_OFFSET_M} m"),
-                    ))
-                }
-                (None, None) => None,
-            };
-            if let Some(fb) = fb {
-                push(Action::Servo(ServoAction::Feedback(fb)));
-            }
-            if let Some(r) = sv.ready {
-                push(Action::Servo(ServoAction::Ready(r)));
-            }
-        }
-        s.events.extend(unjam);
+        actions.push(Action::Servo(ServoAction::Jam(true)));
     }
-    Ok(s)
+    let fb = match (sv.feedback, sv.feedback_offset) {
+        (Some(FeedbackName::Ok), _) => Some(FeedbackFault::Ok),
+        (Some(FeedbackName::Stuck), _) => Some(FeedbackFault::Stuck),
+        (Some(FeedbackName::Rail), _) => Some(FeedbackFault::Rail),
+        (None, Some(o)) if o.abs() <= MAX_FEEDBACK_OFFSET_M => Some(FeedbackFault::Offset(o)),
+        (None, Some(o)) => {
+            return Err(p.at(
+                span,
+                &format!(
+                "servo: feedback_offset = {o}: expected -{MAX_FEEDBACK_OFFSET_M}…{MAX_FEEDBACK_OFFSET_M} m"
+            ),
+            ))
+        }
+        (None, None) => None,
+    };
+    if let Some(fb) = fb {
+        actions.push(Action::Servo(ServoAction::Feedback(fb)));
+    }
+    if let Some(r) = sv.ready {
+        actions.push(Action::Servo(ServoAction::Ready(r)));
+    }
+    Ok((actions, sv.jam))
 }
 
 /// Reads a recorded lever series: columns t,hoist,trolley,gantry (s, −1…1), rows at
