@@ -611,12 +611,12 @@ fn run(
     record: Option<&Path>,
     json: bool,
     duration: Option<f64>,
-    mut station: Option<Served>,
+    station: Option<Served>,
 ) -> Result<ExitCode, Fail> {
     let can = Can::open(iface).bad()?;
     let out = visual.map(udp).transpose()?;
     // Written as it goes (flushed every heartbeat), so a killed bridge keeps its recording.
-    let mut rec = match record {
+    let rec = match record {
         Some(p) => {
             if let Ok(m) = std::fs::metadata(p) {
                 if !m.is_file() {
@@ -629,152 +629,211 @@ fn run(
     };
     let epoch =
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
-    let start = Instant::now();
-    let now = || epoch + start.elapsed().as_secs_f64();
-    let mut mirror = Mirror::new();
-    let mut tx = TxCounter::new();
+    let mut b = Bridge {
+        iface,
+        can,
+        out,
+        json,
+        rec,
+        epoch,
+        start: Instant::now(),
+        mirror: Mirror::new(),
+        tx: TxCounter::new(),
+        other_bad: 0,
+        moves: Vec::new(),
+        range_named: HashSet::new(),
+        station,
+    };
     let hb_period = Duration::from_millis(u64::from(HostHeartbeat::PERIOD_MS));
     let mut next_hb = Instant::now();
     let mut next_report = Instant::now() + Duration::from_secs(5);
-    let mut other_bad = 0u64;
-    let mut moves: Vec<scores::MoveRow> = Vec::new();
-    // Each out-of-range signal is named once; the stats line counts them all.
-    let mut range_named: HashSet<(&'static str, &'static str)> = HashSet::new();
     eprintln!(
         "host-bridge: bridging {iface} -> {} ({})",
         visual.unwrap_or("no visual PC"),
         if json { "JSON" } else { "binary v1" }
     );
     loop {
-        if duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+        if duration.is_some_and(|d| b.start.elapsed().as_secs_f64() >= d) {
             break;
         }
         if Instant::now() >= next_hb {
-            // The heartbeat echoes the cab's latest status: it says the host hears the cab,
-            // so there is none before the first status.
-            if let Some(status_echo) = mirror.last_status().map(|s| s.state_seq) {
-                let state = if rec.is_some() { HostState::Recording } else { HostState::Ok };
-                let f = tx.encode(&HostHeartbeat { state, status_echo, ..Default::default() });
-                can.send(&f).map_err(|e| format!("{iface}: send heartbeat: {e}"))?;
-                if let Some(w) = rec.as_mut() {
-                    let _ = writeln!(w, "{}", format_line(now(), iface, &f));
-                }
-                if let Some((s, _)) = station.as_mut().and_then(|sv| sv.session.as_mut()) {
-                    s.frame(now(), &f);
-                }
-            }
-            if let Some(w) = rec.as_mut() {
-                // Flush every period: a killed bridge loses at most 100 ms of recording.
-                w.flush().map_err(|e| format!("recording: {e}"))?;
-            }
+            b.heartbeat()?;
             next_hb += hb_period;
         }
-        if let Some(sv) = station.as_mut() {
-            sv.sessions();
-            sv.report();
-            // Every command since the last look, as one set of frames.
-            let mut frames = sv.st.take_frames();
-            if !frames.is_empty() {
-                sv.commanded = true;
-                sv.next_cmd = Instant::now() + Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
-            }
-            // The settings are levels: re-sent every period, as the DBC's cycle time says.
-            if sv.commanded && frames.is_empty() && Instant::now() >= sv.next_cmd {
-                frames = sv.st.periodic_frame();
-                sv.next_cmd += Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
-            }
-            for f in &frames {
-                can.send(f).map_err(|e| format!("{iface}: send instructor command: {e}"))?;
-                if let Some(w) = rec.as_mut() {
-                    let _ = writeln!(w, "{}", format_line(now(), iface, f));
-                }
-                // The socket does not hear its own frames: what is on the bus for the cab is
-                // what the station shows as commanded.
-                let t = now();
-                let (d, _) = mirror.on_frame(t, f);
-                if let Some((s, _)) = sv.session.as_mut() {
-                    s.on_frame(t, f, &d);
-                }
-            }
-        }
+        b.commands()?;
         let mut wait = next_hb.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
-        if station.is_some() {
+        if b.station.is_some() {
             // Commands wait at most this long for the loop.
             wait = wait.min(Duration::from_millis(5));
         }
-        match can.recv(wait).map_err(|e| format!("{iface}: receive: {e}"))? {
+        match b.can.recv(wait).map_err(|e| format!("{iface}: receive: {e}"))? {
             None => {}
             Some(Err(what)) => {
-                other_bad += 1;
+                b.other_bad += 1;
                 eprintln!("host-bridge: {iface}: {what}");
             }
-            Some(Ok(f)) => {
-                let t = now();
-                if let Some(w) = rec.as_mut() {
-                    let _ = writeln!(w, "{}", format_line(t, iface, &f));
-                }
-                let (r, snap) = mirror.on_frame(t, &f);
-                if let Some(sv) = station.as_mut() {
-                    if let Some((s, seat)) = sv.session.as_mut() {
-                        s.on_frame(t, &f, &r);
-                        if let Some(v) = &snap {
-                            seat.push(f64::from(v.cue_acc));
-                        }
-                    }
-                }
-                match r {
-                    Err(issue) => eprintln!("host-bridge: {iface}: {issue}"),
-                    Ok(msg) => {
-                        for (info, v) in range::violations(&msg) {
-                            if range_named.insert((msg.name(), info.field)) {
-                                eprintln!(
-                                    "host-bridge: {iface}: {} (clamped for the visual PC; further ones counted in stats)",
-                                    range::describe(&msg, info, v)
-                                );
-                            }
-                        }
-                        if let Msg::MoveScore(score) = msg {
-                            moves.push(scores::MoveRow { line: 0, time: t, score });
-                            print_move(&moves);
-                            if let Some(sv) = &station {
-                                sv.st.publish_score(t, &score);
-                            }
-                        }
-                    }
-                }
-                if let Some(s) = snap {
-                    if let Some(out) = &out {
-                        send_visual(out, &s, json);
-                    }
-                    if let Some(sv) = station.as_mut() {
-                        sv.seat.push(f64::from(s.cue_acc));
-                        let extras = CabExtras {
-                            bus_errors: station::bus_errors(&mirror.stats) + other_bad,
-                            wbv: sv.seat.summary(),
-                        };
-                        sv.st.publish_state(s, CabEcho::of(&mirror), extras);
-                    }
-                }
-            }
+            Some(Ok(f)) => b.receive(&f),
         }
         if Instant::now() >= next_report {
-            eprintln!("host-bridge: stats {:?}, other bad frames {other_bad}", mirror.stats);
+            eprintln!("host-bridge: stats {:?}, other bad frames {}", b.mirror.stats, b.other_bad);
             next_report += Duration::from_secs(5);
         }
     }
-    if let Some(mut w) = rec {
-        w.flush().map_err(|e| e.to_string())?;
+    b.finish()
+}
+
+/// `run`'s loop: the bus, where what it hears goes, and what it has seen.
+struct Bridge<'a> {
+    iface: &'a str,
+    can: Can,
+    /// The visual PC's socket.
+    out: Option<UdpSocket>,
+    json: bool,
+    /// `--record`'s candump log.
+    rec: Option<BufWriter<File>>,
+    /// Wall-clock time at `start` [s since the Unix epoch].
+    epoch: f64,
+    start: Instant,
+    mirror: Mirror,
+    tx: TxCounter,
+    /// Frames the socket could not deliver as CAN frames.
+    other_bad: u64,
+    moves: Vec<scores::MoveRow>,
+    /// Each out-of-range signal is named once; the stats line counts them all.
+    range_named: HashSet<(&'static str, &'static str)>,
+    station: Option<Served>,
+}
+
+impl Bridge<'_> {
+    fn now(&self) -> f64 {
+        self.epoch + self.start.elapsed().as_secs_f64()
     }
-    // The session of the trainee signed in ends with the bridge.
-    if let Some((s, seat)) = station.as_mut().and_then(|sv| sv.session.take()) {
-        s.end(None, Some(seat.summary()));
+
+    fn record(&mut self, t: f64, f: &protocol::Frame) {
+        if let Some(w) = self.rec.as_mut() {
+            let _ = writeln!(w, "{}", format_line(t, self.iface, f));
+        }
     }
-    eprintln!("host-bridge: stats {:?}, other bad frames {other_bad}", mirror.stats);
-    if !moves.is_empty() {
-        let rule = "-".repeat(scores::header().lines().next().map_or(0, str::len));
-        let _ = writeln!(std::io::stdout(), "{rule}\n{}", scores::totals_rows(&scores::Totals::of(&moves)));
+
+    /// The heartbeat echoes the cab's latest status: it says the host hears the cab, so
+    /// there is none before the first status. The recording is flushed with it.
+    fn heartbeat(&mut self) -> Result<(), Fail> {
+        if let Some(status_echo) = self.mirror.last_status().map(|s| s.state_seq) {
+            let state = if self.rec.is_some() { HostState::Recording } else { HostState::Ok };
+            let f = self.tx.encode(&HostHeartbeat { state, status_echo, ..Default::default() });
+            self.can.send(&f).map_err(|e| format!("{}: send heartbeat: {e}", self.iface))?;
+            let t = self.now();
+            self.record(t, &f);
+            if let Some((s, _)) = self.station.as_mut().and_then(|sv| sv.session.as_mut()) {
+                s.frame(t, &f);
+            }
+        }
+        if let Some(w) = self.rec.as_mut() {
+            // Flush every period: a killed bridge loses at most 100 ms of recording.
+            w.flush().map_err(|e| format!("recording: {e}"))?;
+        }
+        Ok(())
     }
-    Ok(ExitCode::SUCCESS)
+
+    /// The station's sessions and reports, and every command since the last look as one
+    /// set of frames on the bus.
+    fn commands(&mut self) -> Result<(), Fail> {
+        let Some(sv) = self.station.as_mut() else { return Ok(()) };
+        sv.sessions();
+        sv.report();
+        let mut frames = sv.st.take_frames();
+        if !frames.is_empty() {
+            sv.commanded = true;
+            sv.next_cmd = Instant::now() + Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
+        }
+        // The settings are levels: re-sent every period, as the DBC's cycle time says.
+        if sv.commanded && frames.is_empty() && Instant::now() >= sv.next_cmd {
+            frames = sv.st.periodic_frame();
+            sv.next_cmd += Duration::from_millis(u64::from(InstructorCmd::PERIOD_MS));
+        }
+        for f in &frames {
+            self.can.send(f).map_err(|e| format!("{}: send instructor command: {e}", self.iface))?;
+            let t = self.now();
+            self.record(t, f);
+            // The socket does not hear its own frames: what is on the bus for the cab is
+            // what the station shows as commanded.
+            let t = self.now();
+            let (d, _) = self.mirror.on_frame(t, f);
+            if let Some((s, _)) = self.station.as_mut().and_then(|sv| sv.session.as_mut()) {
+                s.on_frame(t, f, &d);
+            }
+        }
+        Ok(())
+    }
+
+    /// A frame from the cab: recorded, mirrored, its problems named, a move's score
+    /// printed, the state sent to the visual PC and the station.
+    fn receive(&mut self, f: &protocol::Frame) {
+        let t = self.now();
+        self.record(t, f);
+        let (r, snap) = self.mirror.on_frame(t, f);
+        if let Some((s, seat)) = self.station.as_mut().and_then(|sv| sv.session.as_mut()) {
+            s.on_frame(t, f, &r);
+            if let Some(v) = &snap {
+                seat.push(f64::from(v.cue_acc));
+            }
+        }
+        match r {
+            Err(issue) => eprintln!("host-bridge: {}: {issue}", self.iface),
+            Ok(msg) => {
+                for (info, v) in range::violations(&msg) {
+                    if self.range_named.insert((msg.name(), info.field)) {
+                        eprintln!(
+                            "host-bridge: {}: {} (clamped for the visual PC; further ones counted in stats)",
+                            self.iface,
+                            range::describe(&msg, info, v)
+                        );
+                    }
+                }
+                if let Msg::MoveScore(score) = msg {
+                    self.moves.push(scores::MoveRow { line: 0, time: t, score });
+                    print_move(&self.moves);
+                    if let Some(sv) = &self.station {
+                        sv.st.publish_score(t, &score);
+                    }
+                }
+            }
+        }
+        if let Some(s) = snap {
+            if let Some(out) = &self.out {
+                send_visual(out, &s, self.json);
+            }
+            if let Some(sv) = self.station.as_mut() {
+                sv.seat.push(f64::from(s.cue_acc));
+                let extras = CabExtras {
+                    bus_errors: station::bus_errors(&self.mirror.stats) + self.other_bad,
+                    wbv: sv.seat.summary(),
+                };
+                sv.st.publish_state(s, CabEcho::of(&self.mirror), extras);
+            }
+        }
+    }
+
+    /// The recording flushed, the trainee's session ended, the stats and the score totals.
+    fn finish(mut self) -> Result<ExitCode, Fail> {
+        if let Some(mut w) = self.rec.take() {
+            w.flush().map_err(|e| e.to_string())?;
+        }
+        // The session of the trainee signed in ends with the bridge.
+        if let Some((s, seat)) = self.station.as_mut().and_then(|sv| sv.session.take()) {
+            s.end(None, Some(seat.summary()));
+        }
+        eprintln!("host-bridge: stats {:?}, other bad frames {}", self.mirror.stats, self.other_bad);
+        if !self.moves.is_empty() {
+            let rule = "-".repeat(scores::header().lines().next().map_or(0, str::len));
+            let _ = writeln!(
+                std::io::stdout(),
+                "{rule}\n{}",
+                scores::totals_rows(&scores::Totals::of(&self.moves))
+            );
+        }
+        Ok(ExitCode::SUCCESS)
+    }
 }
 
 /// Live `run`: the score table grows by one row per MoveScore frame on stdout (header first).
