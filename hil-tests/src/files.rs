@@ -34,6 +34,34 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, before[start..].chars().count() + 1)
 }
 
+/// An input file's text, for the place of an error in it.
+pub struct Place<'a> {
+    pub path: &'a Path,
+    pub text: &'a str,
+}
+
+impl Place<'_> {
+    /// `FILE:LINE:COLUMN: what` for the value at `span` (`what` cut to [`MAX_MESSAGE_CHARS`]).
+    pub fn at(&self, span: std::ops::Range<usize>, what: &str) -> String {
+        let (line, col) = line_col(self.text, span.start);
+        format!("{}:{line}:{col}: {}", self.path.display(), cut_message(what))
+    }
+
+    /// `v` if it is within the crane's envelope for `q` (`crate::envelope`), else its error.
+    pub fn within(
+        &self,
+        params: &model_core::Params,
+        v: &toml::Spanned<f32>,
+        q: crate::envelope::Quantity,
+        what: &str,
+    ) -> Result<f32, String> {
+        match crate::envelope::outside(params, q, f64::from(*v.get_ref())) {
+            Some(m) => Err(self.at(v.span(), &format!("{what} = {}: {m}", v.get_ref()))),
+            None => Ok(*v.get_ref()),
+        }
+    }
+}
+
 /// Reads a whole input file as UTF-8: it must be a regular file of at most
 /// [`MAX_INPUT_BYTES`]; errors are one line `FILE:LINE:COLUMN: what`.
 pub fn read_input(path: &Path) -> Result<String, String> {

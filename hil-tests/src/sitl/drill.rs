@@ -31,7 +31,9 @@
 use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
 use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
-use super::scenario::{line_col, toml_error, Start};
+use super::scenario::{toml_error, Start};
+use crate::envelope::{self, outside, Quantity};
+use crate::files::Place;
 use firmware::assists::AssistSet;
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
@@ -133,25 +135,41 @@ pub fn parse(path: &Path, text: &str) -> Result<Drill, String> {
 
 /// Parses drill text; `max_time` must be within `limit` simulated seconds.
 pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, String> {
-    use crate::envelope::{self, outside, Quantity};
     let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
-    let place = |span: std::ops::Range<usize>, what: String| {
-        let (line, col) = line_col(text, span.start);
-        format!("{}:{line}:{col}: {}", path.display(), crate::files::cut_message(&what))
-    };
+    let pl = Place { path, text };
     let p = Config::default_crane().params;
-    let check = |v: &Spanned<f32>, q: Quantity, what: &str| match outside(&p, q, f64::from(*v.get_ref())) {
-        Some(m) => Err(place(v.span(), format!("{what} = {}: {m}", v.get_ref()))),
-        None => Ok(*v.get_ref()),
+    let mut bay = supports(&pl, &p, &f.support)?;
+    let (x, y, l) = start(&pl, &p, &f, &bay)?;
+    let targets = targets(&pl, &p, &f, &mut bay)?;
+    let wind = f.wind.as_ref().map(|w| wind(&pl, w)).transpose()?;
+    let seed = f.seed.unwrap_or(1);
+    let cfg = Config {
+        initial: State::at_rest(x, y, l),
+        bay,
+        loaded: f.loaded,
+        wind_seed: seed,
+        ..Config::default_crane()
     };
+    let max_time = max_time(&pl, f.max_time.as_ref(), limit)?;
+    let criteria = f.assessment.as_ref().map(|a| assessment(a, &pl)).transpose()?;
+    Ok(Drill { name: f.name, cfg, targets, wind, max_time, seed, criteria })
+}
+
+/// The spreader's and the box's height below the rope's end [m]: empty, loaded.
+fn hanging(p: &model_core::Params) -> (f32, f32) {
+    (p.contact.spreader_height as f32, (p.contact.spreader_height + p.payload.height) as f32)
+}
+
+/// The `[[support]]` rows into the bay.
+fn supports(pl: &Place, p: &model_core::Params, rows: &[Spanned<SupportRow>]) -> Result<Bay, String> {
     let mut bay = Bay::empty();
-    for (i, s) in f.support.iter().enumerate() {
+    for (i, s) in rows.iter().enumerate() {
         let r = s.get_ref();
         let pair = |v: &Spanned<Vec<f32>>, what: &str| match v.get_ref()[..] {
             [a, b] if a.is_finite() && b.is_finite() && a < b => Ok([a, b]),
-            _ => Err(place(
+            _ => Err(pl.at(
                 v.span(),
-                format!(
+                &format!(
                     "support {} {what} = {:?}: expected [{what}0, {what}1], finite, {what}0 < {what}1",
                     i + 1,
                     v.get_ref()
@@ -160,9 +178,9 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
         };
         let top = *r.top.get_ref();
         if !(top.is_finite() && f64::from(top) <= p.structure.suspension_height) {
-            return Err(place(
+            return Err(pl.at(
                 r.top.span(),
-                format!(
+                &format!(
                     "support {} top = {top}: expected a height below the suspension point ({} m)",
                     i + 1,
                     p.structure.suspension_height
@@ -176,19 +194,23 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
             container: r.container.unwrap_or(false),
         };
         bay.push_support(b).map_err(|e| {
-            place(s.span(), format!("support {}: {e:?} (finite, x0 < x1, y0 < y1, at most 24)", i + 1))
+            pl.at(s.span(), &format!("support {}: {e:?} (finite, x0 < x1, y0 < y1, at most 24)", i + 1))
         })?;
     }
+    Ok(bay)
+}
+
+/// The start `(x, y, l)`: within the envelope, the spreader (and box) above whatever stands
+/// under it.
+fn start(pl: &Place, p: &model_core::Params, f: &File, bay: &Bay) -> Result<(f32, f32, f32), String> {
     let h = p.structure.suspension_height as f32;
-    let (empty, loaded_h) =
-        (p.contact.spreader_height as f32, (p.contact.spreader_height + p.payload.height) as f32);
+    let (empty, loaded_h) = hanging(p);
     let st = f.start.get_ref();
     let (x, y, l) = (
-        check(&st.x, Quantity::X, "start x")?,
-        check(&st.y, Quantity::Y, "start y")?,
-        check(&st.l, Quantity::L, "start l")?,
+        pl.within(p, &st.x, Quantity::X, "start x")?,
+        pl.within(p, &st.y, Quantity::Y, "start y")?,
+        pl.within(p, &st.l, Quantity::L, "start l")?,
     );
-    // The spreader (and box) must hang above whatever stands under it.
     let bottom = h - l - if f.loaded { loaded_h } else { empty };
     let under = bay.layout.supports().iter().filter(|s| {
         // The spreader's footprint overlapping the support's.
@@ -196,53 +218,61 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
         x + hw > s.x[0] && x - hw < s.x[1] && y + hl > s.y[0] && y - hl < s.y[1]
     });
     if let Some(top) = under.map(|s| s.top).reduce(f32::max).filter(|&top| bottom < top) {
-        return Err(place(
+        return Err(pl.at(
             st.l.span(),
-            format!(
+            &format!(
                 "start l = {l}: the {} would hang at {bottom:.3} m, below the top of the support under it ({top} m)",
                 if f.loaded { "box" } else { "spreader" }
             ),
         ));
     }
+    Ok((x, y, l))
+}
+
+/// The `[[target]]` rows, in order: each a lock or an unlock the box allows at that point,
+/// with a landing the hoist reaches; at least one.
+fn targets(pl: &Place, p: &model_core::Params, f: &File, bay: &mut Bay) -> Result<Vec<DrillTarget>, String> {
+    let h = p.structure.suspension_height as f32;
+    let (empty, loaded_h) = hanging(p);
     let mut targets = Vec::new();
     let mut carrying = f.loaded;
     for (i, t) in f.target.iter().enumerate() {
         let r = t.get_ref();
         let action = match r.action.get_ref().as_str() {
             "lock" if carrying => {
-                return Err(place(
+                return Err(pl.at(
                     r.action.span(),
-                    format!("target {}: action \"lock\" while the spreader already carries a box (loaded, or locked before)", i + 1),
+                    &format!("target {}: action \"lock\" while the spreader already carries a box (loaded, or locked before)", i + 1),
                 ))
             }
             "unlock" if !carrying => {
-                return Err(place(
+                return Err(pl.at(
                     r.action.span(),
-                    format!("target {}: action \"unlock\" with no box on the spreader", i + 1),
+                    &format!("target {}: action \"unlock\" with no box on the spreader", i + 1),
                 ))
             }
             "lock" => Action::Lock,
             "unlock" => Action::Unlock,
             other => {
-                return Err(place(
+                return Err(pl.at(
                     r.action.span(),
-                    format!("target {}: action `{other}`: expected \"lock\" or \"unlock\"", i + 1),
+                    &format!("target {}: action `{other}`: expected \"lock\" or \"unlock\"", i + 1),
                 ))
             }
         };
         let (tx, ty) = (
-            check(&r.x, Quantity::X, &format!("target {} x", i + 1))?,
-            check(&r.y, Quantity::Y, &format!("target {} y", i + 1))?,
+            pl.within(p, &r.x, Quantity::X, &format!("target {} x", i + 1))?,
+            pl.within(p, &r.y, Quantity::Y, &format!("target {} y", i + 1))?,
         );
         // The rope length at the landing must be within the hoist's range.
         let top = *r.top.get_ref();
         let at_landing = h - top - if carrying { loaded_h } else { empty };
-        if !top.is_finite() || outside(&p, Quantity::L, f64::from(at_landing)).is_some() {
+        if !top.is_finite() || outside(p, Quantity::L, f64::from(at_landing)).is_some() {
             let (lo, hi) = (p.structure.l_min as f32, p.structure.l_max as f32);
             let bottom = if carrying { loaded_h } else { empty };
-            return Err(place(
+            return Err(pl.at(
                 r.top.span(),
-                format!(
+                &format!(
                     "target {} top = {top}: out of the hoist's reach; expected {}..={} m",
                     i + 1,
                     h - hi - bottom,
@@ -251,69 +281,58 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, Strin
             ));
         }
         carrying = action == Action::Lock;
-        bay.push_target([tx, ty]).map_err(|e| place(t.span(), format!("target {}: {e:?}", i + 1)))?;
+        bay.push_target([tx, ty]).map_err(|e| pl.at(t.span(), &format!("target {}: {e:?}", i + 1)))?;
         targets.push(DrillTarget { x: tx, y: ty, top, action });
     }
     if targets.is_empty() {
-        return Err(format!("{}:1:1: a drill needs at least one [[target]]", path.display()));
+        return Err(format!("{}:1:1: a drill needs at least one [[target]]", pl.path.display()));
     }
-    let wind = match f.wind {
-        Some(w) => {
-            let (m, d, g) = (*w.mean.get_ref(), *w.dir_deg.get_ref(), *w.gust.get_ref());
-            let ((mlo, mhi), (glo, ghi)) = (envelope::wind_mean(), envelope::gust());
-            if !(mlo..=mhi).contains(&f64::from(m)) {
-                return Err(place(
-                    w.mean.span(),
-                    format!("wind mean = {m}: expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
-                ));
-            }
-            if !(d.is_finite() && d.abs() <= 360.0) {
-                return Err(place(w.dir_deg.span(), format!("wind dir_deg = {d}: expected -360..=360")));
-            }
-            if !(glo..=ghi).contains(&f64::from(g)) {
-                return Err(place(
-                    w.gust.span(),
-                    format!("wind gust = {g}: expected {glo}..={ghi} (the DBC's InstructorGust)"),
-                ));
-            }
-            Some((m, d.to_radians(), g))
-        }
-        None => None,
-    };
-    let seed = f.seed.unwrap_or(1);
-    let cfg = Config {
-        initial: State::at_rest(x, y, l),
-        bay,
-        loaded: f.loaded,
-        wind_seed: seed,
-        ..Config::default_crane()
-    };
-    let max_time = f.max_time.as_ref().map_or(600.0, |m| *m.get_ref());
-    if let Some(m) = &f.max_time {
+    Ok(targets)
+}
+
+/// The drill's wind: mean [m/s], direction [rad], gust intensity.
+fn wind(pl: &Place, w: &WindRow) -> Result<(f32, f32, f32), String> {
+    let (m, d, g) = (*w.mean.get_ref(), *w.dir_deg.get_ref(), *w.gust.get_ref());
+    let ((mlo, mhi), (glo, ghi)) = (envelope::wind_mean(), envelope::gust());
+    if !(mlo..=mhi).contains(&f64::from(m)) {
+        return Err(pl.at(
+            w.mean.span(),
+            &format!("wind mean = {m}: expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
+        ));
+    }
+    if !(d.is_finite() && d.abs() <= 360.0) {
+        return Err(pl.at(w.dir_deg.span(), &format!("wind dir_deg = {d}: expected -360..=360")));
+    }
+    if !(glo..=ghi).contains(&f64::from(g)) {
+        return Err(pl.at(
+            w.gust.span(),
+            &format!("wind gust = {g}: expected {glo}..={ghi} (the DBC's InstructorGust)"),
+        ));
+    }
+    Ok((m, d.to_radians(), g))
+}
+
+/// `max_time` (600 s when not given) within `limit`.
+fn max_time(pl: &Place, m: Option<&Spanned<f64>>, limit: f64) -> Result<f64, String> {
+    let max_time = m.map_or(600.0, |m| *m.get_ref());
+    if let Some(m) = m {
         if max_time.is_nan() || max_time <= 0.0 {
-            return Err(place(m.span(), "max_time must be a positive number of seconds".into()));
+            return Err(pl.at(m.span(), "max_time must be a positive number of seconds"));
         }
         if let Some(e) = envelope::outside_time(max_time, limit) {
-            return Err(place(m.span(), format!("max_time = {} s: {e}", envelope::num(max_time))));
+            return Err(pl.at(m.span(), &format!("max_time = {} s: {e}", envelope::num(max_time))));
         }
     } else if max_time > limit {
         return Err(format!(
             "{}:1:1: the default max_time 600 s is beyond --max-sim-time {limit} s",
-            path.display()
+            pl.path.display()
         ));
     }
-    let criteria = match &f.assessment {
-        Some(a) => Some(assessment(a, &place)?),
-        None => None,
-    };
-    Ok(Drill { name: f.name, cfg, targets, wind, max_time, seed, criteria })
+    Ok(max_time)
 }
 
 /// The `[assessment]` table checked bound by bound, an error at its value.
-fn assessment(
-    a: &AssessmentRow,
-    place: &dyn Fn(std::ops::Range<usize>, String) -> String,
-) -> Result<Criteria, String> {
+fn assessment(a: &AssessmentRow, pl: &Place) -> Result<Criteria, String> {
     let num = |v: &Option<Spanned<Number>>| v.as_ref().map(|v| v.get_ref().get());
     let mut c = Criteria {
         max_landing_mps: num(&a.max_landing_mps),
@@ -326,19 +345,17 @@ fn assessment(
         match *v.get_ref() {
             Number::Int(n) if (0..=i64::from(u32::MAX)).contains(&n) => c.max_attempts = Some(n as u32),
             _ => {
-                return Err(place(
-                    v.span(),
-                    "[assessment] max_attempts: expected a whole number of touchdowns".into(),
-                ))
+                return Err(
+                    pl.at(v.span(), "[assessment] max_attempts: expected a whole number of touchdowns")
+                )
             }
         }
     }
     if c.is_empty() {
-        return Err(place(
+        return Err(pl.at(
             0..0,
             "[assessment] gives no criterion; expected max_landing_mps, max_residual_rad, max_attempts, max_cycle_s or \
-             max_align_mm"
-                .into(),
+             max_align_mm",
         ));
     }
     c.check().map_err(|(name, why)| {
@@ -349,7 +366,7 @@ fn assessment(
             "max_cycle_s" => &a.max_cycle_s,
             _ => &a.max_align_mm,
         };
-        place(v.as_ref().map_or(0..0, Spanned::span), format!("[assessment] {why}"))
+        pl.at(v.as_ref().map_or(0..0, Spanned::span), &format!("[assessment] {why}"))
     })?;
     Ok(c)
 }

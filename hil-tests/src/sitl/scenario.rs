@@ -35,7 +35,8 @@ use super::operator::Target;
 use crate::emu::adc::Wiring;
 use crate::emu::bus::BusFaults;
 use crate::emu::servo::FeedbackFault;
-use crate::envelope::{self, outside, outside_time, Quantity};
+use crate::envelope::{self, outside_time, Quantity};
+use crate::files::Place;
 use model_core::State;
 use serde::Deserialize;
 use std::path::Path;
@@ -270,9 +271,9 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
     if let Some(st) = &f.start {
         let params = s.cfg.params;
         let (x, y, l) = (
-            p.check(&params, &st.x, Quantity::X, "[start] x")?,
-            p.check(&params, &st.y, Quantity::Y, "[start] y")?,
-            p.check(&params, &st.l, Quantity::L, "[start] l")?,
+            p.within(&params, &st.x, Quantity::X, "[start] x")?,
+            p.within(&params, &st.y, Quantity::Y, "[start] y")?,
+            p.within(&params, &st.l, Quantity::L, "[start] l")?,
         );
         s.cfg.initial = State::at_rest(x, y, l);
     }
@@ -286,34 +287,6 @@ pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<CycleSetup, 
         event(&p, i + 1, e, (limit, end), &mut chatter_periods, &mut s.events)?;
     }
     Ok(s)
-}
-
-/// The scenario file, for the place of an error.
-struct Place<'a> {
-    path: &'a Path,
-    text: &'a str,
-}
-
-impl Place<'_> {
-    /// `FILE:LINE:COLUMN: what` for the value at `span`.
-    fn at(&self, span: std::ops::Range<usize>, what: &str) -> String {
-        let (line, col) = line_col(self.text, span.start);
-        format!("{}:{line}:{col}: {}", self.path.display(), crate::files::cut_message(what))
-    }
-
-    /// `v` if it is within the crane's envelope for `q`.
-    fn check(
-        &self,
-        params: &model_core::Params,
-        v: &Sp<f32>,
-        q: Quantity,
-        what: &str,
-    ) -> Result<f32, String> {
-        match outside(params, q, f64::from(*v.get_ref())) {
-            Some(m) => Err(self.at(v.span(), &format!("{what} = {}: {m}", v.get_ref()))),
-            None => Ok(*v.get_ref()),
-        }
-    }
 }
 
 fn max_time(p: &Place, m: &Sp<f64>, limit: f64) -> Result<f64, String> {
@@ -368,8 +341,8 @@ fn levers(p: &Place, f: &File, limit: f64, s: &mut CycleSetup) -> Result<(), Str
         let mut targets = Vec::new();
         for t in &f.target {
             let r = t.get_ref();
-            let x = p.check(&s.cfg.params, &r.x, Quantity::X, &format!("[[target]] \"{}\" x", r.name))?;
-            let l = p.check(&s.cfg.params, &r.l, Quantity::L, &format!("[[target]] \"{}\" l", r.name))?;
+            let x = p.within(&s.cfg.params, &r.x, Quantity::X, &format!("[[target]] \"{}\" x", r.name))?;
+            let l = p.within(&s.cfg.params, &r.l, Quantity::L, &format!("[[target]] \"{}\" l", r.name))?;
             targets.push(Target { name: r.name.clone(), x, l });
         }
         s.targets = targets;
