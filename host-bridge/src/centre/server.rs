@@ -95,27 +95,12 @@ pub struct Served {
 /// Binds `addr` (refusing a non-loopback address without a token), then hears the cabs on
 /// the centre's session and serves its pages on a thread of its own.
 pub fn spawn(c: Arc<Centre>, addr: SocketAddr) -> Result<Served, String> {
-    crate::station::check_bind(addr, c.token.as_deref())?;
-    let l = std::net::TcpListener::bind(addr).map_err(|e| format!("--http {addr}: {e}"))?;
-    l.set_nonblocking(true).map_err(|e| e.to_string())?;
-    let addr = l.local_addr().map_err(|e| e.to_string())?;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .map_err(|e| format!("runtime: {e}"))?;
-    let thread = std::thread::Builder::new()
-        .name("centre-http".into())
-        .spawn(move || {
-            rt.block_on(async move {
-                let hear = tokio::spawn(c.clone().hear());
-                match tokio::net::TcpListener::from_std(l) {
-                    Ok(l) => listen::serve(l, router(c)).await,
-                    Err(e) => eprintln!("centre: {e}"),
-                }
-                hear.abort();
-            })
-        })
-        .map_err(|e| e.to_string())?;
+    let token = c.token.clone();
+    let (addr, thread) =
+        crate::station::server::spawn_http("centre", addr, token.as_deref(), move |l| async move {
+            let hear = tokio::spawn(c.clone().hear());
+            listen::serve(l, router(c)).await;
+            hear.abort();
+        })?;
     Ok(Served { addr, thread })
 }

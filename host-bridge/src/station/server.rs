@@ -202,7 +202,30 @@ pub struct Served {
 /// Binds `addr` (refusing a non-loopback address without a token) and serves `st` on a
 /// thread of its own with a small runtime; the bus loop stays synchronous.
 pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, String> {
-    check_bind(addr, st.config().token.as_deref())?;
+    let token = st.config().token.clone();
+    let (addr, thread) =
+        spawn_http(
+            "station",
+            addr,
+            token.as_deref(),
+            move |l| async move { listen::serve(l, router(st)).await },
+        )?;
+    Ok(Served { addr, thread })
+}
+
+/// Binds `addr` (refusing a non-loopback address without `token`), then runs `serve` on
+/// the listener in a runtime of two workers on a thread of its own, `NAME-http`; the bound
+/// address (a port 0 replaced) and the thread.
+pub fn spawn_http<F>(
+    name: &str,
+    addr: SocketAddr,
+    token: Option<&str>,
+    serve: impl FnOnce(tokio::net::TcpListener) -> F + Send + 'static,
+) -> Result<(SocketAddr, std::thread::JoinHandle<()>), String>
+where
+    F: std::future::Future<Output = ()>,
+{
+    check_bind(addr, token)?;
     let l = std::net::TcpListener::bind(addr).map_err(|e| format!("--http {addr}: {e}"))?;
     l.set_nonblocking(true).map_err(|e| e.to_string())?;
     let addr = l.local_addr().map_err(|e| e.to_string())?;
@@ -211,16 +234,17 @@ pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, String> {
         .enable_all()
         .build()
         .map_err(|e| format!("runtime: {e}"))?;
+    let label = name.to_string();
     let thread = std::thread::Builder::new()
-        .name("station-http".into())
+        .name(format!("{name}-http"))
         .spawn(move || {
             rt.block_on(async move {
                 match tokio::net::TcpListener::from_std(l) {
-                    Ok(l) => listen::serve(l, router(st)).await,
-                    Err(e) => eprintln!("station: {e}"),
+                    Ok(l) => serve(l).await,
+                    Err(e) => eprintln!("{label}: {e}"),
                 }
             })
         })
         .map_err(|e| e.to_string())?;
-    Ok(Served { addr, thread })
+    Ok((addr, thread))
 }
