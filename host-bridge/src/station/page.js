@@ -570,7 +570,11 @@
   }
   $("signin").onsubmit = (e) => { e.preventDefault(); post("api/session", { trainee: $("trainee").value }); };
   $("end-session").onclick = () => post("api/session", { end: true });
+  let sessionSeq = 0;
   function showSession(m) {
+    // The newest wins: a reply to a sign-in can come after the push that it is recording.
+    if (m.seq < sessionSeq) return;
+    sessionSeq = m.seq;
     const r = m.records || {};
     let t;
     if (!r.on) t = "records off: " + (r.off || "none here");

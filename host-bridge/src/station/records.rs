@@ -60,6 +60,9 @@ pub(crate) struct Desk {
     recording: Recording,
     /// Instructor and scenario notes while a trainee is signed in, for the session's events.
     notes: Vec<(&'static str, String)>,
+    /// Session messages made so far: a page shows only the newest it has (a reply to its
+    /// sign-in can arrive after the pushed message that the cab is recording).
+    msgs: u64,
 }
 
 /// Notes kept for the cab's side between two takes; later ones are dropped.
@@ -92,7 +95,8 @@ impl Station {
 
     /// The session message: who is signed in, whether records are kept.
     pub(crate) fn session_msg(&self) -> serde_json::Value {
-        let d = lock(&self.desk);
+        let mut d = lock(&self.desk);
+        d.msgs += 1;
         let r = &d.setup;
         let db = r.db.as_ref().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned());
         serde_json::json!({
@@ -100,6 +104,7 @@ impl Station {
             "trainee": d.trainee,
             "records": {"on": r.db.is_some(), "db": db, "off": r.off},
             "recording": d.recording,
+            "seq": d.msgs,
         })
     }
 

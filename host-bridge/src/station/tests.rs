@@ -250,3 +250,12 @@ fn a_mode_is_named_as_the_dbc_names_it_and_a_value_it_does_not_define_is_unknown
     );
     assert_eq!(mode_name(255), "unknown");
 }
+
+#[test]
+fn session_messages_are_numbered_so_a_page_keeps_the_newest() {
+    let st = station(false);
+    let a = st.session_msg()["seq"].as_u64().unwrap();
+    st.report_recording(Default::default());
+    let b = st.session_msg()["seq"].as_u64().unwrap();
+    assert!(b > a, "{a} then {b}");
+}
