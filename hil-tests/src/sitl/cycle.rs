@@ -498,21 +498,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     rig.hw.servo.force_position(setup.servo_start);
     rig.host.instructor();
     let mut op = Operator::new(setup.targets.clone(), setup.gains);
-    let p = &setup.cfg.params;
-    let geo = Geometry {
-        h: p.structure.suspension_height as f32,
-        bottom_empty: p.contact.spreader_height as f32,
-        bottom_loaded: (p.contact.spreader_height + p.payload.height) as f32,
-        max_top: setup.cfg.bay.layout.max_top(),
-    };
-    let mut expert = setup.expert.as_ref().map(|plan| {
-        let e = Expert::new(plan.targets.clone(), geo);
-        let e = if plan.assists { e.with_assists() } else { e };
-        match plan.park {
-            Some(k) => e.with_park(k),
-            None => e,
-        }
-    });
+    let mut expert = setup.expert.as_ref().map(|plan| expert_for(plan, setup));
     let mut moves = 0;
     let mut finished_at: Option<f64> = None;
     let mut events = expand(&setup.events);
@@ -568,21 +554,7 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
                 rig.hw.inputs.lock.set(lock);
                 rig.hw.inputs.unlock.set(unlock);
                 if debug && rig.c.ticks() % 2000 == 0 {
-                    let m = &s.model;
-                    eprintln!(
-                        "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} err {:?}",
-                        rig.time(),
-                        ex.phase(),
-                        m.x(),
-                        m.y(),
-                        m.l(),
-                        s.payload[0],
-                        s.payload[1],
-                        s.payload[2],
-                        s.landed,
-                        s.slack,
-                        s.spreader.align_err
-                    );
+                    debug_line(rig.time(), ex, s);
                 }
             }
             (None, None) if look => {
@@ -611,10 +583,61 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
             }
         }
     }
+    let timing = (cpu0, cycles0, wall);
+    summarize(&mut sum, &rig, setup, (&op, expert.as_ref()), (ready_at, finished_at), timing);
+    Ok((rig, sum))
+}
+
+/// The expert of `plan`, for the crane and bay of `setup`.
+fn expert_for(plan: &ExpertPlan, setup: &CycleSetup) -> Expert {
+    let p = &setup.cfg.params;
+    let geo = Geometry {
+        h: p.structure.suspension_height as f32,
+        bottom_empty: p.contact.spreader_height as f32,
+        bottom_loaded: (p.contact.spreader_height + p.payload.height) as f32,
+        max_top: setup.cfg.bay.layout.max_top(),
+    };
+    let e = Expert::new(plan.targets.clone(), geo);
+    let e = if plan.assists { e.with_assists() } else { e };
+    match plan.park {
+        Some(k) => e.with_park(k),
+        None => e,
+    }
+}
+
+/// `SITL_DEBUG`'s line: the expert's phase, the crane and the spreader.
+fn debug_line(t: f64, ex: &Expert, s: &firmware::Snapshot) {
+    let m = &s.model;
+    eprintln!(
+        "t {:6.1} {:>6} x {:7.3} y {:7.3} l {:6.3} P {:7.3} {:7.3} {:6.3} landed {} slack {} err {:?}",
+        t,
+        ex.phase(),
+        m.x(),
+        m.y(),
+        m.l(),
+        s.payload[0],
+        s.payload[1],
+        s.payload[2],
+        s.landed,
+        s.slack,
+        s.spreader.align_err
+    );
+}
+
+/// The summary's end of run: completion and cycle time by who flew, the rig's counters,
+/// the host's cost per tick since `timing` (thread CPU, cycles, wall clock at the start).
+fn summarize(
+    sum: &mut CycleSummary,
+    rig: &Rig,
+    setup: &CycleSetup,
+    (op, expert): (&Operator, Option<&Expert>),
+    (ready_at, finished_at): (Option<f64>, Option<f64>),
+    (cpu0, cycles0, wall): (std::time::Duration, u64, Instant),
+) {
     let s = *rig.snap();
     sum.set_downs = op.done.clone();
     sum.refused = u32::from(s.spreader.lock_refused) + u32::from(s.spreader.unlock_refused);
-    match &expert {
+    match expert {
         Some(ex) => {
             sum.completed = ex.finished() && setup.levers.is_none();
             sum.cycle_time = match (ready_at, finished_at) {
@@ -643,7 +666,6 @@ pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, 
     sum.final_faults = s.faults;
     sum.seq_missing = rig.host.report.seq_missing;
     sum.status_frames = rig.host.report.status_frames;
-    Ok((rig, sum))
 }
 
 #[cfg(test)]
