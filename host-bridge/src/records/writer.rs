@@ -608,179 +608,203 @@ impl Writer {
     }
 
     fn apply(&mut self, op: Op) -> Result<(), String> {
-        let e = |e: rusqlite::Error| e.to_string();
         match op {
-            Op::Begin { key, info, started } => {
-                let c = &self.conn;
-                c.execute(
-                    "INSERT INTO trainees (name, created) VALUES (?1, ?2) ON CONFLICT(name) DO NOTHING",
-                    params![info.trainee, started],
-                )
-                .map_err(e)?;
-                let trainee: i64 = c
-                    .query_row("SELECT id FROM trainees WHERE name = ?1", [&info.trainee], |r| r.get(0))
-                    .map_err(e)?;
-                let criteria = info.criteria.as_ref().map(|c| serde_json::to_string(c).unwrap_or_default());
-                let w = info.wind;
-                c.execute(
-                    "INSERT INTO sessions (cab, trainee_id, kind, name, started, assists, wind_mean, wind_dir_deg,
-                     wind_gust, seed, criteria, expected_moves, scene)
-                     VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
-                    params![
-                        info.cab,
-                        trainee,
-                        info.kind.as_str(),
-                        info.name,
-                        started,
-                        SessionInfo::assists_key(&info.assists),
-                        w.map(|w| w.mean),
-                        w.map(|w| w.dir_deg),
-                        w.map(|w| w.gust),
-                        info.seed.map(|s| s as i64),
-                        criteria,
-                        info.expected_moves.map(|n| n as i64),
-                        info.scene,
-                    ],
-                )
-                .map_err(e)?;
-                let id = c.last_insert_rowid();
-                let rel = format!("{}/session-{id}.log", self.logs);
-                let log = std::fs::create_dir_all(self.dir.join(&self.logs))
-                    .and_then(|()| File::create(self.dir.join(&rel)))
-                    .map(BufWriter::new);
-                let log = match log {
-                    Ok(l) => {
-                        c.execute("UPDATE sessions SET bus_log = ?1 WHERE id = ?2", params![rel, id])
-                            .map_err(e)?;
-                        Some(l)
-                    }
-                    Err(err) => {
-                        self.fail(&format!("records: bus log {rel}"), err);
-                        None
-                    }
-                };
-                let o = Open {
-                    id,
-                    criteria: info.criteria,
-                    expected: info.expected_moves,
-                    log,
-                    moves: Vec::new(),
-                    last_t: 0.0,
-                };
-                self.open.insert(key, o);
-                Ok(())
-            }
-            Op::Frames { key, mut frames } => {
-                let r = match self.open.get_mut(&key) {
-                    None => Err("frames of a session not begun".to_string()),
-                    Some(o) => match (o.log.as_mut(), frames.last()) {
-                        (Some(l), Some(last)) => {
-                            o.last_t = last.0;
-                            self.text.clear();
-                            for (t, f) in &frames {
-                                push_line(&mut self.text, *t, LOG_IFACE, f);
-                                self.text.push('\n');
-                            }
-                            l.write_all(self.text.as_bytes()).map_err(|err| format!("bus log: {err}"))
-                        }
-                        _ => Ok(()),
-                    },
-                };
-                frames.clear();
-                // A loop that has enough spares lets this one go.
-                let _ = self.give_back.try_send(frames);
-                r
-            }
-            Op::Move { key, t, frame, score: s } => {
-                let o = self.open.get_mut(&key).ok_or("a move of a session not begun")?;
-                o.moves.push(s);
-                let n = o.moves.len() as i64;
-                let (pass, failed) = match &o.criteria {
-                    Some(c) => {
-                        let f = c.judge(&s);
-                        let names: Vec<&str> = f.iter().map(|f| f.criterion).collect();
-                        (Some(f.is_empty()), Some(names.join(",")))
-                    }
-                    None => (None, None),
-                };
-                self.conn
-                    .execute(
-                        "INSERT INTO moves (session_id, n, t, kind, cycle_time, max_swing, residual_swing,
-                         landing_speed, align_error, attempts, collisions, hard_landing, sway, positioning,
-                         soft_landing, frame, pass, failed)
-                         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)",
-                        params![
-                            o.id,
-                            n,
-                            t,
-                            if s.kind == MoveKind::Pick { "pick" } else { "place" },
-                            f64::from(s.cycle_time),
-                            f64::from(s.max_swing),
-                            f64::from(s.residual_swing),
-                            f64::from(s.landing_speed),
-                            f64::from(s.align_error),
-                            s.attempts,
-                            s.collisions,
-                            s.hard_landing,
-                            s.sway,
-                            s.positioning,
-                            s.soft_landing,
-                            frame.payload(),
-                            pass,
-                            failed,
-                        ],
-                    )
-                    .map_err(e)?;
-                Ok(())
-            }
-            Op::Event { key, t, kind, name, detail } => {
-                let o = self.open.get(&key).ok_or("an event of a session not begun")?;
-                self.conn
-                    .execute(
-                        "INSERT INTO events (session_id, t, kind, name, detail) VALUES (?1, ?2, ?3, ?4, ?5)",
-                        params![o.id, t, kind.as_str(), name, detail],
-                    )
-                    .map_err(e)?;
-                Ok(())
-            }
-            Op::End { key, end, ended, dropped } => {
-                let mut o = self.open.remove(&key).ok_or("the end of a session not begun")?;
-                // The log on disk before the row that says the session is complete.
-                if let Some(l) = o.log.take() {
-                    let synced = l.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_all());
-                    if let Err(err) = synced {
-                        self.fail("records: bus log", err);
-                    }
-                }
-                let verdict = o.criteria.map(|c| Verdict::of(&c, &o.moves, o.expected, end.finished));
-                let sim = if end.sim_time.is_finite() { end.sim_time } else { o.last_t };
-                self.conn
-                    .execute(
-                        "UPDATE sessions SET ended = ?1, sim_time = ?2, finished = ?3, pass = ?4, failed = ?5,
-                         dropped = ?6 WHERE id = ?7",
-                        params![
-                            ended,
-                            sim,
-                            end.finished,
-                            verdict.as_ref().map(|v| v.pass),
-                            verdict.as_ref().map(|v| v.failed.join(",")),
-                            dropped as i64,
-                            o.id
-                        ],
-                    )
-                    .map_err(e)?;
-                if let Some(x) = end.exposure {
-                    self.conn
-                        .execute(
-                            "INSERT INTO exposure (session_id, t, rms, vdv, a8, crest) VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-                            params![o.id, x.t, x.rms, x.vdv, x.a8, x.crest],
-                        )
-                        .map_err(e)?;
-                }
-                Ok(())
-            }
+            Op::Begin { key, info, started } => self.begin_session(key, *info, started),
+            Op::Frames { key, frames } => self.log_frames(key, frames),
+            Op::Move { key, t, frame, score } => self.store_move(key, t, &frame, score),
+            Op::Event { key, t, kind, name, detail } => self.store_event(key, t, kind, &name, &detail),
+            Op::End { key, end, ended, dropped } => self.end_session(key, end, ended, dropped),
             // Handled by `batch` (replies after the commit) and `run`.
             Op::Norms { .. } | Op::Sync(_) | Op::Stop => Ok(()),
         }
+    }
+
+    /// A session's row (and its trainee's, the first time), and its bus log file.
+    fn begin_session(&mut self, key: u64, info: SessionInfo, started: f64) -> Result<(), String> {
+        let e = |e: rusqlite::Error| e.to_string();
+        let c = &self.conn;
+        c.execute(
+            "INSERT INTO trainees (name, created) VALUES (?1, ?2) ON CONFLICT(name) DO NOTHING",
+            params![info.trainee, started],
+        )
+        .map_err(e)?;
+        let trainee: i64 = c
+            .query_row("SELECT id FROM trainees WHERE name = ?1", [&info.trainee], |r| r.get(0))
+            .map_err(e)?;
+        let criteria = info.criteria.as_ref().map(|c| serde_json::to_string(c).unwrap_or_default());
+        let w = info.wind;
+        c.execute(
+            "INSERT INTO sessions (cab, trainee_id, kind, name, started, assists, wind_mean, wind_dir_deg,
+             wind_gust, seed, criteria, expected_moves, scene)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
+            params![
+                info.cab,
+                trainee,
+                info.kind.as_str(),
+                info.name,
+                started,
+                SessionInfo::assists_key(&info.assists),
+                w.map(|w| w.mean),
+                w.map(|w| w.dir_deg),
+                w.map(|w| w.gust),
+                info.seed.map(|s| s as i64),
+                criteria,
+                info.expected_moves.map(|n| n as i64),
+                info.scene,
+            ],
+        )
+        .map_err(e)?;
+        let id = c.last_insert_rowid();
+        let rel = format!("{}/session-{id}.log", self.logs);
+        let log = std::fs::create_dir_all(self.dir.join(&self.logs))
+            .and_then(|()| File::create(self.dir.join(&rel)))
+            .map(BufWriter::new);
+        let log = match log {
+            Ok(l) => {
+                c.execute("UPDATE sessions SET bus_log = ?1 WHERE id = ?2", params![rel, id]).map_err(e)?;
+                Some(l)
+            }
+            Err(err) => {
+                self.fail(&format!("records: bus log {rel}"), err);
+                None
+            }
+        };
+        let o = Open {
+            id,
+            criteria: info.criteria,
+            expected: info.expected_moves,
+            log,
+            moves: Vec::new(),
+            last_t: 0.0,
+        };
+        self.open.insert(key, o);
+        Ok(())
+    }
+
+    /// Frames appended to the session's bus log; their buffer goes back to the loop.
+    fn log_frames(&mut self, key: u64, mut frames: Vec<(f64, Frame)>) -> Result<(), String> {
+        let r = match self.open.get_mut(&key) {
+            None => Err("frames of a session not begun".to_string()),
+            Some(o) => match (o.log.as_mut(), frames.last()) {
+                (Some(l), Some(last)) => {
+                    o.last_t = last.0;
+                    self.text.clear();
+                    for (t, f) in &frames {
+                        push_line(&mut self.text, *t, LOG_IFACE, f);
+                        self.text.push('\n');
+                    }
+                    l.write_all(self.text.as_bytes()).map_err(|err| format!("bus log: {err}"))
+                }
+                _ => Ok(()),
+            },
+        };
+        frames.clear();
+        // A loop that has enough spares lets this one go.
+        let _ = self.give_back.try_send(frames);
+        r
+    }
+
+    /// A move's row, judged against the session's criteria.
+    fn store_move(&mut self, key: u64, t: f64, frame: &Frame, s: MoveScore) -> Result<(), String> {
+        let e = |e: rusqlite::Error| e.to_string();
+        let o = self.open.get_mut(&key).ok_or("a move of a session not begun")?;
+        o.moves.push(s);
+        let n = o.moves.len() as i64;
+        let (pass, failed) = match &o.criteria {
+            Some(c) => {
+                let f = c.judge(&s);
+                let names: Vec<&str> = f.iter().map(|f| f.criterion).collect();
+                (Some(f.is_empty()), Some(names.join(",")))
+            }
+            None => (None, None),
+        };
+        self.conn
+            .execute(
+                "INSERT INTO moves (session_id, n, t, kind, cycle_time, max_swing, residual_swing,
+                 landing_speed, align_error, attempts, collisions, hard_landing, sway, positioning,
+                 soft_landing, frame, pass, failed)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)",
+                params![
+                    o.id,
+                    n,
+                    t,
+                    if s.kind == MoveKind::Pick { "pick" } else { "place" },
+                    f64::from(s.cycle_time),
+                    f64::from(s.max_swing),
+                    f64::from(s.residual_swing),
+                    f64::from(s.landing_speed),
+                    f64::from(s.align_error),
+                    s.attempts,
+                    s.collisions,
+                    s.hard_landing,
+                    s.sway,
+                    s.positioning,
+                    s.soft_landing,
+                    frame.payload(),
+                    pass,
+                    failed,
+                ],
+            )
+            .map_err(e)?;
+        Ok(())
+    }
+
+    fn store_event(
+        &mut self,
+        key: u64,
+        t: f64,
+        kind: EventKind,
+        name: &str,
+        detail: &str,
+    ) -> Result<(), String> {
+        let e = |e: rusqlite::Error| e.to_string();
+        let o = self.open.get(&key).ok_or("an event of a session not begun")?;
+        self.conn
+            .execute(
+                "INSERT INTO events (session_id, t, kind, name, detail) VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![o.id, t, kind.as_str(), name, detail],
+            )
+            .map_err(e)?;
+        Ok(())
+    }
+
+    /// The session's end: its bus log synced before the row that says it is complete, the
+    /// verdict, the exposure.
+    fn end_session(&mut self, key: u64, end: SessionEnd, ended: f64, dropped: u64) -> Result<(), String> {
+        let e = |e: rusqlite::Error| e.to_string();
+        let mut o = self.open.remove(&key).ok_or("the end of a session not begun")?;
+        // The log on disk before the row that says the session is complete.
+        if let Some(l) = o.log.take() {
+            let synced = l.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_all());
+            if let Err(err) = synced {
+                self.fail("records: bus log", err);
+            }
+        }
+        let verdict = o.criteria.map(|c| Verdict::of(&c, &o.moves, o.expected, end.finished));
+        let sim = if end.sim_time.is_finite() { end.sim_time } else { o.last_t };
+        self.conn
+            .execute(
+                "UPDATE sessions SET ended = ?1, sim_time = ?2, finished = ?3, pass = ?4, failed = ?5,
+                 dropped = ?6 WHERE id = ?7",
+                params![
+                    ended,
+                    sim,
+                    end.finished,
+                    verdict.as_ref().map(|v| v.pass),
+                    verdict.as_ref().map(|v| v.failed.join(",")),
+                    dropped as i64,
+                    o.id
+                ],
+            )
+            .map_err(e)?;
+        if let Some(x) = end.exposure {
+            self.conn
+                .execute(
+                    "INSERT INTO exposure (session_id, t, rms, vdv, a8, crest) VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                    params![o.id, x.t, x.rms, x.vdv, x.a8, x.crest],
+                )
+                .map_err(e)?;
+        }
+        Ok(())
     }
 }
