@@ -2,10 +2,10 @@
 //! control and target positioning on the travel drives, soft landing on the hoist.
 //!
 //! They only shape motion the operator asks for: each hands the envelope a
-//! [`Request`](crate::envelope::Request) per axis ([`Assists::request`]). Sway control and
+//! `envelope::Request` per axis ([`Assists::request`]). Sway control and
 //! positioning propose an acceleration for a travel drive to follow instead of its fixed
 //! ramp, positioning holds an axis still under a landed load, and soft landing caps the
-//! lowering speed. The envelope ([`crate::envelope`]) decides what of it a drive gets: end
+//! lowering speed. The envelope (`envelope`) decides what of it a drive gets: end
 //! zones, interlocks, e-stop, freeze, the permit of a lever used since the last stop, and
 //! the stop window once the lever is released.
 //!
@@ -233,7 +233,7 @@ impl Travel {
 
 /// The crane's assists as the Controller runs them: sway control and positioning on each
 /// travel axis, soft landing's cap on the hoist. Each update leaves its axis's
-/// [`Request`] for the ticks until the next one.
+/// `Request` for the ticks until the next one.
 #[derive(Clone, Copy, Debug)]
 pub struct Assists {
     /// Trolley, gantry.

@@ -6,7 +6,7 @@
 //! faults) → [`read_levers`](Controller::read_levers) → [`sense`](Controller::sense)
 //! (load and wind from the model) → [`supervise`](Controller::supervise) (safety state) →
 //! [`demands`](Controller::demands) (limits, zones, drives and brakes; every target through
-//! the [`Envelope`] last) → [`step_model`](Controller::step_model) (one model-core f32 RK4
+//! the `Envelope` last) → [`step_model`](Controller::step_model) (one model-core f32 RK4
 //! step) → [`assist`](Controller::assist) (the assists' requests for the next ticks, in their
 //! slots) →
 //! [`train`](Controller::train) (twistlocks and the move score) →

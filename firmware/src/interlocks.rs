@@ -45,7 +45,8 @@ impl Overload {
         self.active
     }
 
-    /// Overload active.
+    /// Overload active (the tests' view; the tick takes `update`'s answer).
+    #[cfg(test)]
     pub fn active(&self) -> bool {
         self.active
     }

@@ -14,11 +14,11 @@
 //! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
 //! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
 //! | [`assists`] | sway control, target positioning and soft landing, as the instructor switches them |
-//! | [`envelope`] | the one safety envelope every demand passes last: end zones, permits, the stop window |
-//! | [`zero_interlock`] | per axis: after an automatic stop, motion only from the lever back at zero |
+//! | `envelope` (inside the crate) | the one safety envelope every demand passes last: end zones, permits, the stop window |
+//! | `zero_interlock` (inside the crate) | per axis: after an automatic stop, motion only from the lever back at zero |
 //! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
-//! | [`interlocks`] | overload and wind supervision |
-//! | [`safety`] | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset |
+//! | `interlocks` (inside the crate) | overload and wind supervision |
+//! | `safety` (inside the crate) | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset |
 //! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
 //! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
 //! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
@@ -44,18 +44,18 @@ pub mod controller;
 pub mod cueing;
 pub mod cylinder;
 pub mod drives;
-pub mod envelope;
-pub mod interlocks;
+pub(crate) mod envelope;
+pub(crate) mod interlocks;
 pub mod io;
 pub mod levers;
 pub mod limits;
 pub mod link;
-pub mod safety;
+pub(crate) mod safety;
 pub mod schedule;
 pub mod scoring;
 pub mod snapshot;
 pub mod spreader;
-pub mod zero_interlock;
+pub(crate) mod zero_interlock;
 pub mod zones;
 
 pub use config::Config;
