@@ -128,6 +128,17 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
         "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>Debrief</title>\
          <link rel=\"stylesheet\" href=\"report.css\"></head><body>",
     );
+    title(&mut o, cab, r, runs, current, &h);
+    moves(&mut o, r);
+    events_table(&mut o, r, &events);
+    vibration(&mut o, r);
+    plots(&mut o, &h, &events);
+    o.push_str("</body></html>");
+    o
+}
+
+/// The title, what was plotted and received, and the runs kept.
+fn title(o: &mut String, cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u32, h: &[Sample]) {
     let _ = write!(
         o,
         "<h1>Debrief: cab {}, run {}</h1><p>{}{}</p>",
@@ -157,7 +168,10 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
         }
         o.push_str("</p></nav>");
     }
+}
 
+/// The assessment and the moves' scores.
+fn moves(o: &mut String, r: &RunRecord) {
     o.push_str("<h2>Moves</h2>");
     if let Some(c) = &r.criteria {
         // The run graded as a stored session is: every move, and a move per target.
@@ -203,7 +217,10 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
             let _ = write!(o, "<p>{} more moves not kept.</p>", r.scores_dropped);
         }
     }
+}
 
+/// The run's events, numbered as the plots mark them.
+fn events_table(o: &mut String, r: &RunRecord, events: &[Event]) {
     o.push_str("<h2>Events</h2>");
     if events.is_empty() {
         o.push_str("<p>None.</p>");
@@ -225,7 +242,10 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
     if r.events_dropped > 0 {
         let _ = write!(o, "<p>{} more events not kept.</p>", r.events_dropped);
     }
+}
 
+/// The seat's whole-body vibration against the EU action and limit values.
+fn vibration(o: &mut String, r: &RunRecord) {
     o.push_str("<h2>Whole-body vibration (ISO 2631-1, Wk, vertical, seat)</h2>");
     match &r.last {
         Some(s) => {
@@ -249,38 +269,39 @@ pub(crate) fn html(cab: &str, r: &RunRecord, runs: &[(u32, String)], current: u3
         }
         None => o.push_str("<p>No state received.</p>"),
     }
+}
 
+/// Swing, rope tension, seat stroke and cue acceleration over the run.
+fn plots(o: &mut String, h: &[Sample], events: &[Event]) {
     o.push_str("<h2>Plots</h2><p>Dashed lines: the events above, by number (red: faults and alarms).</p>");
     o.push_str(&plot(
         "Swing",
         "rad",
-        &h,
+        h,
         &[("phi", "#c33", |s| f64::from(s.phi)), ("theta", "#36c", |s| f64::from(s.theta))],
-        &events,
+        events,
     ));
     o.push_str(&plot(
         "Rope tension",
         "kN",
-        &h,
+        h,
         &[("tension", "#383", |s| f64::from(s.tension) * 1e-3)],
-        &events,
+        events,
     ));
     o.push_str(&plot(
         "Seat cylinder stroke",
         "mm",
-        &h,
+        h,
         &[("cyl_pos", "#a50", |s| f64::from(s.cyl_pos) * 1e3)],
-        &events,
+        events,
     ));
     o.push_str(&plot(
         "Cue acceleration",
         "m/s²",
-        &h,
+        h,
         &[("cue_acc", "#639", |s| f64::from(s.cue_acc))],
-        &events,
+        events,
     ));
-    o.push_str("</body></html>");
-    o
 }
 
 #[cfg(test)]
