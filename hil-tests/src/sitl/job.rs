@@ -147,33 +147,8 @@ pub type TickHook<'a> = &'a mut dyn FnMut(&Rig, &[(u64, protocol::Frame)]);
 
 /// As [`run_checked`], with `hook` called after every tick; also returns the run's summary.
 pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String, CycleSummary), JobError> {
-    let limit = o.max_sim_time.unwrap_or(crate::envelope::MAX_SIM_TIME);
-    let mut setup = match &o.scenario {
-        Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::Input)?,
-        None => CycleSetup::default_cycle(),
-    };
-    if setup.max_time > limit {
-        return Err(JobError::Input(format!(
-            "the default cycle runs up to {} s, beyond --max-sim-time {limit} s",
-            setup.max_time
-        )));
-    }
-    if let Some(s) = o.seed {
-        setup.seed = s;
-        setup.cfg.wind_seed = s;
-    }
-    let inputs: Vec<(&str, PathBuf)> = match &o.scenario {
-        Some(p) => std::iter::once(("scenario", p.clone()))
-            .chain(super::scenario::input_files(p).into_iter().map(|f| ("levers_csv", f)))
-            .collect(),
-        None => Vec::new(),
-    };
-    let inputs: Vec<(&str, &Path)> = inputs.iter().map(|(w, p)| (*w, p.as_path())).collect();
-    let outputs: Vec<(&str, &Path)> = [("--csv", &o.csv), ("--candump", &o.candump)]
-        .into_iter()
-        .filter_map(|(w, p)| Some((w, p.as_deref()?)))
-        .collect();
-    check_outputs(&inputs, &outputs).map_err(JobError::Input)?;
+    let setup = setup_of(o)?;
+    check_files(o)?;
     let mut csv = match &o.csv {
         Some(p) => Some(
             Writer::new(Output::create("--csv", p).map_err(JobError::Input)?, &JOB_COLUMNS)
@@ -216,15 +191,7 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
             h(rig, &frames);
         }
         if o.progress && t.is_multiple_of(5000) {
-            let s = rig.snap();
-            eprint!(
-                "\rsitl: t {:6.1} s  x {:6.2} m  l {:5.2} m  swing {:+.3} rad  {:?}   ",
-                t as f64 * 1e-3,
-                s.model.x(),
-                s.model.l(),
-                s.model.phi(),
-                s.mode
-            );
+            progress(t, rig.snap());
         }
         if o.realtime {
             let due = Duration::from_micros(t * 1000);
@@ -253,4 +220,52 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
         sum.table()
     );
     Ok((text, sum))
+}
+
+/// The scenario's setup (or the default cycle's) within `--max-sim-time`, with `--seed`.
+fn setup_of(o: &JobOptions) -> Result<CycleSetup, JobError> {
+    let limit = o.max_sim_time.unwrap_or(crate::envelope::MAX_SIM_TIME);
+    let mut setup = match &o.scenario {
+        Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::Input)?,
+        None => CycleSetup::default_cycle(),
+    };
+    if setup.max_time > limit {
+        return Err(JobError::Input(format!(
+            "the default cycle runs up to {} s, beyond --max-sim-time {limit} s",
+            setup.max_time
+        )));
+    }
+    if let Some(s) = o.seed {
+        setup.seed = s;
+        setup.cfg.wind_seed = s;
+    }
+    Ok(setup)
+}
+
+/// The outputs overwrite no input (the scenario, its lever CSV) and not each other.
+fn check_files(o: &JobOptions) -> Result<(), JobError> {
+    let inputs: Vec<(&str, PathBuf)> = match &o.scenario {
+        Some(p) => std::iter::once(("scenario", p.clone()))
+            .chain(super::scenario::input_files(p).into_iter().map(|f| ("levers_csv", f)))
+            .collect(),
+        None => Vec::new(),
+    };
+    let inputs: Vec<(&str, &Path)> = inputs.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    let outputs: Vec<(&str, &Path)> = [("--csv", &o.csv), ("--candump", &o.candump)]
+        .into_iter()
+        .filter_map(|(w, p)| Some((w, p.as_deref()?)))
+        .collect();
+    check_outputs(&inputs, &outputs).map_err(JobError::Input)
+}
+
+/// The progress line at tick `t`, over the last one.
+fn progress(t: u64, s: &firmware::Snapshot) {
+    eprint!(
+        "\rsitl: t {:6.1} s  x {:6.2} m  l {:5.2} m  swing {:+.3} rad  {:?}   ",
+        t as f64 * 1e-3,
+        s.model.x(),
+        s.model.l(),
+        s.model.phi(),
+        s.mode
+    );
 }
