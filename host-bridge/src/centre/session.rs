@@ -151,9 +151,14 @@ pub fn open(c: zenoh::Config, o: &ZenohOptions) -> Result<zenoh::Session, String
         if let Some(p) = &o.zenoh_config {
             what.push(format!("--zenoh-config {}", p.display()));
         }
-        let what =
-            if what.is_empty() { format!("the default listener {CAB_LISTEN}") } else { what.join(", ") };
-        format!("Zenoh session ({what}): {e}")
+        if what.is_empty() {
+            // Most often a second cab on one machine.
+            return format!(
+                "Zenoh session (the default listener {CAB_LISTEN}): {e}; another cab may listen there: \
+                 give --zenoh-listen tcp/127.0.0.1:0 for a free port"
+            );
+        }
+        format!("Zenoh session ({}): {e}", what.join(", "))
     })
 }
 
