@@ -454,7 +454,7 @@ impl Cab {
         mut stop: impl FnMut() -> Option<Result<(), JobError>>,
     ) -> Result<Pace, JobError> {
         let st = self.st.clone();
-        let mut rig = fresh_rig(&self.setup).map_err(JobError::Run)?;
+        let mut live = Live::new(&self.setup)?;
         let mut desk = Desk {
             records,
             recording: None,
@@ -462,11 +462,6 @@ impl Cab {
             info: self.info.clone(),
             seed: self.setup.seed,
         };
-        let mut cal = self.setup.cfg.levers.into_array();
-        let mut mirror = Mirror::new();
-        let mut seat = Exposure::new(1000.0);
-        let mut levers = Levers::default();
-        let mut levers_at = f64::NEG_INFINITY;
         let period_ms = u64::from(InstructorCmd::PERIOD_MS);
         let start = Instant::now();
         let mut sim_origin = Duration::ZERO;
@@ -477,12 +472,12 @@ impl Cab {
             skipped_s: skipped.as_secs_f64(),
         };
         loop {
-            let t = rig.time();
+            let t = live.rig.time();
             if let Some(r) = stop() {
                 if r.is_ok() {
                     desk.end();
                 }
-                return r.map(|_| pace(&rig, sim_origin, skipped));
+                return r.map(|_| pace(&live.rig, sim_origin, skipped));
             }
             desk.sessions(&st, false);
             // A run chosen on the page: the newest replaces the cab, from power-on.
@@ -491,14 +486,10 @@ impl Cab {
                 desk.end();
                 (desk.session, desk.info, desk.seed) =
                     (run.session.clone(), run.info.clone(), run.setup.seed);
-                rig = fresh_rig(&run.setup).map_err(JobError::Run)?;
+                live = Live::new(&run.setup)?;
                 self.setup = run.setup;
-                cal = self.setup.cfg.levers.into_array();
                 self.steps = run.steps.into_iter().peekable();
                 self.script_until = run.info.script_levers_until;
-                mirror = Mirror::new();
-                seat = Exposure::new(1000.0);
-                (levers, levers_at) = (Levers::default(), f64::NEG_INFINITY);
                 // What the old run's pages sent is dropped; the station starts the new run afresh.
                 st.begin_run(run.info);
                 let _ = (st.take_frames(), st.take_levers());
@@ -509,58 +500,98 @@ impl Cab {
             }
             while self.steps.peek().is_some_and(|e| e.t <= t) {
                 if let Some(step) = self.steps.next() {
-                    serve_events::play(&step, &mut rig, &st);
+                    serve_events::play(&step, &mut live.rig, &st);
                 }
             }
-            rig.inject_frames.extend(st.take_frames());
+            live.rig.inject_frames.extend(st.take_frames());
             if let Some(l) = st.take_levers() {
-                (levers, levers_at) = (l, t);
+                (live.levers, live.levers_at) = (l, t);
             }
-            match (&self.setup.levers, self.script_until) {
-                // The scenario's lever series drives while it lasts, as in the SITL's own runs.
-                (Some(series), Some(until)) if t <= until => {
-                    for (i, p) in super::cycle::series_at(series, self.setup.between, t).iter().enumerate() {
-                        rig.hw.levers.set_position(i, *p);
-                    }
-                }
-                _ => {
-                    if t - levers_at > LEVER_HOLD_S {
-                        levers = Levers::default();
-                    }
-                    for (i, v) in [levers.hoist, levers.trolley, levers.gantry].iter().enumerate() {
-                        rig.hw.levers.set_demand(i, lever_for(&cal[i], *v));
-                    }
-                    rig.hw.inputs.lock.set(levers.lock);
-                    rig.hw.inputs.unlock.set(levers.unlock);
-                }
+            live.set_levers(&self.setup, self.script_until, t);
+            let ms = live.rig.now_us() / 1000;
+            if ms > 0 && ms.is_multiple_of(period_ms) && live.rig.inject_frames.is_empty() {
+                live.rig.inject_frames.extend(st.periodic_frame());
             }
-            let ms = rig.now_us() / 1000;
-            if ms > 0 && ms.is_multiple_of(period_ms) && rig.inject_frames.is_empty() {
-                rig.inject_frames.extend(st.periodic_frame());
-            }
-            rig.step();
-            seat.push(f64::from(rig.hw.servo.acceleration()));
-            let frames = rig.hw.bus.take_log();
-            desk.tick(&st, &rig, &frames);
-            for &(us, f) in &frames {
-                let (msg, snap) = mirror.on_frame(us as f64 * 1e-6, &f);
-                if let Ok(Msg::MoveScore(s)) = msg {
-                    st.publish_score(us as f64 * 1e-6, &s);
-                }
-                if let Some(v) = snap {
-                    let extras =
-                        CabExtras { bus_errors: station::bus_errors(&mirror.stats), wbv: seat.summary() };
-                    st.publish_state(v, CabEcho::of(&mirror), extras);
-                }
-            }
+            live.rig.step();
+            live.seat.push(f64::from(live.rig.hw.servo.acceleration()));
+            let frames = live.rig.hw.bus.take_log();
+            desk.tick(&st, &live.rig, &frames);
+            live.publish(&st, &frames);
             // Paced at the wall clock: sleep while ahead, skip ahead when far behind.
-            let due = sim_origin + Duration::from_micros(rig.now_us());
+            let due = sim_origin + Duration::from_micros(live.rig.now_us());
             let now = start.elapsed();
             if due > now {
                 std::thread::sleep(due - now);
             } else if now - due > MAX_LAG {
                 skipped += now - due;
                 sim_origin += now - due;
+            }
+        }
+    }
+}
+
+/// The running cab of one run: the rig, what the station's side has seen of its bus and
+/// seat, and the page's levers. A new run replaces it whole.
+struct Live {
+    rig: Rig,
+    /// The levers' calibration, for the page's demands.
+    cal: [firmware::levers::AxisConfig; 3],
+    mirror: Mirror,
+    seat: Exposure,
+    levers: Levers,
+    /// When the page last sent its levers [s of simulated time].
+    levers_at: f64,
+}
+
+impl Live {
+    fn new(setup: &CycleSetup) -> Result<Live, JobError> {
+        Ok(Live {
+            rig: fresh_rig(setup).map_err(JobError::Run)?,
+            cal: setup.cfg.levers.into_array(),
+            mirror: Mirror::new(),
+            seat: Exposure::new(1000.0),
+            levers: Levers::default(),
+            levers_at: f64::NEG_INFINITY,
+        })
+    }
+
+    /// The scenario's lever series while it lasts (as in the SITL's own runs), else the
+    /// page's levers, released when the page has not sent them for [`LEVER_HOLD_S`].
+    fn set_levers(&mut self, setup: &CycleSetup, script_until: Option<f64>, t: f64) {
+        match (&setup.levers, script_until) {
+            (Some(series), Some(until)) if t <= until => {
+                for (i, p) in super::cycle::series_at(series, setup.between, t).iter().enumerate() {
+                    self.rig.hw.levers.set_position(i, *p);
+                }
+            }
+            _ => {
+                if t - self.levers_at > LEVER_HOLD_S {
+                    self.levers = Levers::default();
+                }
+                let l = self.levers;
+                for (i, v) in [l.hoist, l.trolley, l.gantry].iter().enumerate() {
+                    self.rig.hw.levers.set_demand(i, lever_for(&self.cal[i], *v));
+                }
+                self.rig.hw.inputs.lock.set(l.lock);
+                self.rig.hw.inputs.unlock.set(l.unlock);
+            }
+        }
+    }
+
+    /// The tick's frames as the station shows them: move scores, and each state with the
+    /// bus errors and the seat's exposure so far.
+    fn publish(&mut self, st: &Station, frames: &[(u64, protocol::Frame)]) {
+        for &(us, f) in frames {
+            let (msg, snap) = self.mirror.on_frame(us as f64 * 1e-6, &f);
+            if let Ok(Msg::MoveScore(s)) = msg {
+                st.publish_score(us as f64 * 1e-6, &s);
+            }
+            if let Some(v) = snap {
+                let extras = CabExtras {
+                    bus_errors: station::bus_errors(&self.mirror.stats),
+                    wbv: self.seat.summary(),
+                };
+                st.publish_state(v, CabEcho::of(&self.mirror), extras);
             }
         }
     }
