@@ -120,40 +120,8 @@ pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
     let input = JobError::Input;
     let token = o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(input)?;
     station::check_bind(o.http, token.as_deref()).map_err(input)?;
-    let mut files = vec![None; o.cabs as usize];
-    for r in &o.runs {
-        let (k, f) = parse_run(r, o.cabs, o.library.as_deref()).map_err(input)?;
-        files[k as usize - 1] = Some(f);
-    }
-    let mut trainees = vec![None; o.cabs as usize];
-    for t in &o.trainees {
-        let (k, name) = parse_trainee(t, o.cabs).map_err(input)?;
-        trainees[k as usize - 1] = Some(name);
-    }
-    let mut cabs = Vec::new();
-    for (i, f) in files.iter().enumerate() {
-        let name = format!("cab{}", i + 1);
-        let (sc, dr) = match f {
-            Some(File::Scenario(p)) => (Some(p.as_path()), None),
-            Some(File::Drill(p)) => (None, Some(p.as_path())),
-            None => (None, None),
-        };
-        cabs.push(serve::cab(&name, sc, dr, o.library.as_deref(), None)?);
-    }
-    // The cabs' session; the centre's connects to where it listens.
-    let mut zc = o.zenoh.clone();
-    if zc.zenoh_listen.is_empty() && zc.zenoh_config.is_none() && zc.zenoh_connect.is_empty() {
-        zc.zenoh_listen.push(CAB_LISTEN.into());
-    }
-    zc.zenoh_listen = zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(input)?;
-    let cab_cfg = zc.config(&[]).map_err(input)?;
-    let mut centre_opts = zc.clone();
-    centre_opts.zenoh_connect.extend(zc.zenoh_listen.iter().cloned());
-    centre_opts.zenoh_listen.clear();
-    let mut centre_cfg = centre_opts.config(&[]).map_err(input)?;
-    centre_cfg.insert_json5("listen/endpoints", "[]").map_err(|e| input(format!("Zenoh: {e}")))?;
-    let cab_session = session::open(cab_cfg, &zc).map_err(input)?;
-    let centre_session = session::open(centre_cfg, &centre_opts).map_err(input)?;
+    let (cabs, trainees) = cabs_of(o)?;
+    let (cab_session, centre_session, zc) = sessions(o)?;
     let c = Centre::new(centre_session, token);
     let served = centre::server::spawn(c, o.http).map_err(|e| {
         if e.starts_with("--http") {
@@ -226,6 +194,52 @@ pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
         }
     }
     failed.map_or(Ok(()), Err)
+}
+
+/// The cabs `cab1`…`cabN`, each with its `--run` file, and their `--trainee`s.
+fn cabs_of(o: &FleetOptions) -> Result<(Vec<serve::Cab>, Vec<Option<String>>), JobError> {
+    let input = JobError::Input;
+    let mut files = vec![None; o.cabs as usize];
+    for r in &o.runs {
+        let (k, f) = parse_run(r, o.cabs, o.library.as_deref()).map_err(input)?;
+        files[k as usize - 1] = Some(f);
+    }
+    let mut trainees = vec![None; o.cabs as usize];
+    for t in &o.trainees {
+        let (k, name) = parse_trainee(t, o.cabs).map_err(input)?;
+        trainees[k as usize - 1] = Some(name);
+    }
+    let mut cabs = Vec::new();
+    for (i, f) in files.iter().enumerate() {
+        let name = format!("cab{}", i + 1);
+        let (sc, dr) = match f {
+            Some(File::Scenario(p)) => (Some(p.as_path()), None),
+            Some(File::Drill(p)) => (None, Some(p.as_path())),
+            None => (None, None),
+        };
+        cabs.push(serve::cab(&name, sc, dr, o.library.as_deref(), None)?);
+    }
+    Ok((cabs, trainees))
+}
+
+/// The cabs' Zenoh session, and the centre's, connected to where the cabs' listens (so what
+/// the centre shows has crossed Zenoh over TCP); the cabs' options with the ports chosen.
+fn sessions(o: &FleetOptions) -> Result<(session::Session, session::Session, ZenohOptions), JobError> {
+    let input = JobError::Input;
+    let mut zc = o.zenoh.clone();
+    if zc.zenoh_listen.is_empty() && zc.zenoh_config.is_none() && zc.zenoh_connect.is_empty() {
+        zc.zenoh_listen.push(CAB_LISTEN.into());
+    }
+    zc.zenoh_listen = zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(input)?;
+    let cab_cfg = zc.config(&[]).map_err(input)?;
+    let mut centre_opts = zc.clone();
+    centre_opts.zenoh_connect.extend(zc.zenoh_listen.iter().cloned());
+    centre_opts.zenoh_listen.clear();
+    let mut centre_cfg = centre_opts.config(&[]).map_err(input)?;
+    centre_cfg.insert_json5("listen/endpoints", "[]").map_err(|e| input(format!("Zenoh: {e}")))?;
+    let cab_session = session::open(cab_cfg, &zc).map_err(input)?;
+    let centre_session = session::open(centre_cfg, &centre_opts).map_err(input)?;
+    Ok((cab_session, centre_session, zc))
 }
 
 /// `fleet: cab3 sim 29.998 s in 30.001 s wall (99.99 %), 0.000 s skipped, CPU 1.234 s (4.1 %)`.

@@ -12,6 +12,9 @@ use std::io::Read;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
+/// A Zenoh session (for callers that hold one without depending on the crate).
+pub use zenoh::Session;
+
 /// A cab's default listener: Zenoh's port, on loopback only.
 pub const CAB_LISTEN: &str = "tcp/127.0.0.1:7447";
 /// Largest configuration file [bytes].
