@@ -287,6 +287,9 @@ mod tests {
         assert_eq!(w, StopWindow { lo: 4.0, hi: 11.0, v_cap: 1.0, ticks_left: 10_000 });
         let w = StopWindow::at_release(10.0, 0.0, 0.5, &swing(2.0, 8.0));
         assert_eq!(w, StopWindow { lo: 9.0, hi: 11.0, v_cap: 0.0, ticks_left: 8_000 });
+        // Half the ramp: the plain stop at 12 m in 4 s (v²/2a, not v²·2a, which 0.5 hides).
+        let w = StopWindow::at_release(10.0, 1.0, 0.25, &swing(2.0, 8.0));
+        assert_eq!(w, StopWindow { lo: 9.0, hi: 17.0, v_cap: 1.0, ticks_left: 12_000 });
         // What the assist reports is bounded: no number, a negative or a huge swing or period.
         let w = StopWindow::at_release(10.0, 1.0, 0.5, &swing(f32::NAN, f32::INFINITY));
         assert_eq!(w, StopWindow { lo: 10.0, hi: 11.0, v_cap: 1.0, ticks_left: 2_000 });
@@ -334,6 +337,9 @@ mod tests {
         let x = motion(1.0, true);
         let b = e.bound(T, &a, &x, &Request { hi: 0.3, lo: -0.2, ..Request::NONE }).cmd;
         assert_eq!((b.band(), b.target()), ((-0.2, 0.3), 0.3));
+        // The lever the other way: its target is held to the band's other edge.
+        let back = e.bound(T, &a, &motion(-1.0, true), &Request { hi: 0.3, lo: -0.2, ..Request::NONE }).cmd;
+        assert_eq!((back.band(), back.target()), ((-0.2, 0.3), -0.2));
         let b = e.bound(T, &a, &x, &Request::NONE).cmd;
         assert_eq!(b.band(), (f32::NEG_INFINITY, f32::INFINITY), "free travel: the drive's own v_max");
         let b = e.bound(T, &a, &x, &Request { hi: 5.0, lo: -5.0, ..Request::NONE }).cmd;
