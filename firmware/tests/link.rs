@@ -485,3 +485,17 @@ fn the_transmit_queue_sends_by_priority_then_age() {
     link.unpop(f(0x100, 7));
     assert_eq!(link.pop().map(|f| f.data[0]), Some(7));
 }
+
+/// `take` is public: a place past the queue (a sent frame already gone) takes nothing, and
+/// never panics.
+#[test]
+fn taking_a_place_past_the_queue_takes_nothing() {
+    use firmware::link::Link;
+    let mut link = Link::new(100, 0);
+    link.enqueue(protocol::Frame { id: 0x300, len: 1, data: [7, 0, 0, 0, 0, 0, 0, 0] }, 0);
+    link.take(1);
+    link.take(usize::MAX);
+    assert_eq!(link.queued(), 1);
+    link.take(0);
+    assert_eq!(link.queued(), 0);
+}
