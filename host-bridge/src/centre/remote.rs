@@ -10,11 +10,11 @@ use super::cabs::Cab;
 use super::hub::Centre;
 use crate::station::guard::Conn;
 use crate::station::listen::{Slot, BODY_TIMEOUT, MAX_BODY_BYTES};
+use crate::station::page::{received, reply, send_all, Fed, Feed, Heard, MAX_MESSAGE_BYTES, TEXT_ONLY};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
-use crate::station::ws::{MAX_MESSAGE_BYTES, SEND_TIMEOUT};
 use crate::station::{fault_names, token};
 use axum::body::Body;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{Html, IntoResponse, Redirect, Response};
@@ -23,7 +23,6 @@ use axum::{Extension, Router};
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::sync::Arc;
-use tokio::sync::broadcast::error::RecvError;
 use tokio::sync::mpsc;
 
 /// The routes of every cab's station, under `/cab/{cab}/`.
@@ -202,37 +201,73 @@ async fn ws(
         .on_upgrade(move |sock| client(sock, c, cab, authed, slot))
 }
 
-fn reply(id: Option<u64>, r: Result<Option<String>, String>) -> String {
-    let mut m = match r {
-        Ok(None) => json!({"type": "reply", "ok": true}),
-        Ok(Some(result)) => json!({"type": "reply", "ok": true, "result": result}),
-        Err(e) => json!({"type": "reply", "ok": false, "error": e}),
-    };
-    if let Some(id) = id {
-        m["id"] = id.into();
+/// A command for the cab: the page's id for it and the JSON.
+type ToCab = (Option<u64>, Vec<u8>);
+
+/// One page of one cab: its sign-in and its commands, rate-limited and queued for the task
+/// that sends them to the cab.
+struct Client {
+    c: Arc<Centre>,
+    authed: bool,
+    bucket: Bucket,
+    to_cab: mpsc::Sender<ToCab>,
+}
+
+impl Client {
+    /// Takes one text message of the page; its immediate reply (a refusal, the sign-in's
+    /// answer) goes to `out`, a command's comes from the cab later.
+    fn take(&mut self, text: &str, out: &mut Vec<String>) {
+        let mut v: Value = match serde_json::from_str(text) {
+            Ok(v @ Value::Object(_)) => v,
+            _ => return out.push(reply(None, Err("not a station command: expected a JSON object".into()))),
+        };
+        let mid = v.as_object_mut().and_then(|o| o.remove("id")).and_then(|i| i.as_u64());
+        let r = if let Some(tok) = v.get("auth").filter(|_| v.as_object().is_some_and(|o| o.len() == 1)) {
+            // An attempt costs a command token: guessing is as slow as commanding.
+            self.authed =
+                self.bucket.take(std::time::Instant::now()).is_ok() && self.c.authorised(tok.as_str());
+            if self.authed {
+                Ok(None)
+            } else {
+                Err("wrong token".into())
+            }
+        } else if !self.authed {
+            Err("commands need the centre's token: send {\"auth\": TOKEN} first".into())
+        } else if v.get("drive").is_some() {
+            Err("the levers are the cab's own here; the centre sends instructor commands".into())
+        } else if self.bucket.take(std::time::Instant::now()).is_err() {
+            Err(format!("too many commands: at most {COMMANDS_PER_S} a second"))
+        } else if self.to_cab.try_send((mid, v.to_string().into_bytes())).is_err() {
+            Err(format!("too many commands: {QUEUE_MAX} waiting for the cab"))
+        } else {
+            return;
+        };
+        out.push(reply(mid, r));
     }
-    m.to_string()
+}
+
+/// Sends a page's queued commands to the cab one after the other, their replies in order.
+fn commander(c: Arc<Centre>, cab: String) -> (mpsc::Sender<ToCab>, mpsc::Receiver<String>) {
+    let (to_cab, mut queue) = mpsc::channel::<ToCab>(QUEUE_MAX);
+    let (done_tx, done) = mpsc::channel::<String>(QUEUE_MAX);
+    tokio::spawn(async move {
+        while let Some((mid, body)) = queue.recv().await {
+            let r = c.command(&cab, &body).await;
+            if done_tx.send(reply(mid, r)).await.is_err() {
+                break;
+            }
+        }
+    });
+    (to_cab, done)
 }
 
 /// One page of one cab: states and events as the cab's station sends them; its commands
 /// (rate-limited, at most [`QUEUE_MAX`] waiting) sent to the cab one after the other by a
 /// task of the page's own, their replies in order.
-async fn client(mut sock: WebSocket, c: Arc<Centre>, cab: Arc<Cab>, mut authed: bool, _slot: Slot) {
+async fn client(mut sock: WebSocket, c: Arc<Centre>, cab: Arc<Cab>, authed: bool, _slot: Slot) {
     let id = c.clients.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-    let (mut states, mut events) = cab.subscribe();
-    let (to_cab, mut queue) = mpsc::channel::<(Option<u64>, Vec<u8>)>(QUEUE_MAX);
-    let (done_tx, mut done) = mpsc::channel::<String>(QUEUE_MAX);
-    {
-        let (c, name) = (c.clone(), cab.name.clone());
-        tokio::spawn(async move {
-            while let Some((mid, body)) = queue.recv().await {
-                let r = c.command(&name, &body).await;
-                if done_tx.send(reply(mid, r)).await.is_err() {
-                    break;
-                }
-            }
-        });
-    }
+    let mut feed = Feed::new(cab.subscribe());
+    let (to_cab, mut done) = commander(c.clone(), cab.name.clone());
     let hello = json!({"type": "hello", "client": id, "token_needed": c.token.is_some(), "authed": authed});
     let mut out = vec![
         hello.to_string(),
@@ -240,56 +275,20 @@ async fn client(mut sock: WebSocket, c: Arc<Centre>, cab: Arc<Cab>, mut authed: 
         json!({"type": "driver", "holder": "free"}).to_string(),
         format!("{{\"type\":\"scores\",\"scores\":{}}}", cab.scores_json()),
     ];
-    let mut bucket = Bucket::new(std::time::Instant::now());
-    'page: loop {
-        for m in out.drain(..) {
-            match tokio::time::timeout(SEND_TIMEOUT, sock.send(Message::Text(m.into()))).await {
-                Ok(Ok(())) => {}
-                _ => break 'page,
-            }
-        }
+    let mut page = Client { c, authed, bucket: Bucket::new(std::time::Instant::now()), to_cab };
+    while send_all(&mut sock, &mut out).await {
         tokio::select! {
-            r = states.changed() => {
-                if r.is_err() {
-                    break;
-                }
-                if let Some(s) = states.borrow_and_update().clone() {
-                    out.push(s.to_string());
-                }
-            }
-            r = events.recv() => match r {
-                Ok(s) => out.push(s.to_string()),
-                Err(RecvError::Lagged(_)) => {}
-                Err(RecvError::Closed) => break,
+            f = feed.next() => match f {
+                Fed::State(s) | Fed::Event(s) => out.push(s.to_string()),
+                Fed::Nothing => {}
+                Fed::Closed => break,
             },
             Some(r) = done.recv() => out.push(r),
-            m = sock.recv() => match m {
-                Some(Ok(Message::Text(t))) => {
-                    let mut v: Value = match serde_json::from_str(t.as_str()) {
-                        Ok(v @ Value::Object(_)) => v,
-                        _ => {
-                            out.push(reply(None, Err("not a station command: expected a JSON object".into())));
-                            continue;
-                        }
-                    };
-                    let mid = v.as_object_mut().and_then(|o| o.remove("id")).and_then(|i| i.as_u64());
-                    if let Some(tok) = v.get("auth").filter(|_| v.as_object().is_some_and(|o| o.len() == 1)) {
-                        // An attempt costs a command token: guessing is as slow as commanding.
-                        authed = bucket.take(std::time::Instant::now()).is_ok() && c.authorised(tok.as_str());
-                        out.push(reply(mid, if authed { Ok(None) } else { Err("wrong token".into()) }));
-                    } else if !authed {
-                        out.push(reply(mid, Err("commands need the centre's token: send {\"auth\": TOKEN} first".into())));
-                    } else if v.get("drive").is_some() {
-                        out.push(reply(mid, Err("the levers are the cab's own here; the centre sends instructor commands".into())));
-                    } else if bucket.take(std::time::Instant::now()).is_err() {
-                        out.push(reply(mid, Err(format!("too many commands: at most {COMMANDS_PER_S} a second"))));
-                    } else if to_cab.try_send((mid, v.to_string().into_bytes())).is_err() {
-                        out.push(reply(mid, Err(format!("too many commands: {QUEUE_MAX} waiting for the cab"))));
-                    }
-                }
-                Some(Ok(Message::Binary(_))) => out.push(reply(None, Err("text messages only".into()))),
-                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => break,
-                Some(Ok(_)) => {}
+            m = sock.recv() => match received(m) {
+                Heard::Text(t) => page.take(&t, &mut out),
+                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY.into()))),
+                Heard::Gone => break,
+                Heard::Nothing => {}
             },
         }
     }

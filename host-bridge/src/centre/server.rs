@@ -7,7 +7,7 @@ use super::hub::Centre;
 use super::remote::{self, asset, json_answer};
 use crate::station::guard;
 use crate::station::listen::{self, Slot};
-use crate::station::ws::{MAX_MESSAGE_BYTES, SEND_TIMEOUT};
+use crate::station::page::{received, send_all, Heard, MAX_MESSAGE_BYTES};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
 use axum::http::HeaderMap;
@@ -70,15 +70,13 @@ async fn overview(mut sock: WebSocket, c: Arc<Centre>, _slot: Slot) {
     loop {
         tokio::select! {
             _ = tick.tick() => {
-                let m = format!("{{\"type\":\"cabs\",\"cabs\":{}}}", tiles_json(&c));
-                match tokio::time::timeout(SEND_TIMEOUT, sock.send(Message::Text(m.into()))).await {
-                    Ok(Ok(())) => {}
-                    _ => return,
+                let mut out = vec![format!("{{\"type\":\"cabs\",\"cabs\":{}}}", tiles_json(&c))];
+                if !send_all(&mut sock, &mut out).await {
+                    return;
                 }
             }
-            m = sock.recv() => match m {
-                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
-                Some(Ok(_)) => {}
+            m = sock.recv() => if let Heard::Gone = received(m) {
+                return;
             },
         }
     }

@@ -22,7 +22,8 @@
 //! - [`records`]: the trainee signed in and the records read back; `replay`: a stored
 //!   session played back on a WebSocket of its own;
 //! - `clear`: clear faults and reset, as a sequence;
-//! - `server`, `ws`: the routes and the WebSocket client.
+//! - `server`, `ws`: the routes and the WebSocket client; `page`: what every WebSocket
+//!   page loop shares.
 
 mod clear;
 pub mod driver;
@@ -30,6 +31,7 @@ pub mod guard;
 mod history;
 pub mod listen;
 pub mod msg;
+pub(crate) mod page;
 pub mod rate;
 pub mod records;
 mod replay;

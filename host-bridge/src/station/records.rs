@@ -390,8 +390,8 @@ async fn replay_ws(
         Ok(x) => x,
         Err(r) => return r,
     };
-    up.max_message_size(super::ws::MAX_MESSAGE_BYTES)
-        .max_frame_size(super::ws::MAX_MESSAGE_BYTES)
+    up.max_message_size(super::page::MAX_MESSAGE_BYTES)
+        .max_frame_size(super::page::MAX_MESSAGE_BYTES)
         .on_upgrade(move |sock| super::replay::client(sock, row, play, slot))
 }
 

@@ -6,12 +6,12 @@
 
 use super::listen::Slot;
 use super::msg::{bus_errors, CabEcho, CabExtras, ScoreMsg, StateMsg};
+use super::page::{received, reply, send_all, Heard};
 use super::rate::Bucket;
 use super::scene::BayView;
-use super::ws::SEND_TIMEOUT;
 use crate::playback::{Playback, Played, Timeline};
 use crate::records::query::SessionRow;
-use axum::extract::ws::{Message, WebSocket};
+use axum::extract::ws::WebSocket;
 use serde_json::{json, Value};
 use std::time::Duration;
 use tokio::time::Instant;
@@ -169,13 +169,7 @@ pub(super) async fn client(mut sock: WebSocket, row: SessionRow, play: Playback,
     let mut bucket = Bucket::new(std::time::Instant::now());
     let mut tick = tokio::time::interval(FRAME);
     let mut frames = 0u32;
-    'page: loop {
-        for m in out.drain(..) {
-            match tokio::time::timeout(SEND_TIMEOUT, sock.send(Message::Text(m.into()))).await {
-                Ok(Ok(())) => {}
-                _ => break 'page,
-            }
-        }
+    while send_all(&mut sock, &mut out).await {
         tokio::select! {
             _ = tick.tick() => {
                 r.step(&mut out);
@@ -184,19 +178,19 @@ pub(super) async fn client(mut sock: WebSocket, row: SessionRow, play: Playback,
                     out.push(r.timeline());
                 }
             }
-            m = sock.recv() => match m {
-                Some(Ok(Message::Text(t))) => {
+            m = sock.recv() => match received(m) {
+                Heard::Text(t) => {
                     // Controls pass a rate limit as commands do (a seek decodes up to 5 s of log).
                     let res = match bucket.take(std::time::Instant::now()) {
                         Err(_) => Err("too many replay controls; slow down".to_string()),
-                        Ok(()) => parse(t.as_str()).and_then(|c| r.control(c, &mut out)),
+                        Ok(()) => parse(&t).and_then(|c| r.control(c, &mut out)),
                     };
                     if let Err(e) = res {
-                        out.push(json!({"type": "reply", "ok": false, "error": e}).to_string());
+                        out.push(reply(None, Err(e)));
                     }
                 }
-                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => break,
-                Some(Ok(_)) => {}
+                Heard::Gone => break,
+                Heard::Binary | Heard::Nothing => {}
             },
         }
     }

@@ -4,7 +4,8 @@
 
 use super::guard::{self, Conn};
 use super::listen::{self, Slot, BODY_TIMEOUT, MAX_BODY_BYTES};
-use super::ws::{self, MAX_MESSAGE_BYTES};
+use super::page::MAX_MESSAGE_BYTES;
+use super::ws;
 use super::{token, Source, Station};
 use axum::body::Body;
 use axum::extract::ws::WebSocketUpgrade;

@@ -6,22 +6,15 @@
 //! dropped.
 
 use super::listen::Slot;
+use super::page::{received, reply, send_all, Fed, Feed, Heard, TEXT_ONLY};
 use super::rate::{Bucket, LEVER_MIN_INTERVAL, QUEUE_MAX};
 use super::{CommandMsg, Source, Station};
-use axum::extract::ws::{Message, WebSocket};
+use axum::extract::ws::WebSocket;
 use serde_json::{json, Value};
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::time::Duration;
-use tokio::sync::broadcast::error::RecvError;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
-
-/// A message to the page must be taken within this.
-pub const SEND_TIMEOUT: Duration = Duration::from_secs(5);
-/// Largest message a page may send [bytes] (a command is a few hundred); a longer one
-/// closes the connection before it is read in full.
-pub const MAX_MESSAGE_BYTES: usize = 4096;
 
 /// What a page sends.
 #[derive(Debug, PartialEq)]
@@ -61,18 +54,6 @@ fn parse(text: &str) -> (Option<u64>, Result<Incoming, String>) {
     (id, r)
 }
 
-fn reply(id: Option<u64>, r: Result<Option<String>, String>) -> String {
-    let mut m = match r {
-        Ok(None) => json!({"type": "reply", "ok": true}),
-        Ok(Some(result)) => json!({"type": "reply", "ok": true, "result": result}),
-        Err(e) => json!({"type": "reply", "ok": false, "error": e}),
-    };
-    if let Some(id) = id {
-        m["id"] = id.into();
-    }
-    m.to_string()
-}
-
 const NEED_TOKEN: &str = "commands need the station's token: send {\"auth\": TOKEN} first";
 
 /// A lever sample alone (with at most the cab's id): those replace each other.
@@ -80,10 +61,123 @@ fn lever_sample(c: &CommandMsg) -> bool {
     c.levers.is_some() && *c == CommandMsg { cab: c.cab.clone(), levers: c.levers, ..Default::default() }
 }
 
+/// One page's commands: its rate limit, its queue, its newest lever sample.
+struct Client {
+    st: Arc<Station>,
+    id: u64,
+    authed: bool,
+    bucket: Bucket,
+    queue: VecDeque<(Option<u64>, CommandMsg)>,
+    retry: Option<Instant>,
+    levers: Option<(Option<u64>, CommandMsg)>,
+    levers_at: Option<Instant>,
+    /// Replies of commands that finish later (clear faults + reset).
+    done: mpsc::Sender<String>,
+}
+
+/// When the lever sample and the queue are next due (`None`: nothing waits).
+struct Due {
+    levers: Option<Instant>,
+    queue: Option<Instant>,
+}
+
+impl Due {
+    fn wake(&self) -> Option<Instant> {
+        match (self.levers, self.queue) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+}
+
+impl Client {
+    fn due(&self, now: Instant) -> Due {
+        Due {
+            levers: self.levers.as_ref().map(|_| self.levers_at.map_or(now, |t| t + LEVER_MIN_INTERVAL)),
+            queue: (!self.queue.is_empty()).then(|| self.retry.unwrap_or(now)),
+        }
+    }
+
+    /// Takes one text message of the page; its immediate reply goes to `out`.
+    fn take(&mut self, text: &str, out: &mut Vec<String>) {
+        let (mid, r) = parse(text);
+        match r {
+            Err(e) => out.push(reply(mid, Err(e))),
+            Ok(Incoming::Auth(tok)) => {
+                // An attempt costs a command token: guessing is as slow as commanding.
+                self.authed =
+                    self.bucket.take(std::time::Instant::now()).is_ok() && self.st.authorised(Some(&tok));
+                out.push(reply(mid, if self.authed { Ok(None) } else { Err("wrong token".into()) }));
+            }
+            Ok(_) if !self.authed => out.push(reply(mid, Err(NEED_TOKEN.into()))),
+            Ok(Incoming::Drive(take)) => {
+                // Counted as a command: every change is told to every page.
+                let r = match self.bucket.take(std::time::Instant::now()) {
+                    Ok(()) => self.st.drive(self.id, take).map(|_| None),
+                    Err(_) => {
+                        Err(format!("too many commands: at most {} a second", super::rate::COMMANDS_PER_S))
+                    }
+                };
+                out.push(reply(mid, r));
+            }
+            Ok(Incoming::Command(c)) if lever_sample(&c) => self.levers = Some((mid, c)),
+            Ok(Incoming::Command(c)) => {
+                if self.queue.len() >= QUEUE_MAX {
+                    out.push(reply(
+                        mid,
+                        Err(format!(
+                            "too many commands: {QUEUE_MAX} waiting; at most {} a second",
+                            super::rate::COMMANDS_PER_S
+                        )),
+                    ));
+                } else {
+                    self.queue.push_back((mid, c));
+                }
+            }
+        }
+    }
+
+    /// Sends the lever sample if it is due, then the queued commands the rate allows.
+    fn run_due(&mut self, due: &Due, out: &mut Vec<String>) {
+        let now = Instant::now();
+        if due.levers.is_some_and(|d| d <= now) {
+            if let Some((mid, c)) = self.levers.take() {
+                self.levers_at = Some(now);
+                if let Err(e) = self.st.command(&c, Source::Page(self.id)) {
+                    out.push(reply(mid, Err(e)));
+                }
+            }
+        }
+        while let Some((mid, c)) = self.queue.pop_front() {
+            if let Err(wait) = self.bucket.take(now.into_std()) {
+                self.queue.push_front((mid, c));
+                self.retry = Some(now + wait);
+                break;
+            }
+            self.retry = None;
+            self.command(mid, c, out);
+        }
+    }
+
+    fn command(&self, mid: Option<u64>, c: CommandMsg, out: &mut Vec<String>) {
+        if c.clear != Some(true) {
+            out.push(reply(mid, self.st.command(&c, Source::Page(self.id)).map(|_| None)));
+        } else if c != (CommandMsg { cab: c.cab.clone(), clear: c.clear, ..Default::default() }) {
+            out.push(reply(mid, Err("clear is a sequence: give it alone".into())));
+        } else {
+            let (st, tx, id) = (self.st.clone(), self.done.clone(), self.id);
+            tokio::spawn(async move {
+                let r = st.clear_and_reset(Source::Page(id)).await;
+                let _ = tx.send(reply(mid, r.map(Some))).await;
+            });
+        }
+    }
+}
+
 /// Serves one page until it goes (`_slot` holds its connection's place meanwhile).
-pub(super) async fn client(mut sock: WebSocket, st: Arc<Station>, mut authed: bool, _slot: Slot) {
+pub(super) async fn client(mut sock: WebSocket, st: Arc<Station>, authed: bool, _slot: Slot) {
     let id = st.client_connected();
-    let (mut states, mut events) = st.subscribe();
+    let mut feed = Feed::new(st.subscribe());
     let (done_tx, mut done) = mpsc::channel::<String>(4);
     let hello =
         json!({"type": "hello", "client": id, "token_needed": st.cfg.token.is_some(), "authed": authed});
@@ -94,108 +188,35 @@ pub(super) async fn client(mut sock: WebSocket, st: Arc<Station>, mut authed: bo
         format!("{{\"type\":\"scores\",\"scores\":{}}}", st.scores_json()),
         st.session_msg().to_string(),
     ];
-    let mut bucket = Bucket::new(std::time::Instant::now());
-    let mut queue: VecDeque<(Option<u64>, CommandMsg)> = VecDeque::new();
-    let mut retry: Option<Instant> = None;
-    let mut levers: Option<(Option<u64>, CommandMsg)> = None;
-    let mut levers_at: Option<Instant> = None;
-    'page: loop {
-        for m in out.drain(..) {
-            match tokio::time::timeout(SEND_TIMEOUT, sock.send(Message::Text(m.into()))).await {
-                Ok(Ok(())) => {}
-                _ => break 'page,
-            }
-        }
+    let mut c = Client {
+        st: st.clone(),
+        id,
+        authed,
+        bucket: Bucket::new(std::time::Instant::now()),
+        queue: VecDeque::new(),
+        retry: None,
+        levers: None,
+        levers_at: None,
+        done: done_tx,
+    };
+    while send_all(&mut sock, &mut out).await {
         let now = Instant::now();
-        let lever_due = levers.as_ref().map(|_| levers_at.map_or(now, |t| t + LEVER_MIN_INTERVAL));
-        let queue_due = (!queue.is_empty()).then(|| retry.unwrap_or(now));
-        let wake = match (lever_due, queue_due) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        };
+        let due = c.due(now);
+        let wake = due.wake();
         tokio::select! {
-            r = states.changed() => {
-                if r.is_err() {
-                    break;
-                }
-                if let Some(s) = states.borrow_and_update().clone() {
-                    out.push(s.to_string());
-                }
-            }
-            r = events.recv() => match r {
-                Ok(s) => out.push(s.to_string()),
-                Err(RecvError::Lagged(_)) => {}
-                Err(RecvError::Closed) => break,
+            f = feed.next() => match f {
+                Fed::State(s) | Fed::Event(s) => out.push(s.to_string()),
+                Fed::Nothing => {}
+                Fed::Closed => break,
             },
             Some(r) = done.recv() => out.push(r),
-            m = sock.recv() => match m {
-                Some(Ok(Message::Text(t))) => {
-                    let (mid, r) = parse(t.as_str());
-                    match r {
-                        Err(e) => out.push(reply(mid, Err(e))),
-                        Ok(Incoming::Auth(tok)) => {
-                            // An attempt costs a command token: guessing is as slow as commanding.
-                            authed = bucket.take(std::time::Instant::now()).is_ok() && st.authorised(Some(&tok));
-                            out.push(reply(mid, if authed { Ok(None) } else { Err("wrong token".into()) }));
-                        }
-                        Ok(_) if !authed => out.push(reply(mid, Err(NEED_TOKEN.into()))),
-                        Ok(Incoming::Drive(take)) => {
-                            // Counted as a command: every change is told to every page.
-                            let r = match bucket.take(std::time::Instant::now()) {
-                                Ok(()) => st.drive(id, take).map(|_| None),
-                                Err(_) => Err(format!("too many commands: at most {} a second", super::rate::COMMANDS_PER_S)),
-                            };
-                            out.push(reply(mid, r));
-                        }
-                        Ok(Incoming::Command(c)) if lever_sample(&c) => levers = Some((mid, c)),
-                        Ok(Incoming::Command(c)) => {
-                            if queue.len() >= QUEUE_MAX {
-                                out.push(reply(mid, Err(format!(
-                                    "too many commands: {QUEUE_MAX} waiting; at most {} a second",
-                                    super::rate::COMMANDS_PER_S
-                                ))));
-                            } else {
-                                queue.push_back((mid, c));
-                            }
-                        }
-                    }
-                }
-                Some(Ok(Message::Binary(_))) => out.push(reply(None, Err("text messages only".into()))),
-                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => break,
-                Some(Ok(_)) => {}
+            m = sock.recv() => match received(m) {
+                Heard::Text(t) => c.take(&t, &mut out),
+                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY.into()))),
+                Heard::Gone => break,
+                Heard::Nothing => {}
             },
-            _ = tokio::time::sleep_until(wake.unwrap_or(now)), if wake.is_some() => {
-                let now = Instant::now();
-                if lever_due.is_some_and(|d| d <= now) {
-                    if let Some((mid, c)) = levers.take() {
-                        levers_at = Some(now);
-                        if let Err(e) = st.command(&c, Source::Page(id)) {
-                            out.push(reply(mid, Err(e)));
-                        }
-                    }
-                }
-                while let Some((mid, c)) = queue.pop_front() {
-                    if let Err(wait) = bucket.take(now.into_std()) {
-                        queue.push_front((mid, c));
-                        retry = Some(now + wait);
-                        break;
-                    }
-                    retry = None;
-                    if c.clear == Some(true) {
-                        if c != (CommandMsg { cab: c.cab.clone(), clear: c.clear, ..Default::default() }) {
-                            out.push(reply(mid, Err("clear is a sequence: give it alone".into())));
-                            continue;
-                        }
-                        let (st, tx) = (st.clone(), done_tx.clone());
-                        tokio::spawn(async move {
-                            let r = st.clear_and_reset(Source::Page(id)).await;
-                            let _ = tx.send(reply(mid, r.map(Some))).await;
-                        });
-                    } else {
-                        out.push(reply(mid, st.command(&c, Source::Page(id)).map(|_| None)));
-                    }
-                }
-            }
+            _ = tokio::time::sleep_until(wake.unwrap_or(now)), if wake.is_some() => c.run_due(&due, &mut out),
         }
     }
     st.client_gone(id);
