@@ -11,15 +11,16 @@
 
 use super::keys::{self, key};
 use crate::station::listen::MAX_BODY_BYTES;
+use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
 use crate::station::{CommandMsg, Source, Station};
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::sync::broadcast::error::RecvError;
 use zenoh::bytes::Encoding;
-use zenoh::handlers::RingChannel;
-use zenoh::query::Query;
+use zenoh::handlers::{RingChannel, RingChannelHandler};
+use zenoh::pubsub::Publisher;
+use zenoh::query::{Query, Queryable};
 
 /// Alarms are put again this often when nothing changed (a centre that starts late, a lost
 /// sample).
@@ -109,6 +110,112 @@ fn alarms(st: &Station, trainee: Option<&str>) -> Option<(String, String)> {
     Some((what, m.to_string()))
 }
 
+/// What a cab declares on its session: a publisher per stream, a queryable per question.
+struct Declared {
+    state: Publisher<'static>,
+    scores: Publisher<'static>,
+    alarms: Publisher<'static>,
+    run: Publisher<'static>,
+    cmd: Queryable<RingChannelHandler<Query>>,
+    info: Queryable<RingChannelHandler<Query>>,
+    report: Queryable<RingChannelHandler<Query>>,
+}
+
+impl Declared {
+    async fn on(session: &zenoh::Session, cab: &str) -> Result<Declared, String> {
+        let z = |e: zenoh::Error| format!("Zenoh, cab {cab}: {e}");
+        let publisher = |what: &'static str| {
+            session.declare_publisher(key(cab, what)).encoding(Encoding::APPLICATION_JSON)
+        };
+        let queryable =
+            |what: &'static str| session.declare_queryable(key(cab, what)).with(RingChannel::new(QUEUE_MAX));
+        Ok(Declared {
+            state: publisher("state").await.map_err(z)?,
+            scores: publisher("scores").await.map_err(z)?,
+            alarms: publisher("alarms").await.map_err(z)?,
+            run: publisher("run").await.map_err(z)?,
+            cmd: queryable("cmd").await.map_err(z)?,
+            info: queryable("info").await.map_err(z)?,
+            report: queryable("report").await.map_err(z)?,
+        })
+    }
+}
+
+/// One cab on Zenoh: its station, who sits in it, its command rate and the alarms last put.
+struct OnZenoh<'a> {
+    st: Arc<Station>,
+    trainee: Option<&'a str>,
+    own_cmd: String,
+    bucket: Bucket,
+    last_alarms: String,
+    z: Declared,
+}
+
+impl OnZenoh<'_> {
+    async fn state(&mut self, s: Arc<str>) {
+        // A full queue drops the state (congestion control Drop): the next is newer.
+        let _ = self.z.state.put(s.as_bytes().to_vec()).await;
+        if let Some((what, m)) = alarms(&self.st, self.trainee) {
+            if what != self.last_alarms {
+                self.last_alarms = what;
+                let _ = self.z.alarms.put(m).await;
+            }
+        }
+    }
+
+    async fn alarms_again(&mut self) {
+        if let Some((what, m)) = alarms(&self.st, self.trainee) {
+            self.last_alarms = what;
+            let _ = self.z.alarms.put(m).await;
+        }
+    }
+
+    async fn event(&self, e: Arc<str>) {
+        let kind = serde_json::from_str::<Value>(&e).ok().and_then(|v| v["type"].as_str().map(String::from));
+        let _ = match kind.as_deref() {
+            Some("score") => self.z.scores.put(e.as_bytes().to_vec()).await,
+            Some("run") | Some("bay") => self.z.run.put(e.as_bytes().to_vec()).await,
+            _ => Ok(()),
+        };
+    }
+
+    async fn command(&mut self, q: Query) {
+        if q.key_expr().as_str() != self.own_cmd {
+            let e = format!("a command names its cab: query {}, not {}", self.own_cmd, q.key_expr());
+            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+        }
+        // A refused command costs a token too: a flood is refused at once.
+        if self.bucket.take(std::time::Instant::now()).is_err() {
+            let e = format!("too many commands over Zenoh: at most {COMMANDS_PER_S} a second");
+            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+        }
+        let body = payload(&q);
+        if is_clear(&body) {
+            // A clear faults + reset takes seconds: the other commands do not wait for it.
+            let st = self.st.clone();
+            tokio::spawn(async move {
+                let r = execute(&st, &body).await;
+                answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
+            });
+        } else {
+            // In the order they came.
+            let r = execute(&self.st, &body).await;
+            answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
+        }
+    }
+
+    async fn report(&self, q: Query) {
+        let n = q.parameters().get("run").map(|r| r.parse::<u32>());
+        let body = match n {
+            Some(Err(_)) => None,
+            Some(Ok(n)) => self.st.report_html(Some(n)),
+            None => self.st.report_html(None),
+        };
+        let body = body.unwrap_or_else(|| "no such run kept (the debrief keeps the last few)".into());
+        answer(&q, body, Encoding::TEXT_HTML).await;
+    }
+}
+
 /// Publishes `st` on `session` (with `trainee` in the cab's seat, when told) and answers
 /// its queries until the session closes (or fails to declare what it needs).
 pub async fn serve(st: Arc<Station>, session: zenoh::Session, trainee: Option<String>) -> Result<(), String> {
@@ -117,102 +224,38 @@ pub async fn serve(st: Arc<Station>, session: zenoh::Session, trainee: Option<St
     if let Some(t) = &trainee {
         check_trainee(t)?;
     }
-    let trainee = trainee.as_deref();
-    let z = |e: zenoh::Error| format!("Zenoh, cab {cab}: {e}");
-    let publisher =
-        |what: &'static str| session.declare_publisher(key(&cab, what)).encoding(Encoding::APPLICATION_JSON);
-    let state_pub = publisher("state").await.map_err(z)?;
-    let scores_pub = publisher("scores").await.map_err(z)?;
-    let alarms_pub = publisher("alarms").await.map_err(z)?;
-    let run_pub = publisher("run").await.map_err(z)?;
-    let queryable =
-        |what: &'static str| session.declare_queryable(key(&cab, what)).with(RingChannel::new(QUEUE_MAX));
-    let cmd_q = queryable("cmd").await.map_err(z)?;
-    let info_q = queryable("info").await.map_err(z)?;
-    let report_q = queryable("report").await.map_err(z)?;
-    let own_cmd = key(&cab, "cmd");
-    let (mut states, mut events) = st.subscribe();
-    let mut bucket = Bucket::new(std::time::Instant::now());
-    let mut last_alarms = String::new();
+    let z = Declared::on(&session, &cab).await?;
+    let mut feed = Feed::new(st.subscribe());
+    let mut c = OnZenoh {
+        st,
+        trainee: trainee.as_deref(),
+        own_cmd: key(&cab, "cmd"),
+        bucket: Bucket::new(std::time::Instant::now()),
+        last_alarms: String::new(),
+        z,
+    };
     let mut every = tokio::time::interval(ALARMS_EVERY);
     loop {
         tokio::select! {
-            r = states.changed() => {
-                if r.is_err() {
-                    return Ok(());
-                }
-                let s = states.borrow_and_update().clone();
-                if let Some(s) = s {
-                    // A full queue drops the state (congestion control Drop): the next is newer.
-                    let _ = state_pub.put(s.as_bytes().to_vec()).await;
-                    if let Some((what, m)) = alarms(&st, trainee) {
-                        if what != last_alarms {
-                            last_alarms = what;
-                            let _ = alarms_pub.put(m).await;
-                        }
-                    }
-                }
-            }
-            _ = every.tick() => {
-                if let Some((what, m)) = alarms(&st, trainee) {
-                    last_alarms = what;
-                    let _ = alarms_pub.put(m).await;
-                }
-            }
-            r = events.recv() => match r {
-                Ok(e) => {
-                    let kind = serde_json::from_str::<Value>(&e).ok().and_then(|v| v["type"].as_str().map(String::from));
-                    let _ = match kind.as_deref() {
-                        Some("score") => scores_pub.put(e.as_bytes().to_vec()).await,
-                        Some("run") | Some("bay") => run_pub.put(e.as_bytes().to_vec()).await,
-                        _ => Ok(()),
-                    };
-                }
-                Err(RecvError::Lagged(_)) => {}
-                Err(RecvError::Closed) => return Ok(()),
+            f = feed.next() => match f {
+                Fed::State(s) => c.state(s).await,
+                Fed::Event(e) => c.event(e).await,
+                Fed::Nothing => {}
+                Fed::Closed => return Ok(()),
             },
-            q = cmd_q.recv_async() => {
-                let Ok(q) = q else { return Ok(()) };
-                if q.key_expr().as_str() != own_cmd {
-                    let e = format!("a command names its cab: query {own_cmd}, not {}", q.key_expr());
-                    answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
-                    continue;
-                }
-                // A refused command costs a token too: a flood is refused at once.
-                if bucket.take(std::time::Instant::now()).is_err() {
-                    let e = format!("too many commands over Zenoh: at most {COMMANDS_PER_S} a second");
-                    answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
-                    continue;
-                }
-                let body = payload(&q);
-                if is_clear(&body) {
-                    // A clear faults + reset takes seconds: the other commands do not wait for it.
-                    let st = st.clone();
-                    tokio::spawn(async move {
-                        let r = execute(&st, &body).await;
-                        answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
-                    });
-                } else {
-                    // In the order they came.
-                    let r = execute(&st, &body).await;
-                    answer(&q, reply_json(&r), Encoding::APPLICATION_JSON).await;
-                }
-            }
-            q = info_q.recv_async() => {
-                let Ok(q) = q else { return Ok(()) };
-                answer(&q, info(&st, trainee), Encoding::APPLICATION_JSON).await;
-            }
-            q = report_q.recv_async() => {
-                let Ok(q) = q else { return Ok(()) };
-                let n = q.parameters().get("run").map(|r| r.parse::<u32>());
-                let body = match n {
-                    Some(Err(_)) => None,
-                    Some(Ok(n)) => st.report_html(Some(n)),
-                    None => st.report_html(None),
-                };
-                let body = body.unwrap_or_else(|| "no such run kept (the debrief keeps the last few)".into());
-                answer(&q, body, Encoding::TEXT_HTML).await;
-            }
+            _ = every.tick() => c.alarms_again().await,
+            q = c.z.cmd.recv_async() => match q {
+                Ok(q) => c.command(q).await,
+                Err(_) => return Ok(()),
+            },
+            q = c.z.info.recv_async() => match q {
+                Ok(q) => answer(&q, info(&c.st, c.trainee), Encoding::APPLICATION_JSON).await,
+                Err(_) => return Ok(()),
+            },
+            q = c.z.report.recv_async() => match q {
+                Ok(q) => c.report(q).await,
+                Err(_) => return Ok(()),
+            },
         }
     }
 }
