@@ -181,7 +181,7 @@ fn sitl_norms_stores_the_distributions_and_a_move_gets_its_percentile() {
     }
     let page = host_bridge::records::progress::page("Ana", std::slice::from_ref(s), "../");
     assert!(
-        page.contains(&format!("{:.2} ({:.0})", s.moves[0].landing_speed, p["landing_speed"])),
+        page.contains(&format!("{:.2} ({:.0})", s.moves[0].figures.landing_speed, p["landing_speed"])),
         "the percentile shown"
     );
     let norm = host_bridge::records::norms::load(&c, "stack top", "").unwrap().unwrap();

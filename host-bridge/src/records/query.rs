@@ -26,13 +26,10 @@ pub struct Trainee {
     pub last: Option<f64>,
 }
 
-/// One move as stored.
+/// A move's figures as the cab's `MoveScore` frame gives them, the assists aside (a stored
+/// move and a station's score message both carry them, flattened).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MoveRow {
-    /// 1-based number in the session.
-    pub n: i64,
-    /// Bus time the frame arrived [s].
-    pub t: f64,
+pub struct MoveFigures {
     /// `"pick"` or `"place"`.
     pub mv: &'static str,
     /// Cycle time [s].
@@ -51,6 +48,54 @@ pub struct MoveRow {
     pub attempts: u8,
     /// Collisions.
     pub collisions: u8,
+}
+
+impl MoveFigures {
+    /// The figures of `s`.
+    pub fn of(s: &MoveScore) -> MoveFigures {
+        MoveFigures {
+            mv: match s.kind {
+                MoveKind::Pick => "pick",
+                MoveKind::Place => "place",
+            },
+            cycle_time: s.cycle_time,
+            max_swing: s.max_swing,
+            residual_swing: s.residual_swing,
+            landing_speed: s.landing_speed,
+            hard_landing: s.hard_landing,
+            align_error: s.align_error,
+            attempts: s.attempts,
+            collisions: s.collisions,
+        }
+    }
+
+    /// The figures as a `MoveScore`, with no assist on.
+    pub fn score(&self) -> MoveScore {
+        MoveScore {
+            cycle_time: self.cycle_time,
+            max_swing: self.max_swing,
+            residual_swing: self.residual_swing,
+            landing_speed: self.landing_speed,
+            align_error: self.align_error,
+            attempts: self.attempts,
+            collisions: self.collisions,
+            kind: if self.mv == "pick" { MoveKind::Pick } else { MoveKind::Place },
+            hard_landing: self.hard_landing,
+            ..MoveScore::default()
+        }
+    }
+}
+
+/// One move as stored.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MoveRow {
+    /// 1-based number in the session.
+    pub n: i64,
+    /// Bus time the frame arrived [s].
+    pub t: f64,
+    /// What the cab measured.
+    #[serde(flatten)]
+    pub figures: MoveFigures,
     /// Sway control on during the move.
     pub sway: bool,
     /// Target positioning on.
@@ -73,18 +118,10 @@ impl MoveRow {
     /// The score as a `MoveScore`.
     pub fn score(&self) -> MoveScore {
         MoveScore {
-            cycle_time: self.cycle_time,
-            max_swing: self.max_swing,
-            residual_swing: self.residual_swing,
-            landing_speed: self.landing_speed,
-            align_error: self.align_error,
-            attempts: self.attempts,
-            collisions: self.collisions,
             sway: self.sway,
-            kind: if self.mv == "pick" { MoveKind::Pick } else { MoveKind::Place },
-            hard_landing: self.hard_landing,
             positioning: self.positioning,
             soft_landing: self.soft_landing,
+            ..self.figures.score()
         }
     }
 
@@ -253,15 +290,17 @@ fn fill(c: &Connection, s: &mut SessionRow) -> rusqlite::Result<()> {
         Ok(MoveRow {
             n: r.get(0)?,
             t: r.get(1)?,
-            mv: if r.get::<_, String>(2)? == "pick" { "pick" } else { "place" },
-            cycle_time: f32_of(3)?,
-            max_swing: f32_of(4)?,
-            residual_swing: f32_of(5)?,
-            landing_speed: f32_of(6)?,
-            hard_landing: r.get(7)?,
-            align_error: f32_of(8)?,
-            attempts: r.get(9)?,
-            collisions: r.get(10)?,
+            figures: MoveFigures {
+                mv: if r.get::<_, String>(2)? == "pick" { "pick" } else { "place" },
+                cycle_time: f32_of(3)?,
+                max_swing: f32_of(4)?,
+                residual_swing: f32_of(5)?,
+                landing_speed: f32_of(6)?,
+                hard_landing: r.get(7)?,
+                align_error: f32_of(8)?,
+                attempts: r.get(9)?,
+                collisions: r.get(10)?,
+            },
             sway: r.get(11)?,
             positioning: r.get(12)?,
             soft_landing: r.get(13)?,
@@ -383,15 +422,15 @@ pub fn moves_csv(c: &Connection, trainee: &str) -> rusqlite::Result<Option<Strin
                 csv_cell(&s.assists.join(" ")),
                 m.n,
                 m.t,
-                m.mv,
-                m.cycle_time,
-                m.max_swing,
-                m.residual_swing,
-                m.landing_speed,
-                u8::from(m.hard_landing),
-                m.align_error,
-                m.attempts,
-                m.collisions,
+                m.figures.mv,
+                m.figures.cycle_time,
+                m.figures.max_swing,
+                m.figures.residual_swing,
+                m.figures.landing_speed,
+                u8::from(m.figures.hard_landing),
+                m.figures.align_error,
+                m.figures.attempts,
+                m.figures.collisions,
                 u8::from(m.sway),
                 u8::from(m.positioning),
                 u8::from(m.soft_landing),

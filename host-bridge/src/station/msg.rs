@@ -5,8 +5,9 @@
 use super::scene::BayView;
 use crate::bridge::{flags, Mirror, VisualState};
 use crate::instructor::{ASSIST_NAMES, FAULT_NAMES};
+use crate::records::query::MoveFigures;
 use crate::wbv::ExposureSummary;
-use protocol::{alarm, fault, CtrlMode, InstructorCmd, MoveKind, MoveScore};
+use protocol::{alarm, fault, CtrlMode, InstructorCmd, MoveScore};
 use serde::{Deserialize, Serialize};
 
 /// Latched fault bits (`protocol::fault`) by name.
@@ -242,24 +243,9 @@ pub struct ScoreMsg {
     pub n: usize,
     /// Time the frame arrived [s].
     pub t: f64,
-    /// `"pick"` or `"place"`.
-    pub mv: &'static str,
-    /// Cycle time [s].
-    pub cycle_time: f32,
-    /// Largest swing while airborne [rad].
-    pub max_swing: f32,
-    /// Swing at the last touchdown [rad].
-    pub residual_swing: f32,
-    /// Fastest touchdown [m/s].
-    pub landing_speed: f32,
-    /// Above 0.5 m/s.
-    pub hard_landing: bool,
-    /// Alignment error at lock/unlock [m].
-    pub align_error: f32,
-    /// Touchdowns.
-    pub attempts: u8,
-    /// Collisions.
-    pub collisions: u8,
+    /// What the cab measured.
+    #[serde(flatten)]
+    pub figures: MoveFigures,
     /// Met every criterion of the run's drill (none: the run has no criteria).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pass: Option<bool>,
@@ -271,18 +257,7 @@ pub struct ScoreMsg {
 impl ScoreMsg {
     /// The `MoveScore` it carries (the assists aside, which it does not).
     pub fn score(&self) -> MoveScore {
-        MoveScore {
-            cycle_time: self.cycle_time,
-            max_swing: self.max_swing,
-            residual_swing: self.residual_swing,
-            landing_speed: self.landing_speed,
-            align_error: self.align_error,
-            attempts: self.attempts,
-            collisions: self.collisions,
-            kind: if self.mv == "pick" { MoveKind::Pick } else { MoveKind::Place },
-            hard_landing: self.hard_landing,
-            ..MoveScore::default()
-        }
+        self.figures.score()
     }
 
     /// The score graded against `criteria`.
@@ -302,18 +277,7 @@ impl ScoreMsg {
             cab: cab.into(),
             n,
             t,
-            mv: match s.kind {
-                MoveKind::Pick => "pick",
-                MoveKind::Place => "place",
-            },
-            cycle_time: s.cycle_time,
-            max_swing: s.max_swing,
-            residual_swing: s.residual_swing,
-            landing_speed: s.landing_speed,
-            hard_landing: s.hard_landing,
-            align_error: s.align_error,
-            attempts: s.attempts,
-            collisions: s.collisions,
+            figures: MoveFigures::of(s),
             pass: None,
             failed: Vec::new(),
         }

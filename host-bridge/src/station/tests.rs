@@ -259,3 +259,25 @@ fn session_messages_are_numbered_so_a_page_keeps_the_newest() {
     let b = st.session_msg()["seq"].as_u64().unwrap();
     assert!(b > a, "{a} then {b}");
 }
+
+#[test]
+fn a_score_message_is_flat_with_its_figures_in_the_pages_order() {
+    let st = station(false);
+    let s = MoveScore {
+        cycle_time: 41.5,
+        max_swing: 0.25,
+        residual_swing: 0.125,
+        landing_speed: 0.5,
+        hard_landing: true,
+        align_error: 0.0625,
+        attempts: 2,
+        collisions: 1,
+        kind: protocol::MoveKind::Place,
+        ..Default::default()
+    };
+    st.publish_score(3.0, &s);
+    assert_eq!(
+        st.scores_json(),
+        r#"[{"type":"score","cab":"cab1","n":1,"t":3.0,"mv":"place","cycle_time":41.5,"max_swing":0.25,"residual_swing":0.125,"landing_speed":0.5,"hard_landing":true,"align_error":0.0625,"attempts":2,"collisions":1}]"#
+    );
+}
