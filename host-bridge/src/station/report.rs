@@ -21,21 +21,108 @@ fn marked(e: &Event) -> bool {
     e.kind != "mode"
 }
 
-/// One plot of `series` against time, `unit` on its value axis, `events` (numbered from 1
-/// in the table) marked at their times.
-fn plot(title: &str, unit: &str, h: &[Sample], series: &[Series], events: &[Event]) -> String {
-    let (w, ht, left, right) = (720.0, 170.0, 56.0, 12.0);
-    let (top, bottom) = (14.0, 30.0);
-    let mut out = format!(
-        "<h3>{}</h3><svg width=\"{w}\" height=\"{ht}\" viewBox=\"0 0 {w} {ht}\" role=\"img\" aria-label=\"{}\">",
-        esc(title),
-        esc(title)
-    );
-    let (Some(first), Some(last)) = (h.first(), h.last()) else {
-        out.push_str("<text x=\"10\" y=\"20\">no data</text></svg>");
-        return out;
-    };
-    let (t0, t1) = (first.t, last.t.max(first.t + 1e-3));
+/// A plot's frame: the SVG's height, the plotting area's place, and the time and value
+/// ranges it spans.
+struct Frame {
+    ht: f64,
+    left: f64,
+    top: f64,
+    pw: f64,
+    ph: f64,
+    t0: f64,
+    t1: f64,
+    lo: f64,
+    hi: f64,
+}
+
+impl Frame {
+    fn x(&self, t: f64) -> f64 {
+        self.left + (t - self.t0) / (self.t1 - self.t0) * self.pw
+    }
+
+    fn y(&self, v: f64) -> f64 {
+        self.top + self.ph - (v - self.lo) / (self.hi - self.lo) * self.ph
+    }
+
+    /// The area's outline and the axes' labels.
+    fn axes(&self, out: &mut String, unit: &str) {
+        let Frame { left, top, pw, ph, t0, t1, lo, hi, .. } = *self;
+        let _ = write!(
+            out,
+            "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#999\"/>\
+             <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{hi:.3}</text>\
+             <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{lo:.3}</text>\
+             <text x=\"2\" y=\"{}\" font-size=\"10\">[{}]</text>\
+             <text x=\"{left}\" y=\"{}\" font-size=\"10\">{t0:.0}</text>\
+             <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{t1:.0}</text>\
+             <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"middle\">t [s]</text>",
+            left - 4.0,
+            top + 8.0,
+            left - 4.0,
+            top + ph,
+            top + ph / 2.0,
+            esc(unit),
+            top + ph + 12.0,
+            left + pw,
+            top + ph + 12.0,
+            left + pw / 2.0,
+            top + ph + 24.0,
+        );
+    }
+
+    /// A dashed line at each marked event in the time range, numbered as in the table.
+    fn marks(&self, out: &mut String, events: &[Event]) {
+        let (top, ph) = (self.top, self.ph);
+        for (k, e) in events.iter().enumerate() {
+            if !marked(e) || e.t < self.t0 || e.t > self.t1 {
+                continue;
+            }
+            let colour =
+                if e.kind.starts_with("fault") || e.kind.starts_with("alarm") { "#c33" } else { "#36c" };
+            let _ = write!(
+                out,
+                "<line x1=\"{0:.1}\" y1=\"{top}\" x2=\"{0:.1}\" y2=\"{1}\" stroke=\"{colour}\" stroke-dasharray=\"2,2\" \
+                 stroke-width=\"0.8\"><title>{2} {3:.1} s {4}: {5}</title></line>\
+                 <text x=\"{6:.1}\" y=\"{7}\" font-size=\"8\" fill=\"{colour}\">{2}</text>",
+                self.x(e.t),
+                top + ph,
+                k + 1,
+                e.t,
+                e.kind,
+                esc(&e.what),
+                self.x(e.t) + 1.5,
+                top + 8.0 + 9.0 * (k % 3) as f64,
+            );
+        }
+    }
+
+    /// One polyline per series, with its label below the area.
+    fn lines(&self, out: &mut String, h: &[Sample], series: &[Series]) {
+        // At most ~1500 points per line: enough for print, small enough for the page.
+        let step = (h.len() / 1500).max(1);
+        for (k, (name, colour, f)) in series.iter().enumerate() {
+            let mut pts = String::new();
+            for s in h.iter().step_by(step) {
+                let v = f(s);
+                if v.is_finite() {
+                    let _ = write!(pts, "{:.1},{:.1} ", self.x(s.t), self.y(v));
+                }
+            }
+            let _ = write!(
+                out,
+                "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1\" points=\"{pts}\"/>\
+                 <text x=\"{}\" y=\"{}\" font-size=\"11\" fill=\"{colour}\">{}</text>",
+                self.left + 8.0 + 80.0 * k as f64,
+                self.ht - 4.0,
+                esc(name)
+            );
+        }
+    }
+}
+
+/// The finite values' range over every series (a unit span around a flat line; 0–1 when
+/// none is finite).
+fn value_range(h: &[Sample], series: &[Series]) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in h {
         for (_, _, f) in series {
@@ -52,70 +139,38 @@ fn plot(title: &str, unit: &str, h: &[Sample], series: &[Series], events: &[Even
     if hi - lo < 1e-9 {
         (lo, hi) = (lo - 0.5, hi + 0.5);
     }
-    let pw = w - left - right;
-    let ph = ht - top - bottom;
-    let x = |t: f64| left + (t - t0) / (t1 - t0) * pw;
-    let y = |v: f64| top + ph - (v - lo) / (hi - lo) * ph;
-    let _ = write!(
-        out,
-        "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#999\"/>\
-         <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{hi:.3}</text>\
-         <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{lo:.3}</text>\
-         <text x=\"2\" y=\"{}\" font-size=\"10\">[{}]</text>\
-         <text x=\"{left}\" y=\"{}\" font-size=\"10\">{t0:.0}</text>\
-         <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"end\">{t1:.0}</text>\
-         <text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"middle\">t [s]</text>",
-        left - 4.0,
-        top + 8.0,
-        left - 4.0,
-        top + ph,
-        top + ph / 2.0,
-        esc(unit),
-        top + ph + 12.0,
-        left + pw,
-        top + ph + 12.0,
-        left + pw / 2.0,
-        top + ph + 24.0,
+    (lo, hi)
+}
+
+/// One plot of `series` against time, `unit` on its value axis, `events` (numbered from 1
+/// in the table) marked at their times.
+fn plot(title: &str, unit: &str, h: &[Sample], series: &[Series], events: &[Event]) -> String {
+    let (w, ht, left, right) = (720.0, 170.0, 56.0, 12.0);
+    let (top, bottom) = (14.0, 30.0);
+    let mut out = format!(
+        "<h3>{}</h3><svg width=\"{w}\" height=\"{ht}\" viewBox=\"0 0 {w} {ht}\" role=\"img\" aria-label=\"{}\">",
+        esc(title),
+        esc(title)
     );
-    for (k, e) in events.iter().enumerate() {
-        if !marked(e) || e.t < t0 || e.t > t1 {
-            continue;
-        }
-        let colour = if e.kind.starts_with("fault") || e.kind.starts_with("alarm") { "#c33" } else { "#36c" };
-        let _ = write!(
-            out,
-            "<line x1=\"{0:.1}\" y1=\"{top}\" x2=\"{0:.1}\" y2=\"{1}\" stroke=\"{colour}\" stroke-dasharray=\"2,2\" \
-             stroke-width=\"0.8\"><title>{2} {3:.1} s {4}: {5}</title></line>\
-             <text x=\"{6:.1}\" y=\"{7}\" font-size=\"8\" fill=\"{colour}\">{2}</text>",
-            x(e.t),
-            top + ph,
-            k + 1,
-            e.t,
-            e.kind,
-            esc(&e.what),
-            x(e.t) + 1.5,
-            top + 8.0 + 9.0 * (k % 3) as f64,
-        );
-    }
-    // At most ~1500 points per line: enough for print, small enough for the page.
-    let step = (h.len() / 1500).max(1);
-    for (k, (name, colour, f)) in series.iter().enumerate() {
-        let mut pts = String::new();
-        for s in h.iter().step_by(step) {
-            let v = f(s);
-            if v.is_finite() {
-                let _ = write!(pts, "{:.1},{:.1} ", x(s.t), y(v));
-            }
-        }
-        let _ = write!(
-            out,
-            "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1\" points=\"{pts}\"/>\
-             <text x=\"{}\" y=\"{}\" font-size=\"11\" fill=\"{colour}\">{}</text>",
-            left + 8.0 + 80.0 * k as f64,
-            ht - 4.0,
-            esc(name)
-        );
-    }
+    let (Some(first), Some(last)) = (h.first(), h.last()) else {
+        out.push_str("<text x=\"10\" y=\"20\">no data</text></svg>");
+        return out;
+    };
+    let (lo, hi) = value_range(h, series);
+    let f = Frame {
+        ht,
+        left,
+        top,
+        pw: w - left - right,
+        ph: ht - top - bottom,
+        t0: first.t,
+        t1: last.t.max(first.t + 1e-3),
+        lo,
+        hi,
+    };
+    f.axes(&mut out, unit);
+    f.marks(&mut out, events);
+    f.lines(&mut out, h, series);
     out.push_str("</svg>");
     out
 }
