@@ -694,63 +694,62 @@ impl<B: Board, C: Cue> Controller<B, C> {
         self.counters.resets_refused = self.safety.resets_refused();
         self.counters.link = self.link.counters;
         let drives = self.drives.each_ref();
-        let v_ref = drives.map(|d| d.v_ref());
-        let n0 = drives.map(|d| d.n0());
-        let brakes = drives.map(|d| d.brake());
-        let payload = self.model.payload_position();
-        let cylinder = CylinderSnapshot {
-            cmd: self.cylinder.cmd(),
-            vel: self.cylinder.vel(),
-            feedback: sensed.feedback,
-            cue_acc: self.cue.cue_acc(),
-            enable,
-            ready: sensed.pins.servo_ready,
-            homed: self.cylinder.homed(),
-            end_switch: sensed.pins.end_switch,
-            mode: self.cylinder.mode(),
+        // The values carried from the last snapshot (a copy of the whole snapshot would cost
+        // every tick its size in loads and stores).
+        let prev = &self.snap;
+        let (modes, moves, last_score) = (prev.modes, prev.moves, prev.last_score);
+        let (tick_time_us, tick_time_max_us, cpu_load_percent) =
+            (prev.tick_time_us, prev.tick_time_max_us, prev.cpu_load_percent);
+        self.snap = Snapshot {
+            tick: now,
+            mode: sup.state,
+            faults: self.safety.faults(),
+            alarms,
+            inputs: sensed.pins,
+            levers: lever.demand,
+            lever_faults: lever.faults,
+            levers_zero: sup.levers_zero,
+            targets: d.targets,
+            v_ref: drives.map(|d| d.v_ref()),
+            n0: drives.map(|d| d.n0()),
+            brakes: drives.map(|d| d.brake()),
+            brake_open: drives.map(|d| d.brake() == Brake::Open),
+            modes: step.out.map_or(modes, |o| o.modes),
+            zones: d.zones,
+            model: *self.model.state(),
+            payload: self.model.payload_position(),
+            tension: step.tension,
+            slack: step.tension < 0.1 * self.lim.spreader_mass * self.lim.g,
+            landed: t.contact.down,
+            spreader: t.spreader,
+            moves: moves + u32::from(t.score.is_some()),
+            last_score: t.score.or(last_score),
+            load_estimate: self.overload.estimate(),
+            hoist_speed_limit: d.hoist_limit,
+            wind: self.wind_vel,
+            wind_mean: s.wind_mean,
+            overload: s.overload,
+            wind_stop: s.wind_stop,
+            host_ok: host.ok,
+            frozen: host.frozen,
+            inject: host.inject,
+            assists: host.assists,
+            cylinder: CylinderSnapshot {
+                cmd: self.cylinder.cmd(),
+                vel: self.cylinder.vel(),
+                feedback: sensed.feedback,
+                cue_acc: self.cue.cue_acc(),
+                enable,
+                ready: sensed.pins.servo_ready,
+                homed: self.cylinder.homed(),
+                end_switch: sensed.pins.end_switch,
+                mode: self.cylinder.mode(),
+            },
+            counters: self.counters,
+            tick_time_us,
+            tick_time_max_us,
+            cpu_load_percent,
         };
-        // Field by field into the snapshot in place: a new `Snapshot` built and moved in
-        // would cost every tick its size in loads and stores. The timing fields are `end`'s.
-        let snap = &mut self.snap;
-        snap.tick = now;
-        snap.mode = sup.state;
-        snap.faults = self.safety.faults();
-        snap.alarms = alarms;
-        snap.inputs = sensed.pins;
-        snap.levers = lever.demand;
-        snap.lever_faults = lever.faults;
-        snap.levers_zero = sup.levers_zero;
-        snap.targets = d.targets;
-        snap.v_ref = v_ref;
-        snap.n0 = n0;
-        snap.brakes = brakes;
-        snap.brake_open = brakes.map(|b| b == Brake::Open);
-        if let Some(o) = step.out {
-            snap.modes = o.modes;
-        }
-        snap.zones = d.zones;
-        snap.model = *self.model.state();
-        snap.payload = payload;
-        snap.tension = step.tension;
-        snap.slack = step.tension < 0.1 * self.lim.spreader_mass * self.lim.g;
-        snap.landed = t.contact.down;
-        snap.spreader = t.spreader;
-        snap.moves += u32::from(t.score.is_some());
-        if t.score.is_some() {
-            snap.last_score = t.score;
-        }
-        snap.load_estimate = self.overload.estimate();
-        snap.hoist_speed_limit = d.hoist_limit;
-        snap.wind = self.wind_vel;
-        snap.wind_mean = s.wind_mean;
-        snap.overload = s.overload;
-        snap.wind_stop = s.wind_stop;
-        snap.host_ok = host.ok;
-        snap.frozen = host.frozen;
-        snap.inject = host.inject;
-        snap.assists = host.assists;
-        snap.cylinder = cylinder;
-        snap.counters = self.counters;
         self.link.broadcast(now, &self.snap);
         self.flush_tx();
     }
