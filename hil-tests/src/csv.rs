@@ -25,6 +25,14 @@ impl fmt::Display for CsvError {
 
 impl std::error::Error for CsvError {}
 
+impl CsvError {
+    /// An input that cannot be read, at its place (line 1, column 1 for the file itself).
+    pub fn input(e: crate::files::InputError) -> Self {
+        let (line, column) = e.place.unwrap_or((1, 1));
+        Self { file: e.path, line, column, message: e.fault.to_string() }
+    }
+}
+
 /// A numeric table: named columns, rows of finite numbers, strictly increasing `t`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
@@ -129,12 +137,7 @@ pub fn parse(file: &Path, text: &str, required: &[&str], optional: &[&str]) -> R
 
 /// Reads and parses a file; an unreadable file is an error at line 1, column 1.
 pub fn read(file: &Path, required: &[&str], optional: &[&str]) -> Result<Table, CsvError> {
-    let text = crate::files::read_input_at(file).map_err(|(line, column, message)| CsvError {
-        file: file.to_path_buf(),
-        line,
-        column,
-        message,
-    })?;
+    let text = crate::files::read_input(file).map_err(CsvError::input)?;
     parse(file, &text, required, optional)
 }
 

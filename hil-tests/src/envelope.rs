@@ -1,7 +1,9 @@
 //! The crane's envelope that input values are checked against: the travel and rope ranges
 //! of `Params`, the DBC ranges of the instructor's wind, and the simulated-time bound.
 
+use crate::files::{Location, Place};
 use model_core::Params;
+use std::fmt;
 
 /// Default bound of a run's simulated time [s] (`--max-sim-time`): an hour.
 pub const MAX_SIM_TIME: f64 = 3600.0;
@@ -48,6 +50,42 @@ pub fn outside(p: &Params, q: Quantity, v: f64) -> Option<String> {
     (!(lo..=hi).contains(&v)).then(|| format!("expected {lo}..={hi} m ({what})"))
 }
 
+/// A value of an input file outside the crane's envelope, at its place.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outside {
+    pub at: Location,
+    /// The key, e.g. `[start] x`.
+    pub what: String,
+    pub value: f32,
+    /// The range expected, from [`outside`].
+    pub expected: String,
+}
+
+impl fmt::Display for Outside {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let what = format!("{} = {}: {}", self.what, self.value, self.expected);
+        write!(f, "{}: {}", self.at, crate::files::cut_message(&what))
+    }
+}
+
+impl std::error::Error for Outside {}
+
+/// `v` (named `what`) if it is within the crane's envelope for `q`.
+pub fn within(
+    place: &Place,
+    params: &Params,
+    v: &toml::Spanned<f32>,
+    q: Quantity,
+    what: &str,
+) -> Result<f32, Outside> {
+    match outside(params, q, f64::from(*v.get_ref())) {
+        Some(expected) => {
+            Err(Outside { at: place.loc(v.span()), what: what.into(), value: *v.get_ref(), expected })
+        }
+        None => Ok(*v.get_ref()),
+    }
+}
+
 /// A number for a message: plain, or with an exponent when very large or small.
 pub fn num(v: f64) -> String {
     if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&v.abs()) {
@@ -71,14 +109,14 @@ pub fn outside_time(v: f64, limit: f64) -> Option<String> {
 /// The default crane with a parameter file (TOML, tables as `model_core::Params`) applied
 /// and validated; every error is one line `FILE:LINE:COLUMN: what`.
 pub fn params_file(path: &std::path::Path) -> Result<Params, String> {
-    let text = crate::files::read_input(path)?;
+    let text = crate::files::read_input(path).map_err(|e| e.to_string())?;
     params_text(path, &text)
 }
 
 /// [`params_file`] of `text` (named `path` in errors).
 pub fn params_text(path: &std::path::Path, text: &str) -> Result<Params, String> {
     if let Err(e) = toml::from_str::<toml::Table>(text) {
-        return Err(crate::sitl::scenario::toml_error(path, text, &e));
+        return Err(crate::sitl::scenario::TomlError::new(path, text, e).to_string());
     }
     let p = Params::default_crane().with_overrides_toml(text).map_err(|m| one_line(path, &m))?;
     p.validate().map_err(|e| {

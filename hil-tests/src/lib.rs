@@ -5,7 +5,7 @@ pub mod cpu;
 pub mod csv;
 pub mod emu;
 pub mod envelope;
-pub mod files;
+pub use host_bridge::files;
 pub mod kinematics;
 pub mod runs;
 pub mod seat;

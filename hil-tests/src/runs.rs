@@ -293,12 +293,7 @@ impl Kinematics {
 }
 
 fn read_text(path: &Path) -> Result<String, CsvError> {
-    crate::files::read_input_at(path).map_err(|(line, column, message)| CsvError {
-        file: path.to_path_buf(),
-        line,
-        column,
-        message,
-    })
+    crate::files::read_input(path).map_err(CsvError::input)
 }
 
 /// Line and column of cell `col` of data row `row` (both 0-based) of a parsed CSV text.

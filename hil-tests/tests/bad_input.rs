@@ -86,6 +86,14 @@ fn scenario_probe(body: &str, want: &[&str]) {
 #[test]
 fn scenario_values_outside_the_envelope_are_refused_at_their_place() {
     scenario_probe("[start]\nx = nan\ny = 50.0\nl = 20.0\n", &["s.toml:3:5:", "[start] x = NaN", "-12..=62"]);
+    // The whole line, as a user sees it.
+    let d = dir();
+    let s = write(&d, "s.toml", &format!("{SCEN_HEAD}[start]\nx = nan\ny = 50.0\nl = 20.0\n"));
+    let e = refused(&["--scenario", &s], &[]);
+    assert_eq!(
+        e,
+        format!("sitl: error: {s}:3:5: [start] x = NaN: expected -12..=62 m (the trolley's travel)\n")
+    );
     scenario_probe("[start]\nx = 40.0\ny = 50.0\nl = 0\n", &["s.toml:5:5:", "[start] l = 0", "rope range"]);
     scenario_probe("[start]\nx = 40.0\ny = 50.0\nl = -5\n", &["s.toml:5:5:", "l = -5"]);
     scenario_probe("[start]\nx = 40.0\ny = 50.0\nl = 60\n", &["s.toml:5:5:", "6..=46"]);
@@ -267,7 +275,10 @@ fn files_that_are_not_text_files_are_refused() {
     refused(&["--scenario", d.to_str().unwrap()], &[":1:1:", "is a directory"]);
     refused(&["drill", d.to_str().unwrap()], &["is a directory"]);
     refused(&["drive", "--refs", d.to_str().unwrap(), "--csv", "-"], &["is a directory"]);
-    refused(&["replay", "--kinematics", "/dev/zero", "--csv", "-"], &["/dev/zero:1:1:", "is a device"]);
+    refused(
+        &["replay", "--kinematics", "/dev/zero", "--csv", "-"],
+        &["/dev/zero:1:1:", "is a character device"],
+    );
     let p = d.join("bin.toml");
     std::fs::write(&p, b"max_time = 1.0\n\xff\xfe\n").unwrap();
     refused(&["--scenario", p.to_str().unwrap()], &["bin.toml:2:1:", "not UTF-8"]);

@@ -5,7 +5,7 @@
 //! move. The score tables, both ways, are printed (the baseline).
 
 use hil_tests::seat::Envelope;
-use hil_tests::sitl::drill;
+use hil_tests::sitl::drill::{self, DrillError};
 use std::path::{Path, PathBuf};
 
 fn drills() -> Vec<PathBuf> {
@@ -74,13 +74,16 @@ fn with_the_assists_every_drill_takes_at_most_three_landings_per_move() {
 fn malformed_drills_name_file_line_and_column() {
     let p = PathBuf::from("bad.toml");
     let e = drill::parse(&p, "name = \"x\"\nstart = { x = 1.0, y = 2.0 }\nloaded = false\n").unwrap_err();
-    assert!(e.starts_with("bad.toml:2:"), "{e}");
+    assert!(matches!(&e, DrillError::Toml(t) if t.at.line == 2), "{e}");
+    assert!(e.to_string().starts_with("bad.toml:2:"), "{e}");
     let e = drill::parse(&p, "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n")
         .unwrap_err();
-    assert!(e.contains("at least one [[target]]"), "{e}");
+    assert!(matches!(&e, DrillError::NoTarget { at } if (at.line, at.col) == (1, 1)), "{e}");
+    assert_eq!(e.to_string(), "bad.toml:1:1: a drill needs at least one [[target]]");
     let text = "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n[[target]]\nx = 1.0\ny = 2.0\ntop = 0.0\naction = \"grab\"\n";
     let e = drill::parse(&p, text).unwrap_err();
-    assert!(e.contains("`grab`"), "{e}");
+    assert!(matches!(&e, DrillError::Target { n: 1, message, .. } if message.contains("`grab`")), "{e}");
     let text = "name = \"x\"\nstart = { x = 1.0, y = 2.0, l = 20.0 }\nloaded = false\n[[support]]\nx = [2.0, 1.0]\ny = [0.0, 1.0]\ntop = 0.0\n";
-    assert!(drill::parse(&p, text).unwrap_err().contains("support 1"));
+    let e = drill::parse(&p, text).unwrap_err();
+    assert!(matches!(e, DrillError::Support { n: 1, .. }), "{e}");
 }

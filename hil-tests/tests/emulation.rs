@@ -2,10 +2,11 @@
 //! identifier, overruns from the clock model, servo faults and the scenario events that
 //! drive the cab's inputs, and the CSV's rows.
 
+use hil_tests::files::InputFault;
 use hil_tests::sitl::cycle::{self, CycleSetup};
 use hil_tests::sitl::job::{run_job, JobOptions, JOB_COLUMNS};
 use hil_tests::sitl::rig::Rig;
-use hil_tests::sitl::scenario;
+use hil_tests::sitl::scenario::{self, LeverCsvError, ScenarioError};
 use protocol::{alarm, fault, CanMessage, CtrlMode};
 use std::path::{Path, PathBuf};
 
@@ -267,26 +268,53 @@ fn bad_scenario_values_are_errors_with_their_place() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("bad.csv"), "t,hoist,trolley,gantry\n0,0,0,0\n1,0,1.5,0\n").unwrap();
     std::fs::write(dir.join("fast.csv"), "t,hoist,trolley,gantry\n0,0,0,0\n0.0005,0,0,0\n").unwrap();
-    let cases = [
+    type Kind = fn(&ScenarioError) -> bool;
+    let cases: [(&str, &str, &str, Kind); 10] = [
         (
             "[[event]]\nt = 1.0\nestop_chatter = { duration = 1.0, open_ms = 60, period_ms = 50 }\n",
             "s.toml:3:17",
             "open_ms",
+            |e| matches!(e, ScenarioError::Rule { .. }),
         ),
-        ("[[event]]\nt = 1.0\nflood = { id = 0x900, duration = 1.0 }\n", "s.toml:3:9", "11-bit"),
-        ("[[event]]\nt = 1.0\nservo = {}\n", "s.toml:3:9", "give jam"),
-        ("[[event]]\nt = 1.0\nservo = { jam = -1.0 }\n", "s.toml:3:9", "jam"),
-        ("[[event]]\nt = 1.0\nkey = \"off\"\n", "s.toml:3:7", "bool"),
-        ("[[event]]\nt = 1.0\nbus = { tx_error = 2.0 }\n", "s.toml:3:7", "0…1"),
-        ("[servo]\nposition = 0.5\n", "s.toml:", "stroke"),
-        ("levers_csv = \"bad.csv\"\n", "bad.csv:3:5", "-1…1"),
-        ("levers_csv = \"fast.csv\"\n", "fast.csv:3:1", "1 ms"),
-        ("levers_csv = \"missing.csv\"\n", "missing.csv:1:1", "cannot read"),
+        ("[[event]]\nt = 1.0\nflood = { id = 0x900, duration = 1.0 }\n", "s.toml:3:9", "11-bit", |e| {
+            matches!(e, ScenarioError::Rule { .. })
+        }),
+        ("[[event]]\nt = 1.0\nservo = {}\n", "s.toml:3:9", "give jam", |e| {
+            matches!(e, ScenarioError::Conflict { .. })
+        }),
+        ("[[event]]\nt = 1.0\nservo = { jam = -1.0 }\n", "s.toml:3:9", "jam", |e| {
+            matches!(e, ScenarioError::Rule { .. })
+        }),
+        ("[[event]]\nt = 1.0\nkey = \"off\"\n", "s.toml:3:7", "bool", |e| {
+            matches!(e, ScenarioError::Toml(_))
+        }),
+        (
+            "[[event]]\nt = 1.0\nbus = { tx_error = 2.0 }\n",
+            "s.toml:3:7",
+            "0…1",
+            |e| matches!(e, ScenarioError::Bounds { key, value, .. } if key == "bus: tx_error" && value == "2"),
+        ),
+        ("[servo]\nposition = 0.5\n", "s.toml:", "stroke", |e| matches!(e, ScenarioError::Rule { .. })),
+        ("levers_csv = \"bad.csv\"\n", "bad.csv:3:5", "-1…1", |e| {
+            matches!(e, ScenarioError::LeverCsv(LeverCsvError::Lever { column, value, .. })
+                if column == "trolley" && *value == 1.5)
+        }),
+        ("levers_csv = \"fast.csv\"\n", "fast.csv:3:1", "1 ms", |e| {
+            matches!(e, ScenarioError::LeverCsv(LeverCsvError::TooClose { .. }))
+        }),
+        (
+            "levers_csv = \"missing.csv\"\n",
+            "missing.csv:1:1",
+            "cannot read",
+            |e| matches!(e, ScenarioError::LeverCsv(LeverCsvError::Input(i)) if matches!(i.fault, InputFault::Read(_))),
+        ),
     ];
-    for (text, place, what) in cases {
+    for (text, place, what, kind) in cases {
         std::fs::write(dir.join("s.toml"), text).unwrap();
         let e = scenario::load(&dir.join("s.toml")).err().unwrap_or_else(|| panic!("accepted: {text}"));
-        assert!(e.contains(place) && e.contains(what), "{text}: {e}");
+        assert!(kind(&e), "{text}: {e:?}");
+        let m = e.to_string();
+        assert!(m.contains(place) && m.contains(what), "{text}: {m}");
     }
 }
 

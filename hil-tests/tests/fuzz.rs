@@ -84,13 +84,13 @@ fn mutated(base: Vec<String>) -> impl Strategy<Value = String> {
 
 fn check_scenario(text: &str) {
     if let Err(e) = scenario::parse(Path::new("s.toml"), text) {
-        assert_placed("s.toml", text, &e);
+        assert_placed("s.toml", text, &e.to_string());
     }
 }
 
 fn check_drill(text: &str) {
     if let Err(e) = drill::parse(Path::new("d.toml"), text) {
-        assert_placed("d.toml", text, &e);
+        assert_placed("d.toml", text, &e.to_string());
     }
 }
 
@@ -119,7 +119,7 @@ fn check_csvs(text: &str) {
         assert_placed("c.csv", text, &e.to_string());
     }
     if let Err(e) = scenario::lever_csv_text(name, text, MAX_SIM_TIME) {
-        assert_placed("c.csv", text, &e);
+        assert_placed("c.csv", text, &e.to_string());
     }
 }
 

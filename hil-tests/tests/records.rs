@@ -3,6 +3,7 @@
 //! `[assessment]`, and its stored bus log played back to the same scores; `sitl drill
 //! --db` and `sitl norms` as a user meets them.
 
+use hil_tests::sitl::drill::DrillError;
 use hil_tests::sitl::{drill, record};
 use host_bridge::playback::Playback;
 use host_bridge::records::{query, schema, Recorder};
@@ -216,15 +217,24 @@ fn bad_assessment_tables_name_the_place_and_integers_are_numbers() {
         drill::parse(p, &format!("{base}\n[assessment]\nmax_cycle_s = 120\nmax_attempts = 2\n")).unwrap();
     let c = ok.criteria.unwrap();
     assert_eq!((c.max_cycle_s, c.max_attempts, c.max_landing_mps), (Some(120.0), Some(2), None));
-    for (table, at, what) in [
-        ("max_landing_mps = -0.3", format!("d.toml:{line}:19"), "expected above 0"),
-        ("max_attempts = 2.5", format!("d.toml:{line}:16"), "whole number"),
-        ("max_align_mm = 300", format!("d.toml:{line}:16"), "at most 255 mm"),
-        ("max_swing = 1", format!("d.toml:{line}:1"), "unknown field"),
+    for (table, col, what) in [
+        ("max_landing_mps = -0.3", 19, "expected above 0"),
+        ("max_attempts = 2.5", 16, "whole number"),
+        ("max_align_mm = 300", 16, "at most 255 mm"),
     ] {
         let e = drill::parse(p, &format!("{base}\n[assessment]\n{table}\n")).unwrap_err();
-        assert!(e.starts_with(&at) && e.contains(what), "{table}: {e}");
+        let ok = matches!(&e, DrillError::Assessment { at, message }
+            if (at.line, at.col) == (line, col) && message.contains(what));
+        assert!(ok, "{table}: {e}");
     }
+    let e = drill::parse(p, &format!("{base}\n[assessment]\nmax_swing = 1\n")).unwrap_err();
+    assert!(
+        matches!(&e, DrillError::Toml(t) if t.at.line == line && t.message.contains("unknown field")),
+        "{e}"
+    );
     let e = drill::parse(p, &format!("{base}\n[assessment]\n")).unwrap_err();
-    assert!(e.contains("gives no criterion"), "{e}");
+    assert!(
+        matches!(&e, DrillError::Assessment { message, .. } if message.contains("gives no criterion")),
+        "{e}"
+    );
 }

@@ -10,16 +10,54 @@ use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Socket, StandardId};
 pub const VCAN_HINT: &str = "to test without hardware create a virtual CAN interface: \
 sudo modprobe vcan && sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0";
 
+/// Why a CAN interface cannot be used; each names it.
+#[derive(Debug)]
+pub enum CanError {
+    /// Empty, with a `/`, or longer than an interface name can be.
+    InvalidName(String),
+    /// No interface of that name (the message says how to make a vcan).
+    NoSuchInterface(String),
+    /// The socket could not be opened or bound.
+    Open {
+        /// The interface.
+        iface: String,
+        /// Why.
+        source: io::Error,
+    },
+}
+
+impl std::fmt::Display for CanError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::InvalidName(n) => write!(f, "invalid interface name {n:?}"),
+            Self::NoSuchInterface(n) => write!(f, "CAN interface {n:?} does not exist; {VCAN_HINT}"),
+            Self::Open { iface, source } => write!(
+                f,
+                "cannot open CAN interface {iface:?}: {source} (kernel without SocketCAN?); {VCAN_HINT}"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for CanError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Open { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
 /// Checks that the interface exists before opening it, so the error names it clearly even
 /// on kernels without AF_CAN.
-pub fn check_iface(name: &str) -> Result<(), String> {
+pub fn check_iface(name: &str) -> Result<(), CanError> {
     if name.is_empty() || name.contains('/') || name.len() > 15 {
-        return Err(format!("invalid interface name {name:?}"));
+        return Err(CanError::InvalidName(name.into()));
     }
     if std::path::Path::new("/sys/class/net").join(name).exists() {
         Ok(())
     } else {
-        Err(format!("CAN interface {name:?} does not exist; {VCAN_HINT}"))
+        Err(CanError::NoSuchInterface(name.into()))
     }
 }
 
@@ -32,11 +70,9 @@ pub struct Can {
 
 impl Can {
     /// Opens `iface` (error names it and says how to create a vcan).
-    pub fn open(iface: &str) -> Result<Self, String> {
+    pub fn open(iface: &str) -> Result<Self, CanError> {
         check_iface(iface)?;
-        let sock = CanSocket::open(iface).map_err(|e| {
-            format!("cannot open CAN interface {iface:?}: {e} (kernel without SocketCAN?); {VCAN_HINT}")
-        })?;
+        let sock = CanSocket::open(iface).map_err(|source| CanError::Open { iface: iface.into(), source })?;
         Ok(Self { sock, iface: iface.to_string() })
     }
 
@@ -78,11 +114,11 @@ mod tests {
     #[test]
     fn missing_interface_error_names_it_and_says_how_to_make_one() {
         let e = check_iface("nosuchcan7").unwrap_err();
-        assert!(e.contains("\"nosuchcan7\""), "{e}");
-        assert!(e.contains("ip link add dev vcan0 type vcan"), "{e}");
+        assert!(matches!(&e, CanError::NoSuchInterface(n) if n == "nosuchcan7"), "{e}");
+        assert_eq!(e.to_string(), format!("CAN interface \"nosuchcan7\" does not exist; {VCAN_HINT}"));
         let e = Can::open("nosuchcan7").err().unwrap();
-        assert!(e.contains("nosuchcan7") && e.contains("vcan"), "{e}");
-        assert!(check_iface("../etc").is_err());
+        assert!(matches!(e, CanError::NoSuchInterface(_)), "{e}");
+        assert!(matches!(check_iface("../etc"), Err(CanError::InvalidName(_))));
         assert!(check_iface("lo").is_ok());
     }
 }

@@ -3,8 +3,116 @@
 //! JSON state file between invocations (otherwise `send freeze` would clear the wind, and
 //! the cab would reject the restarted counter as skipped).
 
+use crate::files::{InputError, Location, OutputError};
 use protocol::{inject, CanMessage, Frame, InstructorCmd, TxCounter};
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::PathBuf;
+
+/// A setting that cannot be sent.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SettingError {
+    /// A fault name not in [`FAULT_NAMES`].
+    UnknownFault(String),
+    /// An assist name not in [`ASSIST_NAMES`].
+    UnknownAssist(String),
+    /// A value outside the DBC range `lo..=hi`.
+    Range {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: f32,
+        /// The range's low end.
+        lo: f32,
+        /// The range's high end.
+        hi: f32,
+    },
+    /// A wind direction that is NaN or infinite.
+    Direction(f32),
+}
+
+impl fmt::Display for SettingError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::UnknownFault(n) => {
+                let all: Vec<&str> = FAULT_NAMES.iter().map(|(k, _)| *k).collect();
+                write!(f, "unknown fault {n:?}; known: none, {}", all.join(", "))
+            }
+            Self::UnknownAssist(n) => {
+                write!(f, "unknown assist {n:?}; known: none, {}", ASSIST_NAMES.join(", "))
+            }
+            Self::Range { name, value, lo, hi } => write!(f, "{name} {value} outside {lo}..={hi}"),
+            Self::Direction(v) => write!(f, "wind direction {v} is not finite"),
+        }
+    }
+}
+
+impl std::error::Error for SettingError {}
+
+/// Why the state file cannot be loaded or saved.
+#[derive(Debug)]
+pub enum StateFileError {
+    /// Not a regular file, or not readable.
+    Input(InputError),
+    /// Reading it failed.
+    Read {
+        /// The state file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Longer than [`MAX_STATE_BYTES`].
+    TooLong {
+        /// The state file.
+        path: PathBuf,
+    },
+    /// Not the settings' JSON.
+    Json {
+        /// Where.
+        at: Location,
+        /// serde's message, without its place.
+        message: String,
+        /// serde's error.
+        source: serde_json::Error,
+    },
+    /// Encoding the settings failed.
+    Encode(serde_json::Error),
+    /// Writing it failed.
+    Save(OutputError),
+}
+
+impl fmt::Display for StateFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Input(e) => e.fmt(f),
+            Self::Read { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::TooLong { path } => {
+                write!(
+                    f,
+                    "{}: longer than {MAX_STATE_BYTES} bytes; expected a JSON state file",
+                    path.display()
+                )
+            }
+            Self::Json { at, message, .. } => {
+                write!(f, "{at}: {message}; expected the JSON written by 'send'")
+            }
+            Self::Encode(e) => e.fmt(f),
+            Self::Save(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for StateFileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Input(e) => Some(e),
+            Self::Read { source, .. } => Some(source),
+            Self::Json { source, .. } | Self::Encode(source) => Some(source),
+            Self::Save(e) => Some(e),
+            Self::TooLong { .. } => None,
+        }
+    }
+}
 
 /// Persistent instructor settings.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -55,11 +163,10 @@ pub const FAULT_NAMES: [(&str, u16); 12] = [
 pub use protocol::ASSIST_NAMES;
 
 /// Sets the assists from names (`none` switches every one off); an unknown name is an error.
-pub fn set_assists(s: &mut Settings, names: &[String]) -> Result<(), String> {
+pub fn set_assists(s: &mut Settings, names: &[String]) -> Result<(), SettingError> {
     let mut on = [false; ASSIST_NAMES.len()];
     for n in names.iter().filter(|n| *n != "none") {
-        let i = protocol::assist_index(n)
-            .ok_or_else(|| format!("unknown assist {n:?}; known: none, {}", ASSIST_NAMES.join(", ")))?;
+        let i = protocol::assist_index(n).ok_or_else(|| SettingError::UnknownAssist(n.clone()))?;
         on[i] = true;
     }
     [s.sway, s.positioning, s.soft_landing] = on;
@@ -67,16 +174,14 @@ pub fn set_assists(s: &mut Settings, names: &[String]) -> Result<(), String> {
 }
 
 /// Parses fault names (`none` clears) into bits.
-pub fn parse_faults(names: &[String]) -> Result<u16, String> {
+pub fn parse_faults(names: &[String]) -> Result<u16, SettingError> {
     let mut bits = 0;
     for n in names {
         if n == "none" {
             continue;
         }
-        let (_, b) = FAULT_NAMES.iter().find(|(k, _)| k == n).ok_or_else(|| {
-            let all: Vec<&str> = FAULT_NAMES.iter().map(|(k, _)| *k).collect();
-            format!("unknown fault {n:?}; known: none, {}", all.join(", "))
-        })?;
+        let (_, b) =
+            FAULT_NAMES.iter().find(|(k, _)| k == n).ok_or_else(|| SettingError::UnknownFault(n.clone()))?;
         bits |= b;
     }
     Ok(bits)
@@ -86,47 +191,40 @@ impl Settings {
     /// Loads the state file; a missing file means defaults. Anything but a regular file
     /// of at most [`MAX_STATE_BYTES`] holding the settings as JSON is an error naming
     /// `file:line:column`.
-    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+    pub fn load(path: &std::path::Path) -> Result<Self, StateFileError> {
         let f = match crate::files::open_input(path, "a JSON state file") {
             Ok(f) => f,
-            Err(_) if !path.exists() && path.symlink_metadata().is_err() => return Ok(Self::default()),
-            Err(e) => return Err(e),
+            Err(e) if e.is_missing() => return Ok(Self::default()),
+            Err(e) => return Err(StateFileError::Input(e)),
         };
         let mut text = String::new();
         std::io::Read::read_to_string(&mut std::io::Read::take(f, MAX_STATE_BYTES + 1), &mut text)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|source| StateFileError::Read { path: path.to_path_buf(), source })?;
         if text.len() as u64 > MAX_STATE_BYTES {
-            return Err(format!(
-                "{}: longer than {MAX_STATE_BYTES} bytes; expected a JSON state file",
-                path.display()
-            ));
+            return Err(StateFileError::TooLong { path: path.to_path_buf() });
         }
         serde_json::from_str(&text).map_err(|e| {
             // The place goes in front, as for logs; serde's message ends with it.
             let m = e.to_string();
-            let what = m.rsplit_once(" at line ").map_or(m.as_str(), |(w, _)| w);
-            format!(
-                "{}:{}:{}: {what}; expected the JSON written by 'send'",
-                path.display(),
-                e.line(),
-                e.column()
-            )
+            let message = m.rsplit_once(" at line ").map_or(m.as_str(), |(w, _)| w).to_string();
+            let at = Location { path: path.to_path_buf(), line: e.line(), col: e.column() };
+            StateFileError::Json { at, message, source: e }
         })
     }
 
     /// Saves the state file (complete or not at all).
-    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
-        let s = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        crate::files::write_atomic(path, s.as_bytes())
+    pub fn save(&self, path: &std::path::Path) -> Result<(), StateFileError> {
+        let s = serde_json::to_string_pretty(self).map_err(StateFileError::Encode)?;
+        crate::files::write_atomic(path, s.as_bytes()).map_err(StateFileError::Save)
     }
 
     /// Checks value ranges before they hit the bus (encode would saturate silently-ish).
-    pub fn validate(&self) -> Result<(), String> {
-        let range = |name: &str, v: f32, lo: f32, hi: f32| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let range = |name: &'static str, value: f32, lo: f32, hi: f32| {
+            if value.is_finite() && (lo..=hi).contains(&value) {
                 Ok(())
             } else {
-                Err(format!("{name} {v} outside {lo}..={hi}"))
+                Err(SettingError::Range { name, value, lo, hi })
             }
         };
         let sig = |n: &str| {
@@ -141,7 +239,7 @@ impl Settings {
         let (lo, hi) = sig("gust");
         range("gust intensity", self.gust, lo, hi)?;
         if !self.wind_dir.is_finite() {
-            return Err(format!("wind direction {} is not finite", self.wind_dir));
+            return Err(SettingError::Direction(self.wind_dir));
         }
         Ok(())
     }
@@ -221,10 +319,19 @@ mod tests {
         let bits = parse_faults(&["estop".into(), "host-loss".into()]).unwrap();
         assert_eq!(bits, inject::ESTOP | inject::HOST_LOSS);
         assert_eq!(parse_faults(&["none".into()]), Ok(0));
-        assert!(parse_faults(&["bogus".into()]).unwrap_err().contains("lever-hoist-break"));
+        let e = parse_faults(&["bogus".into()]).unwrap_err();
+        assert_eq!(e, SettingError::UnknownFault("bogus".into()));
+        assert!(e.to_string().contains("lever-hoist-break"), "{e}");
         let s = Settings { wind_mean: 80.0, ..Default::default() };
-        assert!(s.validate().is_err());
+        assert!(matches!(s.validate(), Err(SettingError::Range { name: "wind speed [m/s]", .. })));
         let s = Settings { gust: f32::NAN, ..Default::default() };
-        assert!(s.validate().is_err());
+        assert!(matches!(s.validate(), Err(SettingError::Range { name: "gust intensity", .. })));
+        let s = Settings { wind_dir: f32::INFINITY, ..Default::default() };
+        assert!(matches!(s.validate(), Err(SettingError::Direction(_))));
+        let mut s = Settings::default();
+        assert!(matches!(
+            set_assists(&mut s, &["sway".into(), "x".into()]),
+            Err(SettingError::UnknownAssist(_))
+        ));
     }
 }

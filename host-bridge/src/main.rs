@@ -252,74 +252,107 @@ const MAX_DEMO_SECONDS: f64 = 3600.0;
 /// Problems printed by `replay` and `plot` before they only count (`decode` lists all).
 const MAX_SHOWN: usize = 20;
 
-fn number(s: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("{s:?} is not a number"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("{s} is not finite"))
+/// Why an option's value is refused (clap shows it after the option's name).
+#[derive(Debug)]
+enum OptionError {
+    NotANumber(String),
+    NotFinite(String),
+    Speed,
+    /// Seconds > 0 and at most `max`.
+    Seconds {
+        max: f64,
+    },
+    Duration,
+    Png,
+    Repeat,
+    Direction,
+}
+
+impl std::fmt::Display for OptionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotANumber(s) => write!(f, "{s:?} is not a number"),
+            Self::NotFinite(s) => write!(f, "{s} is not finite"),
+            Self::Speed => write!(f, "expected 0 (as fast as possible) or {MIN_SPEED} to {MAX_SPEED}"),
+            Self::Seconds { max } => write!(f, "expected seconds > 0 and at most {max}"),
+            Self::Duration => write!(f, "expected seconds > 0"),
+            Self::Png => write!(f, "expected a file name ending in .png (the plot is a PNG image)"),
+            Self::Repeat => write!(f, "expected a whole number from 1 to 100"),
+            Self::Direction => write!(f, "expected degrees from -360 to 360"),
+        }
     }
 }
 
-fn parse_speed(s: &str) -> Result<f64, String> {
+impl std::error::Error for OptionError {}
+
+fn number(s: &str) -> Result<f64, OptionError> {
+    let v: f64 = s.trim().parse().map_err(|_| OptionError::NotANumber(s.into()))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(OptionError::NotFinite(s.into()))
+    }
+}
+
+fn parse_speed(s: &str) -> Result<f64, OptionError> {
     let v = number(s)?;
     if v == 0.0 || (MIN_SPEED..=MAX_SPEED).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("expected 0 (as fast as possible) or {MIN_SPEED} to {MAX_SPEED}"))
+        Err(OptionError::Speed)
     }
 }
 
-fn parse_max_gap(s: &str) -> Result<f64, String> {
+fn parse_max_gap(s: &str) -> Result<f64, OptionError> {
     let v = number(s)?;
     if v > 0.0 && v <= MAX_GAP {
         Ok(v)
     } else {
-        Err(format!("expected seconds > 0 and at most {MAX_GAP}"))
+        Err(OptionError::Seconds { max: MAX_GAP })
     }
 }
 
-fn parse_seconds(s: &str) -> Result<f64, String> {
+fn parse_seconds(s: &str) -> Result<f64, OptionError> {
     let v = number(s)?;
     if v > 0.0 && v <= MAX_DEMO_SECONDS {
         Ok(v)
     } else {
-        Err(format!("expected seconds > 0 and at most {MAX_DEMO_SECONDS}"))
+        Err(OptionError::Seconds { max: MAX_DEMO_SECONDS })
     }
 }
 
-fn parse_duration(s: &str) -> Result<f64, String> {
+fn parse_duration(s: &str) -> Result<f64, OptionError> {
     let v = number(s)?;
     if v > 0.0 {
         Ok(v)
     } else {
-        Err("expected seconds > 0".into())
+        Err(OptionError::Duration)
     }
 }
 
 /// The plot's image format follows the name; only PNG is built in.
-fn parse_png(s: &str) -> Result<PathBuf, String> {
+fn parse_png(s: &str) -> Result<PathBuf, OptionError> {
     let p = PathBuf::from(s);
     if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) && !s.ends_with('/') {
         Ok(p)
     } else {
-        Err("expected a file name ending in .png (the plot is a PNG image)".into())
+        Err(OptionError::Png)
     }
 }
 
-fn parse_repeat(s: &str) -> Result<usize, String> {
+fn parse_repeat(s: &str) -> Result<usize, OptionError> {
     match s.trim().parse::<usize>() {
         Ok(n @ 1..=100) => Ok(n),
-        _ => Err("expected a whole number from 1 to 100".into()),
+        _ => Err(OptionError::Repeat),
     }
 }
 
-fn parse_dir(s: &str) -> Result<f32, String> {
+fn parse_dir(s: &str) -> Result<f32, OptionError> {
     let v = number(s)?;
     if (-360.0..=360.0).contains(&v) {
         Ok(v as f32)
     } else {
-        Err("expected degrees from -360 to 360".into())
+        Err(OptionError::Direction)
     }
 }
 
@@ -335,14 +368,20 @@ impl From<String> for Fail {
     }
 }
 
+impl From<host_bridge::files::OutputError> for Fail {
+    fn from(e: host_bridge::files::OutputError) -> Self {
+        Self::System(e.to_string())
+    }
+}
+
 /// Marks an error as caused by the input.
 trait Bad<T> {
     fn bad(self) -> Result<T, Fail>;
 }
 
-impl<T> Bad<T> for Result<T, String> {
+impl<T, E: std::fmt::Display> Bad<T> for Result<T, E> {
     fn bad(self) -> Result<T, Fail> {
-        self.map_err(Fail::Input)
+        self.map_err(|e| Fail::Input(e.to_string()))
     }
 }
 
@@ -924,7 +963,7 @@ fn send(iface: &str, what: SendCmd, state: &Path, repeat: usize) -> Result<ExitC
         can.send(f).map_err(|e| format!("{iface}: send: {e}"))?;
         let _ = writeln!(std::io::stdout(), "{}", format_line(0.0, iface, f));
     }
-    s.save(state)?;
+    s.save(state).map_err(|e| Fail::System(e.to_string()))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -981,7 +1020,7 @@ fn scores_cmd(file: &Path) -> Result<ExitCode, Fail> {
 fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
     let (entries, errs) = load_log(file)?;
     refuse_bad_lines(file, &errs, "nothing plotted")?;
-    let target = Output::new(out, &[file]).map_err(|e| format!("--out {e}")).bad()?;
+    let target = Output::create("--out", out, &[("input", file)]).bad()?;
     let mut mirror = Mirror::new();
     let mut problems = Report::new(file, MAX_SHOWN);
     for (line, e) in &entries {
@@ -1011,7 +1050,7 @@ fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
 }
 
 fn demo_log(out: &Path, seconds: f64) -> Result<ExitCode, Fail> {
-    let target = Output::new(out, &[]).bad()?;
+    let target = Output::create("", out, &[]).bad()?;
     let file =
         File::options().write(true).open(target.path()).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut w = BufWriter::new(file);

@@ -8,11 +8,78 @@
 
 use crate::bridge::{Mirror, VisualState};
 use crate::candump::read_log;
-use crate::files::open_input;
+use crate::files::{open_input, InputError, Location};
 use crate::wbv::{Exposure, ExposureSummary};
 use protocol::{CtrlStatus, Frame, Msg};
+use std::fmt;
 use std::io::BufReader;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Why a log cannot be played.
+#[derive(Debug)]
+pub enum PlaybackError {
+    /// Not a regular file, or not readable.
+    Input(InputError),
+    /// Malformed lines or bad timestamps: the first one's place and problem, and how many.
+    BadLines {
+        /// The first bad line's place.
+        at: Location,
+        /// Its problem.
+        message: String,
+        /// Bad lines in all.
+        count: usize,
+    },
+    /// More than [`MAX_FRAMES`] frames.
+    TooLong {
+        /// The log.
+        path: PathBuf,
+        /// Its frames.
+        frames: usize,
+    },
+}
+
+impl fmt::Display for PlaybackError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Input(e) => e.fmt(f),
+            Self::BadLines { at, message, count } => {
+                write!(f, "{at}: {message} ({count} bad lines; nothing played)")
+            }
+            Self::TooLong { path, frames } => {
+                write!(f, "{}: {frames} frames; at most {MAX_FRAMES} are played", path.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for PlaybackError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Input(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// A seek or speed a playback cannot take.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimelineError {
+    /// A seek to NaN or an infinite time.
+    Seek(f64),
+    /// A speed outside [`SPEEDS`].
+    Speed(f64),
+}
+
+impl fmt::Display for TimelineError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Seek(t) => write!(f, "seek to {t}: expected a log time in seconds"),
+            Self::Speed(s) => write!(f, "speed {s}: expected {} to {}", SPEEDS.start(), SPEEDS.end()),
+        }
+    }
+}
+
+impl std::error::Error for TimelineError {}
 
 /// Log time between checkpoints [s].
 pub const CHECKPOINT_S: f64 = 5.0;
@@ -59,25 +126,18 @@ impl std::fmt::Debug for Playback {
 impl Playback {
     /// Reads a candump `-L` log; a log with malformed lines or bad timestamps is refused
     /// (its timing cannot be trusted), with the first problem's place.
-    pub fn open(path: &Path) -> Result<Playback, String> {
-        let f = open_input(path, "a candump -L log file")?;
+    pub fn open(path: &Path) -> Result<Playback, PlaybackError> {
+        let f = open_input(path, "a candump -L log file").map_err(PlaybackError::Input)?;
         let (entries, errors) = read_log(BufReader::new(f));
         if let Some(e) = errors.first() {
-            return Err(format!(
-                "{}:{}:{}: {} ({} bad lines; nothing played)",
-                path.display(),
-                e.line,
-                e.col,
-                e.msg,
-                errors.len()
-            ));
+            return Err(PlaybackError::BadLines {
+                at: Location { path: path.to_path_buf(), line: e.line, col: e.col },
+                message: e.msg.clone(),
+                count: errors.len(),
+            });
         }
         if entries.len() > MAX_FRAMES {
-            return Err(format!(
-                "{}: {} frames; at most {MAX_FRAMES} are played",
-                path.display(),
-                entries.len()
-            ));
+            return Err(PlaybackError::TooLong { path: path.to_path_buf(), frames: entries.len() });
         }
         Ok(Playback::new(entries.into_iter().map(|(_, e)| (e.time, e.frame)).collect()))
     }
@@ -201,7 +261,7 @@ impl Playback {
 }
 
 /// Every `MoveScore` of a log, played through the mirror.
-pub fn scores_of(path: &Path) -> Result<Vec<(f64, protocol::MoveScore, Frame)>, String> {
+pub fn scores_of(path: &Path) -> Result<Vec<(f64, protocol::MoveScore, Frame)>, PlaybackError> {
     let mut p = Playback::open(path)?;
     p.advance(f64::INFINITY, |_| {});
     Ok(p.scores)
@@ -261,9 +321,9 @@ impl Timeline {
     }
 
     /// Goes to log time `t` (clamped to the span), playing on if it was.
-    pub fn seek(&mut self, t: f64, now: f64) -> Result<(), String> {
+    pub fn seek(&mut self, t: f64, now: f64) -> Result<(), TimelineError> {
         if !t.is_finite() {
-            return Err(format!("seek to {t}: expected a log time in seconds"));
+            return Err(TimelineError::Seek(t));
         }
         self.at = t.clamp(self.start, self.end);
         if self.since.is_some() {
@@ -273,9 +333,9 @@ impl Timeline {
     }
 
     /// Sets the speed (1 to 8), from where it is.
-    pub fn set_speed(&mut self, speed: f64, now: f64) -> Result<(), String> {
+    pub fn set_speed(&mut self, speed: f64, now: f64) -> Result<(), TimelineError> {
         if !SPEEDS.contains(&speed) {
-            return Err(format!("speed {speed}: expected {} to {}", SPEEDS.start(), SPEEDS.end()));
+            return Err(TimelineError::Speed(speed));
         }
         self.at = self.position(now);
         if self.since.is_some() {
@@ -342,8 +402,9 @@ mod tests {
         assert_eq!((t.position(300.0), t.playing(300.0)), (70.0, false), "stops at the end");
         t.play(300.0);
         assert_eq!(t.position(300.0), 10.0, "play at the end starts again");
-        assert!(t.set_speed(9.0, 0.0).is_err() && t.set_speed(0.5, 0.0).is_err());
-        assert!(t.seek(f64::NAN, 0.0).is_err());
+        assert_eq!(t.set_speed(9.0, 0.0), Err(TimelineError::Speed(9.0)));
+        assert_eq!(t.set_speed(0.5, 0.0), Err(TimelineError::Speed(0.5)));
+        assert!(matches!(t.seek(f64::NAN, 0.0), Err(TimelineError::Seek(v)) if v.is_nan()));
         t.seek(-5.0, 301.0).unwrap();
         assert_eq!(t.position(301.0), 10.0);
     }

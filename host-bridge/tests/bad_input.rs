@@ -475,7 +475,7 @@ fn good_logs_decode_without_marks_and_exit_0() {
 fn a_missing_file_is_bad_input() {
     let (code, _, err) = run(&[os("decode"), os("/nonexistent/x.log")], LIMIT);
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.starts_with("host-bridge: /nonexistent/x.log: No such file"), "{err}");
+    assert_eq!(err, "host-bridge: /nonexistent/x.log: cannot read: No such file or directory (os error 2)\n");
 }
 
 #[test]

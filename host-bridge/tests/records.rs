@@ -5,7 +5,8 @@
 use host_bridge::bridge::cycle_frames;
 use host_bridge::playback;
 use host_bridge::records::{
-    query, schema, Criteria, EventKind, Problem, Recorder, SessionEnd, SessionInfo, SessionKind, WindSetting,
+    query, schema, Criteria, EventKind, Problem, Recorder, RecordsError, SessionEnd, SessionInfo,
+    SessionKind, WindSetting,
 };
 use host_bridge::wbv::ExposureSummary;
 use protocol::{CanMessage, Frame, MoveKind, MoveScore};
@@ -179,11 +180,13 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 #[test]
 fn bad_names_and_criteria_are_refused_before_anything_is_written() {
     let rec = Recorder::open(&dir("names").join("t.sqlite")).unwrap();
-    assert!(rec.begin(info("", 1)).unwrap_err().contains("empty"));
-    assert!(rec.begin(info(&"x".repeat(65), 1)).unwrap_err().contains("at most 64"));
+    let trainee =
+        |r: Result<_, RecordsError>, why: &str| matches!(r, Err(RecordsError::Trainee(m)) if m.contains(why));
+    assert!(trainee(rec.begin(info("", 1)), "empty"));
+    assert!(trainee(rec.begin(info(&"x".repeat(65), 1)), "at most 64"));
     let mut bad = info("Ana", 1);
     bad.criteria = Some(Criteria { max_attempts: Some(99), ..Default::default() });
-    assert!(rec.begin(bad).unwrap_err().contains("max_attempts"));
+    assert!(matches!(rec.begin(bad), Err(RecordsError::Criteria(m)) if m.contains("max_attempts")));
     rec.flush();
     let c = schema::open_reader(rec.path()).unwrap();
     assert!(query::trainees(&c).unwrap().is_empty());

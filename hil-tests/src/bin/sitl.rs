@@ -6,7 +6,7 @@ use hil_tests::csv::Writer;
 use hil_tests::envelope::Quantity;
 use hil_tests::files::{check_outputs, Output};
 use hil_tests::runs::{self, DriveRefs, Kinematics, RunError, Summary};
-use hil_tests::sitl::job::JobError;
+use hil_tests::sitl::job::{self, JobError};
 use host_bridge::records::Recorder;
 use model_core::{Params, State};
 use std::path::{Path, PathBuf};
@@ -121,11 +121,53 @@ struct Limit {
     max_sim_time: f64,
 }
 
-fn sim_time(s: &str) -> Result<f64, String> {
+/// Why an option's value is refused (clap shows it after the option's name, or it is the
+/// whole message).
+#[derive(Debug)]
+enum OptionError {
+    /// Not a number; `unit` says what it counts.
+    NotANumber { unit: &'static str, source: std::num::ParseFloatError },
+    /// `--max-sim-time` outside (0, 10⁶] s.
+    SimTime(f64),
+    /// `shift --minutes` outside 0.01…60.
+    Minutes(f64),
+    /// `--every` not a whole number of ticks.
+    Every(f64),
+    /// A `--wind-x`/`--wind-y` beyond the DBC's range.
+    Wind { opt: &'static str, value: f64, max: f64 },
+    /// An initial position outside the crane's travel or rope range.
+    Position { opt: &'static str, value: f64, expected: String },
+}
+
+impl std::fmt::Display for OptionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotANumber { unit, source } => write!(f, "not a number of {unit}: {source}"),
+            Self::SimTime(v) => write!(f, "{v} s is outside (0, 1000000]"),
+            Self::Minutes(m) => write!(f, "{m} min is outside 0.01…60"),
+            Self::Every(v) => write!(f, "--every {v} s is not a positive whole number of 1 ms ticks"),
+            Self::Wind { opt, value, max } => {
+                write!(f, "{opt} {value}: expected -{max}..={max} m/s (the DBC's wind range)")
+            }
+            Self::Position { opt, value, expected } => write!(f, "{opt} {value}: {expected}"),
+        }
+    }
+}
+
+impl std::error::Error for OptionError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotANumber { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+fn sim_time(s: &str) -> Result<f64, OptionError> {
     match s.parse::<f64>() {
         Ok(v) if (f64::MIN_POSITIVE..=1e6).contains(&v) => Ok(v),
-        Ok(v) => Err(format!("{v} s is outside (0, 1000000]")),
-        Err(e) => Err(format!("not a number of seconds: {e}")),
+        Ok(v) => Err(OptionError::SimTime(v)),
+        Err(source) => Err(OptionError::NotANumber { unit: "seconds", source }),
     }
 }
 
@@ -279,10 +321,10 @@ struct Common {
 }
 
 impl Common {
-    fn every_ticks(&self) -> Result<u64, String> {
+    fn every_ticks(&self) -> Result<u64, OptionError> {
         let ticks = self.every / model_core::DT;
         if !(ticks >= 1.0 && (ticks - ticks.round()).abs() < 1e-6) {
-            return Err(format!("--every {} s is not a positive whole number of 1 ms ticks", self.every));
+            return Err(OptionError::Every(self.every));
         }
         Ok(ticks.round() as u64)
     }
@@ -297,15 +339,20 @@ impl Common {
 
 impl WindArgs {
     /// The wind, each component within the DBC's mean wind range.
-    fn checked(&self) -> Result<[f64; 2], String> {
+    fn checked(&self) -> Result<[f64; 2], OptionError> {
         let (_, max) = hil_tests::envelope::wind_mean();
-        for (opt, v) in [("--wind-x", self.wind_x), ("--wind-y", self.wind_y)] {
-            if v.is_nan() || v.abs() > max {
-                return Err(format!("{opt} {v}: expected -{max}..={max} m/s (the DBC's wind range)"));
+        for (opt, value) in [("--wind-x", self.wind_x), ("--wind-y", self.wind_y)] {
+            if value.is_nan() || value.abs() > max {
+                return Err(OptionError::Wind { opt, value, max });
             }
         }
         Ok([self.wind_x, self.wind_y])
     }
+}
+
+/// Bad input, for its message.
+fn bad(e: impl std::fmt::Display) -> Failure {
+    Failure::Input(e.to_string())
 }
 
 /// Bad input (exit 2) or a failed run (exit 1).
@@ -419,7 +466,7 @@ fn drill_cmd(
     use hil_tests::sitl::{drill, record};
     let mut drills = Vec::new();
     for f in files {
-        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(Failure::Input)?);
+        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(bad)?);
     }
     let rec = records.open("expert")?;
     let mut ok = true;
@@ -445,7 +492,7 @@ fn scenario_cmd(
     records: &RecordArgs,
     limit: &Limit,
 ) -> Result<ExitCode, Failure> {
-    use hil_tests::sitl::{job, record};
+    use hil_tests::sitl::record;
     let o = job::JobOptions {
         scenario: Some(file.to_path_buf()),
         seed,
@@ -455,7 +502,7 @@ fn scenario_cmd(
         ..Default::default()
     };
     // The file is checked (and its setup read for the session's row) before anything runs.
-    let setup = hil_tests::sitl::scenario::load_limited(file, limit.max_sim_time).map_err(Failure::Input)?;
+    let setup = hil_tests::sitl::scenario::load_limited(file, limit.max_sim_time).map_err(bad)?;
     let rec = records.open("trainee")?;
     let run = |hook: Option<job::TickHook>| match job::run_hooked(&o, hook) {
         Ok(r) => Ok(r),
@@ -467,7 +514,7 @@ fn scenario_cmd(
         return Ok(ExitCode::SUCCESS);
     };
     let (info, instructor) = record::scenario_session(file, &setup, seed, &trainee);
-    let mut r = record::Recording::begin(&rec, info, &instructor).map_err(Failure::Input)?;
+    let mut r = record::Recording::begin(&rec, info, &instructor).map_err(bad)?;
     let out = run(Some(&mut |rig, frames| r.tick(rig, frames)));
     match &out {
         Ok((_, sum)) => r.end(Some(sum.completed)),
@@ -490,7 +537,7 @@ fn norms_cmd(
     use hil_tests::sitl::{drill, record};
     let mut drills = Vec::new();
     for f in files {
-        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(Failure::Input)?);
+        drills.push(drill::load_limited(f, limit.max_sim_time).map_err(bad)?);
     }
     let db = db.unwrap_or_else(|| {
         eprintln!(
@@ -527,17 +574,17 @@ fn norms_cmd(
             )));
         }
         println!("{}", record::norms_table(d, assists, &flown, unfinished));
-        let id = rec.store_norms(&d.name, &key, flown).map_err(Failure::Run)?;
+        let id = rec.store_norms(&d.name, &key, flown).map_err(|e| Failure::Run(e.to_string()))?;
         eprintln!("sitl norms: {}: stored as norm set {id} in {}", d.name, db.display());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn minutes(s: &str) -> Result<f64, String> {
+fn minutes(s: &str) -> Result<f64, OptionError> {
     match s.parse::<f64>() {
         Ok(m) if (0.01..=60.0).contains(&m) => Ok(m),
-        Ok(m) => Err(format!("{m} min is outside 0.01…60")),
-        Err(e) => Err(format!("not a number of minutes: {e}")),
+        Ok(m) => Err(OptionError::Minutes(m)),
+        Err(source) => Err(OptionError::NotANumber { unit: "minutes", source }),
     }
 }
 
@@ -615,10 +662,10 @@ fn job_options(a: &JobArgs) -> hil_tests::sitl::job::JobOptions {
 }
 
 /// An initial position option within the crane's range.
-fn position(p: &Params, opt: &str, q: Quantity, v: f64) -> Result<f64, Failure> {
-    match hil_tests::envelope::outside(p, q, v) {
-        Some(m) => Err(Failure::Input(format!("{opt} {v}: {m}"))),
-        None => Ok(v),
+fn position(p: &Params, opt: &'static str, q: Quantity, value: f64) -> Result<f64, OptionError> {
+    match hil_tests::envelope::outside(p, q, value) {
+        Some(expected) => Err(OptionError::Position { opt, value, expected }),
+        None => Ok(value),
     }
 }
 
@@ -634,7 +681,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
         | Command::Serve(_)
         | Command::Fleet(_) => Err(input("handled in main".into())),
         Command::PaperCase { common } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
             let mut out = open(&common, &[])?;
             let r = if common.f64 {
                 runs::run_paper_case::<f64, _>(p, every, &mut out)
@@ -644,13 +691,13 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             finish(out, result(r))
         }
         Command::Drive { refs, wind, l0, x0, y0, common, limit } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
             let (l0, x0, y0) = (
-                position(&p, "--l0", Quantity::L, l0)?,
-                position(&p, "--x0", Quantity::X, x0)?,
-                position(&p, "--y0", Quantity::Y, y0)?,
+                position(&p, "--l0", Quantity::L, l0).map_err(bad)?,
+                position(&p, "--x0", Quantity::X, x0).map_err(bad)?,
+                position(&p, "--y0", Quantity::Y, y0).map_err(bad)?,
             );
-            let w = wind.checked().map_err(input)?;
+            let w = wind.checked().map_err(bad)?;
             let table =
                 DriveRefs::read_checked(&refs, &p, limit.max_sim_time).map_err(|e| input(e.to_string()))?;
             let mut out = open(&common, &[("--refs file", refs.as_path())])?;
@@ -663,8 +710,8 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             finish(out, result(r))
         }
         Command::Replay { kinematics, wind, common, limit } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(input)?);
-            let w = wind.checked().map_err(input)?;
+            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
+            let w = wind.checked().map_err(bad)?;
             let kin = Kinematics::read_checked(&kinematics, &p, limit.max_sim_time)
                 .map_err(|e| input(e.to_string()))?;
             let mut out = open(&common, &[("--kinematics file", kinematics.as_path())])?;
@@ -684,8 +731,8 @@ fn open(common: &Common, inputs: &[(&str, &Path)]) -> Result<Writer<Output>, Fai
     if let Some(p) = &common.params {
         all.push(("--params file", p.as_path()));
     }
-    check_outputs(&all, &[("--csv", common.csv.as_path())]).map_err(Failure::Input)?;
-    let out = Output::create("--csv", &common.csv).map_err(Failure::Input)?;
+    check_outputs(&all, &[("--csv", common.csv.as_path())]).map_err(bad)?;
+    let out = Output::create("--csv", &common.csv, &[]).map_err(bad)?;
     Writer::new(out, &[]).map_err(|e| Failure::Run(format!("{}: {e}", common.csv.display())))
 }
 
@@ -698,6 +745,6 @@ fn finish(out: Writer<Output>, r: Result<Summary, String>) -> Result<Summary, Fa
             return Err(Failure::Run(e.clone()));
         }
     }
-    written.commit().map_err(|e| Failure::Run(format!("writing the CSV: {e}")))?;
+    written.commit().map_err(|e| Failure::Run(format!("writing the CSV: {}", job::io_cause(&e))))?;
     r.map_err(Failure::Run)
 }

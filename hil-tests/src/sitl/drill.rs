@@ -31,9 +31,10 @@
 use super::cycle::{self, Action as CycleAction, CycleSetup, Event, ExpertPlan};
 use super::expert::{Action, DrillTarget};
 use super::rig::Rig;
-use super::scenario::{toml_error, Start};
+use super::scenario::{placed, Start, TomlError};
 use crate::envelope::{self, outside, Quantity};
-use crate::files::Place;
+use crate::envelope::{within, Outside};
+use crate::files::{InputError, Location, Place};
 use firmware::assists::AssistSet;
 use firmware::scoring::MoveScore;
 use firmware::spreader::Bay;
@@ -41,6 +42,7 @@ use firmware::Config;
 use host_bridge::records::{Criteria, Verdict};
 use model_core::{State, Support};
 use serde::Deserialize;
+use std::fmt;
 use std::path::Path;
 use toml::Spanned;
 
@@ -127,15 +129,95 @@ pub struct Drill {
     pub criteria: Option<Criteria>,
 }
 
+/// Why a drill file is refused; shown `FILE:LINE:COLUMN: what`, the value's place.
+#[derive(Debug)]
+pub enum DrillError {
+    /// The file cannot be read.
+    Input(InputError),
+    /// Not TOML, or a key or a type the format does not have.
+    Toml(Box<TomlError>),
+    /// A start or target outside the crane's envelope.
+    Envelope(Outside),
+    /// A value beyond its range: shown `KEY = VALUE: EXPECTED`.
+    Bounds { at: Location, key: String, value: String, expected: String },
+    /// A `[[support]]` row (`n` from 1) that is not a box the bay can hold.
+    Support { at: Location, n: usize, message: String },
+    /// A `[[target]]` row (`n` from 1) the box or the bay does not allow.
+    Target { at: Location, n: usize, message: String },
+    /// The spreader would start inside a support.
+    StartInSupport { at: Location, l: f32, hanging: &'static str, bottom: f32, top: f32 },
+    /// No `[[target]]` row.
+    NoTarget { at: Location },
+    /// `max_time` not a positive number of seconds.
+    MaxTime { at: Location },
+    /// No `max_time`, and the default is beyond `--max-sim-time`.
+    DefaultMaxTime { at: Location, limit: f64 },
+    /// An `[assessment]` bound that is missing or out of its range.
+    Assessment { at: Location, message: String },
+}
+
+impl fmt::Display for DrillError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Input(e) => e.fmt(f),
+            Self::Toml(e) => e.fmt(f),
+            Self::Envelope(e) => e.fmt(f),
+            Self::Bounds { at, key, value, expected } => placed(f, at, format_args!("{key} = {value}: {expected}")),
+            Self::Support { at, n, message } => placed(f, at, format_args!("support {n}{message}")),
+            Self::Target { at, n, message } => placed(f, at, format_args!("target {n}: {message}")),
+            Self::StartInSupport { at, l, hanging, bottom, top } => placed(
+                f,
+                at,
+                format_args!(
+                    "start l = {l}: the {hanging} would hang at {bottom:.3} m, below the top of the support under it ({top} m)"
+                ),
+            ),
+            Self::NoTarget { at } => write!(f, "{at}: a drill needs at least one [[target]]"),
+            Self::MaxTime { at } => write!(f, "{at}: max_time must be a positive number of seconds"),
+            Self::DefaultMaxTime { at, limit } => {
+                write!(f, "{at}: the default max_time 600 s is beyond --max-sim-time {limit} s")
+            }
+            Self::Assessment { at, message } => placed(f, at, format_args!("[assessment] {message}")),
+        }
+    }
+}
+
+impl std::error::Error for DrillError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Input(e) => Some(e),
+            Self::Toml(e) => Some(e.as_ref()),
+            Self::Envelope(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<Outside> for DrillError {
+    fn from(e: Outside) -> Self {
+        Self::Envelope(e)
+    }
+}
+
+fn bounds(
+    at: Location,
+    key: impl Into<String>,
+    value: impl fmt::Display,
+    expected: impl Into<String>,
+) -> DrillError {
+    DrillError::Bounds { at, key: key.into(), value: value.to_string(), expected: expected.into() }
+}
+
 /// Parses drill text (named `path` in errors), the run bounded by the default
 /// [`crate::envelope::MAX_SIM_TIME`].
-pub fn parse(path: &Path, text: &str) -> Result<Drill, String> {
+pub fn parse(path: &Path, text: &str) -> Result<Drill, DrillError> {
     parse_limited(path, text, crate::envelope::MAX_SIM_TIME)
 }
 
 /// Parses drill text; `max_time` must be within `limit` simulated seconds.
-pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, String> {
-    let f: File = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+pub fn parse_limited(path: &Path, text: &str, limit: f64) -> Result<Drill, DrillError> {
+    let f: File =
+        toml::from_str(text).map_err(|e| DrillError::Toml(Box::new(TomlError::new(path, text, e))))?;
     let pl = Place { path, text };
     let p = Config::default_crane().params;
     let mut bay = supports(&pl, &p, &f.support)?;
@@ -161,31 +243,31 @@ fn hanging(p: &model_core::Params) -> (f32, f32) {
 }
 
 /// The `[[support]]` rows into the bay.
-fn supports(pl: &Place, p: &model_core::Params, rows: &[Spanned<SupportRow>]) -> Result<Bay, String> {
+fn supports(pl: &Place, p: &model_core::Params, rows: &[Spanned<SupportRow>]) -> Result<Bay, DrillError> {
     let mut bay = Bay::empty();
     for (i, s) in rows.iter().enumerate() {
         let r = s.get_ref();
         let pair = |v: &Spanned<Vec<f32>>, what: &str| match v.get_ref()[..] {
             [a, b] if a.is_finite() && b.is_finite() && a < b => Ok([a, b]),
-            _ => Err(pl.at(
-                v.span(),
-                &format!(
-                    "support {} {what} = {:?}: expected [{what}0, {what}1], finite, {what}0 < {what}1",
-                    i + 1,
+            _ => Err(DrillError::Support {
+                at: pl.loc(v.span()),
+                n: i + 1,
+                message: format!(
+                    " {what} = {:?}: expected [{what}0, {what}1], finite, {what}0 < {what}1",
                     v.get_ref()
                 ),
-            )),
+            }),
         };
         let top = *r.top.get_ref();
         if !(top.is_finite() && f64::from(top) <= p.structure.suspension_height) {
-            return Err(pl.at(
-                r.top.span(),
-                &format!(
-                    "support {} top = {top}: expected a height below the suspension point ({} m)",
-                    i + 1,
+            return Err(DrillError::Support {
+                at: pl.loc(r.top.span()),
+                n: i + 1,
+                message: format!(
+                    " top = {top}: expected a height below the suspension point ({} m)",
                     p.structure.suspension_height
                 ),
-            ));
+            });
         }
         let b = Support {
             x: pair(&r.x, "x")?,
@@ -193,8 +275,10 @@ fn supports(pl: &Place, p: &model_core::Params, rows: &[Spanned<SupportRow>]) ->
             top,
             container: r.container.unwrap_or(false),
         };
-        bay.push_support(b).map_err(|e| {
-            pl.at(s.span(), &format!("support {}: {e:?} (finite, x0 < x1, y0 < y1, at most 24)", i + 1))
+        bay.push_support(b).map_err(|e| DrillError::Support {
+            at: pl.loc(s.span()),
+            n: i + 1,
+            message: format!(": {e:?} (finite, x0 < x1, y0 < y1, at most 24)"),
         })?;
     }
     Ok(bay)
@@ -202,14 +286,14 @@ fn supports(pl: &Place, p: &model_core::Params, rows: &[Spanned<SupportRow>]) ->
 
 /// The start `(x, y, l)`: within the envelope, the spreader (and box) above whatever stands
 /// under it.
-fn start(pl: &Place, p: &model_core::Params, f: &File, bay: &Bay) -> Result<(f32, f32, f32), String> {
+fn start(pl: &Place, p: &model_core::Params, f: &File, bay: &Bay) -> Result<(f32, f32, f32), DrillError> {
     let h = p.structure.suspension_height as f32;
     let (empty, loaded_h) = hanging(p);
     let st = f.start.get_ref();
     let (x, y, l) = (
-        pl.within(p, &st.x, Quantity::X, "start x")?,
-        pl.within(p, &st.y, Quantity::Y, "start y")?,
-        pl.within(p, &st.l, Quantity::L, "start l")?,
+        within(pl, p, &st.x, Quantity::X, "start x")?,
+        within(pl, p, &st.y, Quantity::Y, "start y")?,
+        within(pl, p, &st.l, Quantity::L, "start l")?,
     );
     let bottom = h - l - if f.loaded { loaded_h } else { empty };
     let under = bay.layout.supports().iter().filter(|s| {
@@ -218,51 +302,60 @@ fn start(pl: &Place, p: &model_core::Params, f: &File, bay: &Bay) -> Result<(f32
         x + hw > s.x[0] && x - hw < s.x[1] && y + hl > s.y[0] && y - hl < s.y[1]
     });
     if let Some(top) = under.map(|s| s.top).reduce(f32::max).filter(|&top| bottom < top) {
-        return Err(pl.at(
-            st.l.span(),
-            &format!(
-                "start l = {l}: the {} would hang at {bottom:.3} m, below the top of the support under it ({top} m)",
-                if f.loaded { "box" } else { "spreader" }
-            ),
-        ));
+        return Err(DrillError::StartInSupport {
+            at: pl.loc(st.l.span()),
+            l,
+            hanging: if f.loaded { "box" } else { "spreader" },
+            bottom,
+            top,
+        });
     }
     Ok((x, y, l))
 }
 
 /// The `[[target]]` rows, in order: each a lock or an unlock the box allows at that point,
 /// with a landing the hoist reaches; at least one.
-fn targets(pl: &Place, p: &model_core::Params, f: &File, bay: &mut Bay) -> Result<Vec<DrillTarget>, String> {
+fn targets(
+    pl: &Place,
+    p: &model_core::Params,
+    f: &File,
+    bay: &mut Bay,
+) -> Result<Vec<DrillTarget>, DrillError> {
     let h = p.structure.suspension_height as f32;
     let (empty, loaded_h) = hanging(p);
     let mut targets = Vec::new();
     let mut carrying = f.loaded;
     for (i, t) in f.target.iter().enumerate() {
         let r = t.get_ref();
-        let action = match r.action.get_ref().as_str() {
-            "lock" if carrying => {
-                return Err(pl.at(
-                    r.action.span(),
-                    &format!("target {}: action \"lock\" while the spreader already carries a box (loaded, or locked before)", i + 1),
-                ))
-            }
-            "unlock" if !carrying => {
-                return Err(pl.at(
-                    r.action.span(),
-                    &format!("target {}: action \"unlock\" with no box on the spreader", i + 1),
-                ))
-            }
-            "lock" => Action::Lock,
-            "unlock" => Action::Unlock,
-            other => {
-                return Err(pl.at(
-                    r.action.span(),
-                    &format!("target {}: action `{other}`: expected \"lock\" or \"unlock\"", i + 1),
-                ))
-            }
-        };
+        let action =
+            match r.action.get_ref().as_str() {
+                "lock" if carrying => return Err(DrillError::Target {
+                    at: pl.loc(r.action.span()),
+                    n: i + 1,
+                    message:
+                        "action \"lock\" while the spreader already carries a box (loaded, or locked before)"
+                            .into(),
+                }),
+                "unlock" if !carrying => {
+                    return Err(DrillError::Target {
+                        at: pl.loc(r.action.span()),
+                        n: i + 1,
+                        message: "action \"unlock\" with no box on the spreader".into(),
+                    })
+                }
+                "lock" => Action::Lock,
+                "unlock" => Action::Unlock,
+                other => {
+                    return Err(DrillError::Target {
+                        at: pl.loc(r.action.span()),
+                        n: i + 1,
+                        message: format!("action `{other}`: expected \"lock\" or \"unlock\""),
+                    })
+                }
+            };
         let (tx, ty) = (
-            pl.within(p, &r.x, Quantity::X, &format!("target {} x", i + 1))?,
-            pl.within(p, &r.y, Quantity::Y, &format!("target {} y", i + 1))?,
+            within(pl, p, &r.x, Quantity::X, &format!("target {} x", i + 1))?,
+            within(pl, p, &r.y, Quantity::Y, &format!("target {} y", i + 1))?,
         );
         // The rope length at the landing must be within the hoist's range.
         let top = *r.top.get_ref();
@@ -270,69 +363,71 @@ fn targets(pl: &Place, p: &model_core::Params, f: &File, bay: &mut Bay) -> Resul
         if !top.is_finite() || outside(p, Quantity::L, f64::from(at_landing)).is_some() {
             let (lo, hi) = (p.structure.l_min as f32, p.structure.l_max as f32);
             let bottom = if carrying { loaded_h } else { empty };
-            return Err(pl.at(
-                r.top.span(),
-                &format!(
-                    "target {} top = {top}: out of the hoist's reach; expected {}..={} m",
-                    i + 1,
-                    h - hi - bottom,
-                    h - lo - bottom
-                ),
+            return Err(bounds(
+                pl.loc(r.top.span()),
+                format!("target {} top", i + 1),
+                top,
+                format!("out of the hoist's reach; expected {}..={} m", h - hi - bottom, h - lo - bottom),
             ));
         }
         carrying = action == Action::Lock;
-        bay.push_target([tx, ty]).map_err(|e| pl.at(t.span(), &format!("target {}: {e:?}", i + 1)))?;
+        bay.push_target([tx, ty]).map_err(|e| DrillError::Target {
+            at: pl.loc(t.span()),
+            n: i + 1,
+            message: format!("{e:?}"),
+        })?;
         targets.push(DrillTarget { x: tx, y: ty, top, action });
     }
     if targets.is_empty() {
-        return Err(format!("{}:1:1: a drill needs at least one [[target]]", pl.path.display()));
+        return Err(DrillError::NoTarget { at: Location::start(pl.path) });
     }
     Ok(targets)
 }
 
 /// The drill's wind: mean [m/s], direction [rad], gust intensity.
-fn wind(pl: &Place, w: &WindRow) -> Result<(f32, f32, f32), String> {
+fn wind(pl: &Place, w: &WindRow) -> Result<(f32, f32, f32), DrillError> {
     let (m, d, g) = (*w.mean.get_ref(), *w.dir_deg.get_ref(), *w.gust.get_ref());
     let ((mlo, mhi), (glo, ghi)) = (envelope::wind_mean(), envelope::gust());
     if !(mlo..=mhi).contains(&f64::from(m)) {
-        return Err(pl.at(
-            w.mean.span(),
-            &format!("wind mean = {m}: expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
+        return Err(bounds(
+            pl.loc(w.mean.span()),
+            "wind mean",
+            m,
+            format!("expected {mlo}..={mhi} m/s (the DBC's InstructorWindMean)"),
         ));
     }
     if !(d.is_finite() && d.abs() <= 360.0) {
-        return Err(pl.at(w.dir_deg.span(), &format!("wind dir_deg = {d}: expected -360..=360")));
+        return Err(bounds(pl.loc(w.dir_deg.span()), "wind dir_deg", d, "expected -360..=360"));
     }
     if !(glo..=ghi).contains(&f64::from(g)) {
-        return Err(pl.at(
-            w.gust.span(),
-            &format!("wind gust = {g}: expected {glo}..={ghi} (the DBC's InstructorGust)"),
+        return Err(bounds(
+            pl.loc(w.gust.span()),
+            "wind gust",
+            g,
+            format!("expected {glo}..={ghi} (the DBC's InstructorGust)"),
         ));
     }
     Ok((m, d.to_radians(), g))
 }
 
 /// `max_time` (600 s when not given) within `limit`.
-fn max_time(pl: &Place, m: Option<&Spanned<f64>>, limit: f64) -> Result<f64, String> {
+fn max_time(pl: &Place, m: Option<&Spanned<f64>>, limit: f64) -> Result<f64, DrillError> {
     let max_time = m.map_or(600.0, |m| *m.get_ref());
     if let Some(m) = m {
         if max_time.is_nan() || max_time <= 0.0 {
-            return Err(pl.at(m.span(), "max_time must be a positive number of seconds"));
+            return Err(DrillError::MaxTime { at: pl.loc(m.span()) });
         }
         if let Some(e) = envelope::outside_time(max_time, limit) {
-            return Err(pl.at(m.span(), &format!("max_time = {} s: {e}", envelope::num(max_time))));
+            return Err(bounds(pl.loc(m.span()), "max_time", format!("{} s", envelope::num(max_time)), e));
         }
     } else if max_time > limit {
-        return Err(format!(
-            "{}:1:1: the default max_time 600 s is beyond --max-sim-time {limit} s",
-            pl.path.display()
-        ));
+        return Err(DrillError::DefaultMaxTime { at: Location::start(pl.path), limit });
     }
     Ok(max_time)
 }
 
 /// The `[assessment]` table checked bound by bound, an error at its value.
-fn assessment(a: &AssessmentRow, pl: &Place) -> Result<Criteria, String> {
+fn assessment(a: &AssessmentRow, pl: &Place) -> Result<Criteria, DrillError> {
     let num = |v: &Option<Spanned<Number>>| v.as_ref().map(|v| v.get_ref().get());
     let mut c = Criteria {
         max_landing_mps: num(&a.max_landing_mps),
@@ -345,18 +440,20 @@ fn assessment(a: &AssessmentRow, pl: &Place) -> Result<Criteria, String> {
         match *v.get_ref() {
             Number::Int(n) if (0..=i64::from(u32::MAX)).contains(&n) => c.max_attempts = Some(n as u32),
             _ => {
-                return Err(
-                    pl.at(v.span(), "[assessment] max_attempts: expected a whole number of touchdowns")
-                )
+                return Err(DrillError::Assessment {
+                    at: pl.loc(v.span()),
+                    message: "max_attempts: expected a whole number of touchdowns".into(),
+                })
             }
         }
     }
     if c.is_empty() {
-        return Err(pl.at(
-            0..0,
-            "[assessment] gives no criterion; expected max_landing_mps, max_residual_rad, max_attempts, max_cycle_s or \
-             max_align_mm",
-        ));
+        return Err(DrillError::Assessment {
+            at: pl.loc(0..0),
+            message: "gives no criterion; expected max_landing_mps, max_residual_rad, max_attempts, max_cycle_s or \
+                      max_align_mm"
+                .into(),
+        });
     }
     c.check().map_err(|(name, why)| {
         let v = match name {
@@ -366,19 +463,22 @@ fn assessment(a: &AssessmentRow, pl: &Place) -> Result<Criteria, String> {
             "max_cycle_s" => &a.max_cycle_s,
             _ => &a.max_align_mm,
         };
-        pl.at(v.as_ref().map_or(0..0, Spanned::span), &format!("[assessment] {why}"))
+        DrillError::Assessment {
+            at: pl.loc(v.as_ref().map_or(0..0, Spanned::span)),
+            message: why.to_string(),
+        }
     })?;
     Ok(c)
 }
 
 /// Reads and parses a drill file (the default `--max-sim-time`).
-pub fn load(path: &Path) -> Result<Drill, String> {
+pub fn load(path: &Path) -> Result<Drill, DrillError> {
     load_limited(path, crate::envelope::MAX_SIM_TIME)
 }
 
 /// Reads and parses a drill file whose `max_time` is within `limit` seconds.
-pub fn load_limited(path: &Path, limit: f64) -> Result<Drill, String> {
-    parse_limited(path, &crate::files::read_input(path)?, limit)
+pub fn load_limited(path: &Path, limit: f64) -> Result<Drill, DrillError> {
+    parse_limited(path, &crate::files::read_input(path).map_err(DrillError::Input)?, limit)
 }
 
 /// What the expert achieved.

@@ -59,29 +59,66 @@ enum File {
     Drill(PathBuf),
 }
 
-/// The number of `cab`, one of the fleet's `cab1`…`cabN`.
-fn cab_number(cab: &str, n: u32) -> Result<u32, String> {
+/// Why a `--run` or `--trainee` value, or a `--zenoh-listen` endpoint, is refused.
+#[derive(Debug, Clone, PartialEq)]
+enum FleetOptionError {
+    /// Not `CAB=…` (`example` shows the form).
+    Form { opt: &'static str, value: String, example: &'static str },
+    /// A cab that is not one of `cab1`…`cabN`.
+    Cab { opt: &'static str, value: String, cab: String, n: u32 },
+    /// A trainee's name that is not fit (the centre's reason).
+    Trainee { value: String, why: String },
+    /// A `--run` file that says neither scenario nor drill.
+    Kind { value: String },
+    /// A `--zenoh-listen` port 0 that no free port could replace.
+    Listen { endpoint: String, why: String },
+}
+
+impl std::fmt::Display for FleetOptionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Form { opt, value, example } => write!(f, "{opt} {value}: expected {example}"),
+            Self::Cab { opt, value, cab, n } => {
+                write!(f, "{opt} {value}: {cab:?} is not one of the fleet's cabs cab1…cab{n}")
+            }
+            Self::Trainee { value, why } => write!(f, "--trainee {value}: {why}"),
+            Self::Kind { value } => {
+                write!(f, "--run {value}: is it a scenario or a drill? say scenario:FILE or drill:FILE")
+            }
+            Self::Listen { endpoint, why } => write!(f, "--zenoh-listen {endpoint}: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for FleetOptionError {}
+
+/// The number of `cab`, one of the fleet's `cab1`…`cabN`; `opt` and `value` name the option.
+fn cab_number(opt: &'static str, value: &str, cab: &str, n: u32) -> Result<u32, FleetOptionError> {
     cab.strip_prefix("cab")
         .and_then(|k| k.parse::<u32>().ok())
         .filter(|k| (1..=n).contains(k) && cab == format!("cab{k}"))
-        .ok_or_else(|| format!("{cab:?} is not one of the fleet's cabs cab1…cab{n}"))
+        .ok_or_else(|| FleetOptionError::Cab { opt, value: value.into(), cab: cab.into(), n })
 }
 
 /// `--trainee CAB=NAME` checked.
-fn parse_trainee(s: &str, n: u32) -> Result<(u32, String), String> {
-    let bad = |m: String| format!("--trainee {s}: {m}");
-    let (cab, name) = s.split_once('=').ok_or_else(|| bad("expected CAB=NAME, e.g. cab2=Ann".into()))?;
-    let k = cab_number(cab, n).map_err(bad)?;
-    centre::publish::check_trainee(name).map_err(bad)?;
+fn parse_trainee(s: &str, n: u32) -> Result<(u32, String), FleetOptionError> {
+    let form =
+        || FleetOptionError::Form { opt: "--trainee", value: s.into(), example: "CAB=NAME, e.g. cab2=Ann" };
+    let (cab, name) = s.split_once('=').ok_or_else(form)?;
+    let k = cab_number("--trainee", s, cab, n)?;
+    centre::publish::check_trainee(name).map_err(|why| FleetOptionError::Trainee { value: s.into(), why })?;
     Ok((k, name.to_string()))
 }
 
 /// `--run CAB=FILE` checked against the fleet's names; the file found.
-fn parse_run(s: &str, n: u32, library: Option<&Path>) -> Result<(u32, File), String> {
-    let bad = |m: String| format!("--run {s}: {m}");
-    let (cab, file) =
-        s.split_once('=').ok_or_else(|| bad("expected CAB=FILE, e.g. cab2=drills/stack-top.toml".into()))?;
-    let k = cab_number(cab, n).map_err(bad)?;
+fn parse_run(s: &str, n: u32, library: Option<&Path>) -> Result<(u32, File), FleetOptionError> {
+    let form = || FleetOptionError::Form {
+        opt: "--run",
+        value: s.into(),
+        example: "CAB=FILE, e.g. cab2=drills/stack-top.toml",
+    };
+    let (cab, file) = s.split_once('=').ok_or_else(form)?;
+    let k = cab_number("--run", s, cab, n)?;
     let (kind, file) = match file.split_once(':') {
         Some(("drill", f)) => (Some(true), f),
         Some(("scenario", f)) => (Some(false), f),
@@ -95,19 +132,20 @@ fn parse_run(s: &str, n: u32, library: Option<&Path>) -> Result<(u32, File), Str
         Some(k) => k,
         None if in_dir("drills") => true,
         None if in_dir("scenarios") => false,
-        None => return Err(bad("is it a scenario or a drill? say scenario:FILE or drill:FILE".into())),
+        None => return Err(FleetOptionError::Kind { value: s.into() }),
     };
     Ok((k, if drill { File::Drill(found) } else { File::Scenario(found) }))
 }
 
 /// A free port on loopback (bound, then let go) for a listener given as port 0: the centre
 /// must know where to connect.
-fn concrete(endpoint: &str) -> Result<String, String> {
+fn concrete(endpoint: &str) -> Result<String, FleetOptionError> {
+    let refused =
+        |e: std::io::Error| FleetOptionError::Listen { endpoint: endpoint.into(), why: e.to_string() };
     match endpoint.strip_suffix(":0").and_then(|e| e.strip_prefix("tcp/")) {
         Some(host) => {
-            let l = std::net::TcpListener::bind(format!("{host}:0"))
-                .map_err(|e| format!("--zenoh-listen {endpoint}: {e}"))?;
-            let port = l.local_addr().map_err(|e| e.to_string())?.port();
+            let l = std::net::TcpListener::bind(format!("{host}:0")).map_err(refused)?;
+            let port = l.local_addr().map_err(refused)?.port();
             Ok(format!("tcp/{host}:{port}"))
         }
         None => Ok(endpoint.to_string()),
@@ -198,15 +236,14 @@ pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
 
 /// The cabs `cab1`…`cabN`, each with its `--run` file, and their `--trainee`s.
 fn cabs_of(o: &FleetOptions) -> Result<(Vec<serve::Cab>, Vec<Option<String>>), JobError> {
-    let input = JobError::Input;
     let mut files = vec![None; o.cabs as usize];
     for r in &o.runs {
-        let (k, f) = parse_run(r, o.cabs, o.library.as_deref()).map_err(input)?;
+        let (k, f) = parse_run(r, o.cabs, o.library.as_deref()).map_err(JobError::input)?;
         files[k as usize - 1] = Some(f);
     }
     let mut trainees = vec![None; o.cabs as usize];
     for t in &o.trainees {
-        let (k, name) = parse_trainee(t, o.cabs).map_err(input)?;
+        let (k, name) = parse_trainee(t, o.cabs).map_err(JobError::input)?;
         trainees[k as usize - 1] = Some(name);
     }
     let mut cabs = Vec::new();
@@ -230,7 +267,8 @@ fn sessions(o: &FleetOptions) -> Result<(session::Session, session::Session, Zen
     if zc.zenoh_listen.is_empty() && zc.zenoh_config.is_none() && zc.zenoh_connect.is_empty() {
         zc.zenoh_listen.push(CAB_LISTEN.into());
     }
-    zc.zenoh_listen = zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(input)?;
+    zc.zenoh_listen =
+        zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(JobError::input)?;
     let cab_cfg = zc.config(&[]).map_err(input)?;
     let mut centre_opts = zc.clone();
     centre_opts.zenoh_connect.extend(zc.zenoh_listen.iter().cloned());
@@ -267,19 +305,23 @@ mod tests {
         assert_eq!(f, File::Scenario("x.toml".into()));
         let (_, f) = parse_run("cab3=stops/host-loss.toml", 3, Some(Path::new("/lib/scenarios"))).unwrap();
         assert_eq!(f, File::Scenario("/lib/scenarios/stops/host-loss.toml".into()));
-        for (bad, why) in [
-            ("cab4=drills/a.toml", "cab1…cab3"),
-            ("cab0=drills/a.toml", "cab1…cab3"),
-            ("cab01=drills/a.toml", "cab1…cab3"),
-            ("bay1=drills/a.toml", "cab1…cab3"),
-            ("drills/a.toml", "CAB=FILE"),
-            ("cab1=a.toml", "scenario:FILE or drill:FILE"),
-        ] {
+        for bad in ["cab4=drills/a.toml", "cab0=drills/a.toml", "cab01=drills/a.toml", "bay1=drills/a.toml"] {
             let e = parse_run(bad, 3, None).unwrap_err();
-            assert!(e.starts_with(&format!("--run {bad}: ")) && e.contains(why), "{bad}: {e}");
+            assert!(matches!(&e, FleetOptionError::Cab { opt: "--run", n: 3, .. }), "{bad}: {e}");
         }
+        let e = parse_run("cab4=drills/a.toml", 3, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--run cab4=drills/a.toml: \"cab4\" is not one of the fleet's cabs cab1…cab3"
+        );
+        let e = parse_run("drills/a.toml", 3, None).unwrap_err();
+        assert!(matches!(e, FleetOptionError::Form { opt: "--run", .. }), "{e}");
+        let e = parse_run("cab1=a.toml", 3, None).unwrap_err();
+        assert!(matches!(e, FleetOptionError::Kind { .. }), "{e}");
         assert_eq!(parse_trainee("cab3=Ann Smith", 3), Ok((3, "Ann Smith".into())));
-        assert!(parse_trainee("cab3=", 3).unwrap_err().contains("1 to 64"));
-        assert!(parse_trainee("cab9=Ann", 3).unwrap_err().contains("cab1…cab3"));
+        let e = parse_trainee("cab3=", 3).unwrap_err();
+        assert!(matches!(&e, FleetOptionError::Trainee { why, .. } if why.contains("1 to 64")), "{e}");
+        let e = parse_trainee("cab9=Ann", 3).unwrap_err();
+        assert!(matches!(e, FleetOptionError::Cab { opt: "--trainee", n: 3, .. }), "{e}");
     }
 }

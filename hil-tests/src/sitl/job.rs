@@ -58,6 +58,18 @@ pub enum JobError {
     Run(String),
 }
 
+impl JobError {
+    /// Bad input, for its message.
+    pub fn input(e: impl std::fmt::Display) -> Self {
+        Self::Input(e.to_string())
+    }
+}
+
+/// An output's failure as its I/O error says it (the callers name the output).
+pub fn io_cause(e: &crate::files::OutputError) -> String {
+    std::error::Error::source(e).map_or_else(|| e.to_string(), ToString::to_string)
+}
+
 impl std::fmt::Display for JobError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -151,13 +163,13 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
     check_files(o)?;
     let mut csv = match &o.csv {
         Some(p) => Some(
-            Writer::new(Output::create("--csv", p).map_err(JobError::Input)?, &JOB_COLUMNS)
+            Writer::new(Output::create("--csv", p, &[]).map_err(JobError::input)?, &JOB_COLUMNS)
                 .map_err(|e| JobError::Run(format!("writing the CSV: {e}")))?,
         ),
         None => None,
     };
     let mut dump = match &o.candump {
-        Some(p) => Some(Output::create("--candump", p).map_err(JobError::Input)?),
+        Some(p) => Some(Output::create("--candump", p, &[]).map_err(JobError::input)?),
         None => None,
     };
     let mut io_err: Option<String> = None;
@@ -208,10 +220,11 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
         return Err(JobError::Run(e));
     }
     if let Some(w) = csv {
-        w.finish().and_then(Output::commit).map_err(|e| JobError::Run(format!("writing the CSV: {e}")))?;
+        let out = w.finish().map_err(|e| JobError::Run(format!("writing the CSV: {e}")))?;
+        out.commit().map_err(|e| JobError::Run(format!("writing the CSV: {}", io_cause(&e))))?;
     }
     if let Some(d) = dump {
-        d.commit().map_err(|e| JobError::Run(format!("writing the candump log: {e}")))?;
+        d.commit().map_err(|e| JobError::Run(format!("writing the candump log: {}", io_cause(&e))))?;
     }
     let _ = rig;
     let text = format!(
@@ -226,7 +239,7 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
 fn setup_of(o: &JobOptions) -> Result<CycleSetup, JobError> {
     let limit = o.max_sim_time.unwrap_or(crate::envelope::MAX_SIM_TIME);
     let mut setup = match &o.scenario {
-        Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::Input)?,
+        Some(p) => super::scenario::load_limited(p, limit).map_err(JobError::input)?,
         None => CycleSetup::default_cycle(),
     };
     if setup.max_time > limit {
@@ -255,7 +268,7 @@ fn check_files(o: &JobOptions) -> Result<(), JobError> {
         .into_iter()
         .filter_map(|(w, p)| Some((w, p.as_deref()?)))
         .collect();
-    check_outputs(&inputs, &outputs).map_err(JobError::Input)
+    check_outputs(&inputs, &outputs).map_err(JobError::input)
 }
 
 /// The progress line at tick `t`, over the last one.

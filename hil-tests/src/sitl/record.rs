@@ -5,7 +5,9 @@
 use super::drill::{self, Drill, DrillResult};
 use super::rig::Rig;
 use host_bridge::records::live::rising;
-use host_bridge::records::{EventKind, Recorder, Session, SessionEnd, SessionInfo, SessionKind, WindSetting};
+use host_bridge::records::{
+    EventKind, Recorder, RecordsError, Session, SessionEnd, SessionInfo, SessionKind, WindSetting,
+};
 use host_bridge::wbv::Exposure;
 use protocol::Frame;
 
@@ -29,7 +31,7 @@ impl Recording {
         rec: &Recorder,
         info: SessionInfo,
         instructor: &[(f64, String, String)],
-    ) -> Result<Recording, String> {
+    ) -> Result<Recording, RecordsError> {
         let mut session = rec.begin(info)?;
         for (t, name, detail) in instructor {
             session.event(*t, EventKind::Instructor, name, detail);
@@ -139,7 +141,8 @@ pub fn fly_drill(
     trainee: &str,
     mut each_tick: impl FnMut(&Rig),
 ) -> Result<DrillResult, String> {
-    let mut r = Recording::begin(rec, drill_session(d, assists, trainee), &drill_instructor(d, assists))?;
+    let mut r = Recording::begin(rec, drill_session(d, assists, trainee), &drill_instructor(d, assists))
+        .map_err(|e| e.to_string())?;
     let mut first = true;
     let res = drill::run(d, assists, |rig| {
         if first {

@@ -80,12 +80,51 @@ fn trainee(s: &str) -> Result<String, String> {
     host_bridge::centre::publish::check_trainee(s).map(|_| s.to_string())
 }
 
+/// Why a `serve` or `fleet` option is refused.
+#[derive(Debug)]
+pub enum ServeOptionError {
+    /// `--duration` not a number.
+    NotANumber(std::num::ParseFloatError),
+    /// `--duration` not finite and > 0.
+    Seconds(f64),
+    /// `--library` cannot be resolved (missing, no permission).
+    Library { dir: PathBuf, source: std::io::Error },
+    /// `--library` is not a directory.
+    NotADirectory(PathBuf),
+    /// `--library` has neither `scenarios/` nor `drills/`.
+    Empty(PathBuf),
+}
+
+impl std::fmt::Display for ServeOptionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotANumber(e) => write!(f, "not a number of seconds: {e}"),
+            Self::Seconds(v) => write!(f, "{v} s: expected a finite number of seconds > 0"),
+            Self::Library { dir, source } => write!(f, "--library {}: {source}", dir.display()),
+            Self::NotADirectory(d) => write!(f, "--library {}: not a directory", d.display()),
+            Self::Empty(d) => {
+                write!(f, "--library {}: has neither scenarios/ nor drills/ in it", d.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for ServeOptionError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotANumber(e) => Some(e),
+            Self::Library { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
 /// Seconds > 0, finite.
-pub fn seconds(s: &str) -> Result<f64, String> {
+pub fn seconds(s: &str) -> Result<f64, ServeOptionError> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("{v} s: expected a finite number of seconds > 0")),
-        Err(e) => Err(format!("not a number of seconds: {e}")),
+        Ok(v) => Err(ServeOptionError::Seconds(v)),
+        Err(e) => Err(ServeOptionError::NotANumber(e)),
     }
 }
 
@@ -172,7 +211,7 @@ impl Run {
 /// The run of a scenario or drill file (`name` titles it), the file checked whole.
 fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
     if kind == Kind::Drill {
-        let d = super::drill::load(path)?;
+        let d = super::drill::load(path).map_err(|e| e.to_string())?;
         let mut s = CycleSetup::trainee_cycle();
         s.cfg = d.cfg;
         s.seed = d.seed;
@@ -188,7 +227,7 @@ fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
         run.session.1 = d.name;
         return Ok(run);
     }
-    let s = super::scenario::load(path)?;
+    let s = super::scenario::load(path).map_err(|e| e.to_string())?;
     let events = s.events.clone();
     Ok(Run::new(s, format!("scenario {name}"), kind.choice(name), &events))
 }
@@ -223,14 +262,14 @@ fn default_library() -> Option<PathBuf> {
 }
 
 /// `--library DIR` checked: a directory with scenarios/ or drills/ in it.
-fn library_dir(o: &ServeOptions) -> Result<Option<PathBuf>, String> {
+fn library_dir(o: &ServeOptions) -> Result<Option<PathBuf>, ServeOptionError> {
     let Some(d) = o.library.clone().or_else(default_library) else { return Ok(None) };
-    let c = d.canonicalize().map_err(|e| format!("--library {}: {e}", d.display()))?;
+    let c = d.canonicalize().map_err(|source| ServeOptionError::Library { dir: d.clone(), source })?;
     if !c.is_dir() {
-        return Err(format!("--library {}: not a directory", d.display()));
+        return Err(ServeOptionError::NotADirectory(d));
     }
     if !(c.join("scenarios").is_dir() || c.join("drills").is_dir()) {
-        return Err(format!("--library {}: has neither scenarios/ nor drills/ in it", d.display()));
+        return Err(ServeOptionError::Empty(d));
     }
     Ok(Some(c))
 }
@@ -400,7 +439,7 @@ pub fn cab(
         trainee: None,
         zenoh: Default::default(),
     };
-    let dir = library_dir(&o).map_err(JobError::Input)?;
+    let dir = library_dir(&o).map_err(JobError::input)?;
     let given = match (scenario, drill) {
         (Some(p), _) => Some((Kind::Scenario, p)),
         (None, Some(p)) => Some((Kind::Drill, p)),

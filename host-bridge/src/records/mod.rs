@@ -18,7 +18,8 @@ pub mod writer;
 pub use assess::{Criteria, Verdict};
 pub use schema::{OpenError, Problem};
 pub use writer::{
-    EventKind, Recorder, Session, SessionEnd, SessionInfo, SessionKind, WindSetting, WriterStats,
+    EventKind, Recorder, RecordsError, Session, SessionEnd, SessionInfo, SessionKind, WindSetting,
+    WriterStats,
 };
 
 /// The database the station uses when none is given: in the working directory.

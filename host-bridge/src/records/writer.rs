@@ -23,6 +23,51 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 
+/// Why a record is refused or not written.
+#[derive(Debug, Clone)]
+pub enum RecordsError {
+    /// The trainee's name is not fit ([`text::trainee_name`]'s reason).
+    Trainee(String),
+    /// The session's criteria are out of range (the reason).
+    Criteria(String),
+    /// The writer's thread has stopped.
+    Stopped,
+    /// A record of a session this writer has not begun (what it was).
+    NotBegun(&'static str),
+    /// SQLite refused a statement or the commit.
+    Sqlite(Arc<rusqlite::Error>),
+    /// The session's bus log could not be written.
+    BusLog(Arc<std::io::Error>),
+}
+
+impl std::fmt::Display for RecordsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Trainee(m) | Self::Criteria(m) => f.write_str(m),
+            Self::Stopped => f.write_str("the records writer has stopped"),
+            Self::NotBegun(what) => write!(f, "{what} of a session not begun"),
+            Self::Sqlite(e) => e.fmt(f),
+            Self::BusLog(e) => write!(f, "bus log: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for RecordsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Sqlite(e) => Some(e.as_ref()),
+            Self::BusLog(e) => Some(e.as_ref()),
+            _ => None,
+        }
+    }
+}
+
+impl From<rusqlite::Error> for RecordsError {
+    fn from(e: rusqlite::Error) -> Self {
+        Self::Sqlite(Arc::new(e))
+    }
+}
+
 /// Entries queued before new ones are dropped (a batch of [`FRAME_BATCH`] frames is one:
 /// about five minutes of a cab's bus).
 pub const DEFAULT_CAPACITY: usize = 4096;
@@ -194,7 +239,7 @@ enum Op {
         drill: String,
         assists: String,
         runs: Vec<(u64, Vec<MoveScore>)>,
-        reply: mpsc::Sender<Result<i64, String>>,
+        reply: mpsc::Sender<Result<i64, RecordsError>>,
     },
     Sync(mpsc::Sender<()>),
     /// The recorder is dropped and no session is open on this side: close the database.
@@ -351,16 +396,16 @@ impl Recorder {
 
     /// Starts a session (its row is written by the writer; this does not wait). The
     /// trainee's name is checked here; the free texts are cut to their limits.
-    pub fn begin(&self, mut info: SessionInfo) -> Result<Session, String> {
-        info.trainee = text::trainee_name(&info.trainee)?;
+    pub fn begin(&self, mut info: SessionInfo) -> Result<Session, RecordsError> {
+        info.trainee = text::trainee_name(&info.trainee).map_err(RecordsError::Trainee)?;
         info.cab = text::free_text(&info.cab);
         info.name = text::free_text(&info.name);
         if let Some(c) = &info.criteria {
-            c.check().map_err(|(_, why)| why)?;
+            c.check().map_err(|(_, why)| RecordsError::Criteria(why.to_string()))?;
         }
         let key = self.shared.next_key.fetch_add(1, Ordering::Relaxed);
         if !self.shared.control(Op::Begin { key, info: Box::new(info), started: now() }) {
-            return Err("the records writer has stopped".into());
+            return Err(RecordsError::Stopped);
         }
         Ok(Session {
             key,
@@ -379,13 +424,13 @@ impl Recorder {
         drill: &str,
         assists: &str,
         runs: Vec<(u64, Vec<MoveScore>)>,
-    ) -> Result<i64, String> {
+    ) -> Result<i64, RecordsError> {
         let (reply, rx) = mpsc::channel();
         let op = Op::Norms { drill: text::free_text(drill), assists: assists.into(), runs, reply };
         if !self.shared.control(op) {
-            return Err("the records writer has stopped".into());
+            return Err(RecordsError::Stopped);
         }
-        rx.recv().map_err(|_| "the records writer has stopped".to_string())?
+        rx.recv().map_err(|_| RecordsError::Stopped)?
     }
 
     /// Waits until everything queued so far is written (not for a loop: it waits).
@@ -574,7 +619,7 @@ impl Writer {
                 Op::Stop => {}
                 Op::Norms { drill, assists, runs, reply } => {
                     let r =
-                        super::norms::store(&self.conn, &drill, &assists, &runs).map_err(|e| e.to_string());
+                        super::norms::store(&self.conn, &drill, &assists, &runs).map_err(RecordsError::from);
                     match &r {
                         Ok(_) => done += 1,
                         Err(e) => self.fail("records: norms", e),
@@ -596,7 +641,7 @@ impl Writer {
                 let _ = self.conn.execute_batch("ROLLBACK");
                 self.n.failed.fetch_add(done, Ordering::Relaxed);
                 self.fail("records: commit", &e);
-                Err(e.to_string())
+                Err(RecordsError::from(e))
             }
         };
         for (reply, r) in norms {
@@ -607,7 +652,7 @@ impl Writer {
         }
     }
 
-    fn apply(&mut self, op: Op) -> Result<(), String> {
+    fn apply(&mut self, op: Op) -> Result<(), RecordsError> {
         match op {
             Op::Begin { key, info, started } => self.begin_session(key, *info, started),
             Op::Frames { key, frames } => self.log_frames(key, frames),
@@ -620,8 +665,8 @@ impl Writer {
     }
 
     /// A session's row (and its trainee's, the first time), and its bus log file.
-    fn begin_session(&mut self, key: u64, info: SessionInfo, started: f64) -> Result<(), String> {
-        let e = |e: rusqlite::Error| e.to_string();
+    fn begin_session(&mut self, key: u64, info: SessionInfo, started: f64) -> Result<(), RecordsError> {
+        let e = RecordsError::from;
         let c = &self.conn;
         c.execute(
             "INSERT INTO trainees (name, created) VALUES (?1, ?2) ON CONFLICT(name) DO NOTHING",
@@ -682,9 +727,9 @@ impl Writer {
     }
 
     /// Frames appended to the session's bus log; their buffer goes back to the loop.
-    fn log_frames(&mut self, key: u64, mut frames: Vec<(f64, Frame)>) -> Result<(), String> {
+    fn log_frames(&mut self, key: u64, mut frames: Vec<(f64, Frame)>) -> Result<(), RecordsError> {
         let r = match self.open.get_mut(&key) {
-            None => Err("frames of a session not begun".to_string()),
+            None => Err(RecordsError::NotBegun("frames")),
             Some(o) => match (o.log.as_mut(), frames.last()) {
                 (Some(l), Some(last)) => {
                     o.last_t = last.0;
@@ -693,7 +738,7 @@ impl Writer {
                         push_line(&mut self.text, *t, LOG_IFACE, f);
                         self.text.push('\n');
                     }
-                    l.write_all(self.text.as_bytes()).map_err(|err| format!("bus log: {err}"))
+                    l.write_all(self.text.as_bytes()).map_err(|err| RecordsError::BusLog(Arc::new(err)))
                 }
                 _ => Ok(()),
             },
@@ -705,9 +750,9 @@ impl Writer {
     }
 
     /// A move's row, judged against the session's criteria.
-    fn store_move(&mut self, key: u64, t: f64, frame: &Frame, s: MoveScore) -> Result<(), String> {
-        let e = |e: rusqlite::Error| e.to_string();
-        let o = self.open.get_mut(&key).ok_or("a move of a session not begun")?;
+    fn store_move(&mut self, key: u64, t: f64, frame: &Frame, s: MoveScore) -> Result<(), RecordsError> {
+        let e = RecordsError::from;
+        let o = self.open.get_mut(&key).ok_or(RecordsError::NotBegun("a move"))?;
         o.moves.push(s);
         let n = o.moves.len() as i64;
         let (pass, failed) = match &o.criteria {
@@ -756,9 +801,9 @@ impl Writer {
         kind: EventKind,
         name: &str,
         detail: &str,
-    ) -> Result<(), String> {
-        let e = |e: rusqlite::Error| e.to_string();
-        let o = self.open.get(&key).ok_or("an event of a session not begun")?;
+    ) -> Result<(), RecordsError> {
+        let e = RecordsError::from;
+        let o = self.open.get(&key).ok_or(RecordsError::NotBegun("an event"))?;
         self.conn
             .execute(
                 "INSERT INTO events (session_id, t, kind, name, detail) VALUES (?1, ?2, ?3, ?4, ?5)",
@@ -770,9 +815,15 @@ impl Writer {
 
     /// The session's end: its bus log synced before the row that says it is complete, the
     /// verdict, the exposure.
-    fn end_session(&mut self, key: u64, end: SessionEnd, ended: f64, dropped: u64) -> Result<(), String> {
-        let e = |e: rusqlite::Error| e.to_string();
-        let mut o = self.open.remove(&key).ok_or("the end of a session not begun")?;
+    fn end_session(
+        &mut self,
+        key: u64,
+        end: SessionEnd,
+        ended: f64,
+        dropped: u64,
+    ) -> Result<(), RecordsError> {
+        let e = RecordsError::from;
+        let mut o = self.open.remove(&key).ok_or(RecordsError::NotBegun("the end"))?;
         // The log on disk before the row that says the session is complete.
         if let Some(l) = o.log.take() {
             let synced = l.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_all());

@@ -436,7 +436,7 @@ impl Station {
             }
         }
         if let Some(names) = &cmd.inject {
-            s.faults = parse_faults(names)?;
+            s.faults = parse_faults(names).map_err(|e| e.to_string())?;
         }
         if let Some(n) = cmd.scenario {
             if n > 127 {
@@ -445,9 +445,9 @@ impl Station {
             s.scenario = n;
         }
         if let Some(names) = &cmd.assists {
-            crate::instructor::set_assists(&mut s, names)?;
+            crate::instructor::set_assists(&mut s, names).map_err(|e| e.to_string())?;
         }
-        s.validate()?;
+        s.validate().map_err(|e| e.to_string())?;
         if instructor {
             console.settings = s;
             console.changed = true;

@@ -132,9 +132,9 @@ impl Replay {
                 // The state where it stopped goes before the reply, so none follows "paused".
                 self.step(out);
             }
-            Control::Speed(s) => self.tl.set_speed(s, now)?,
+            Control::Speed(s) => self.tl.set_speed(s, now).map_err(|e| e.to_string())?,
             Control::Seek(t) => {
-                self.tl.seek(t, now)?;
+                self.tl.seek(t, now).map_err(|e| e.to_string())?;
                 self.play.seek(self.tl.position(now));
                 self.sought(out);
             }
