@@ -106,28 +106,64 @@ pub fn outside_time(v: f64, limit: f64) -> Option<String> {
     }
 }
 
+/// Why a parameter file (`--params`) is refused; shown `FILE:LINE:COLUMN: what`.
+#[derive(Debug)]
+pub enum ParamsError {
+    /// The file cannot be read.
+    Input(crate::files::InputError),
+    /// Not TOML.
+    Toml(Box<crate::sitl::scenario::TomlError>),
+    /// A table, key or type the parameters do not have (toml's message).
+    Override { at: Location, message: String },
+    /// A parameter outside its range (the model's reason).
+    Invalid { at: Location, message: String },
+}
+
+impl fmt::Display for ParamsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Input(e) => e.fmt(f),
+            Self::Toml(e) => e.fmt(f),
+            Self::Override { at, message } | Self::Invalid { at, message } => write!(f, "{at}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for ParamsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Input(e) => Some(e),
+            Self::Toml(e) => Some(e.as_ref()),
+            _ => None,
+        }
+    }
+}
+
 /// The default crane with a parameter file (TOML, tables as `model_core::Params`) applied
-/// and validated; every error is one line `FILE:LINE:COLUMN: what`.
-pub fn params_file(path: &std::path::Path) -> Result<Params, String> {
-    let text = crate::files::read_input(path).map_err(|e| e.to_string())?;
+/// and validated.
+pub fn params_file(path: &std::path::Path) -> Result<Params, ParamsError> {
+    let text = crate::files::read_input(path).map_err(ParamsError::Input)?;
     params_text(path, &text)
 }
 
 /// [`params_file`] of `text` (named `path` in errors).
-pub fn params_text(path: &std::path::Path, text: &str) -> Result<Params, String> {
+pub fn params_text(path: &std::path::Path, text: &str) -> Result<Params, ParamsError> {
     if let Err(e) = toml::from_str::<toml::Table>(text) {
-        return Err(crate::sitl::scenario::TomlError::new(path, text, e).to_string());
+        return Err(ParamsError::Toml(Box::new(crate::sitl::scenario::TomlError::new(path, text, e))));
     }
-    let p = Params::default_crane().with_overrides_toml(text).map_err(|m| one_line(path, &m))?;
+    let p = Params::default_crane().with_overrides_toml(text).map_err(|m| {
+        let (at, message) = one_line(path, &m);
+        ParamsError::Override { at, message }
+    })?;
     p.validate().map_err(|e| {
         let (line, col) = key_place(text, e.field);
-        format!("{}:{line}:{col}: {e}", path.display())
+        ParamsError::Invalid { at: Location { path: path.to_path_buf(), line, col }, message: e.to_string() }
     })?;
     Ok(p)
 }
 
-/// toml's "TOML parse error at line L, column C" block as `FILE:L:C: message`.
-fn one_line(path: &std::path::Path, block: &str) -> String {
+/// toml's "TOML parse error at line L, column C" block as its place and message.
+fn one_line(path: &std::path::Path, block: &str) -> (Location, String) {
     let mut lines = block.lines();
     let head = lines.next().unwrap_or("");
     let num = |k: &str| -> Option<usize> {
@@ -144,7 +180,7 @@ fn one_line(path: &std::path::Path, block: &str) -> String {
         .map(str::trim)
         .filter(|l| !l.is_empty())
         .collect();
-    format!("{}:{line}:{col}: {}", path.display(), msg.join("; "))
+    (Location { path: path.to_path_buf(), line, col }, msg.join("; "))
 }
 
 /// Line and column of the key behind a `Params` field name such as `structure.l_min` or
@@ -181,5 +217,19 @@ mod tests {
         assert!(outside(&p, Quantity::L, f64::NAN).is_some());
         assert!(outside(&p, Quantity::L, 20.0).is_none());
         assert!(outside_time(-5.0, 10.0).is_some() && outside_time(11.0, 10.0).is_some());
+    }
+
+    #[test]
+    fn parameter_files_are_refused_by_kind_at_their_place() {
+        let p = std::path::Path::new("p.toml");
+        assert!(matches!(params_text(p, "[structure\n"), Err(ParamsError::Toml(_))));
+        let e = params_text(p, "\n[nosuch]\nx = 1.0\n").unwrap_err();
+        assert!(matches!(&e, ParamsError::Override { at, .. } if at.path == p), "{e}");
+        let e = params_text(p, "[structure]\nl_min = 50.0\n").unwrap_err();
+        assert!(
+            matches!(&e, ParamsError::Invalid { at, message } if at.line == 2 && message.contains("l_min")),
+            "{e}"
+        );
+        assert!(params_text(p, "[structure]\nl_min = 5.0\n").is_ok());
     }
 }

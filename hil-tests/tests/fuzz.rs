@@ -96,7 +96,7 @@ fn check_drill(text: &str) {
 
 fn check_params(text: &str) {
     if let Err(e) = params_text(Path::new("p.toml"), text) {
-        assert_placed("p.toml", text, &e);
+        assert_placed("p.toml", text, &e.to_string());
     }
 }
 

@@ -329,7 +329,7 @@ impl Common {
         Ok(ticks.round() as u64)
     }
 
-    fn params(&self) -> Result<Params, String> {
+    fn params(&self) -> Result<Params, hil_tests::envelope::ParamsError> {
         match &self.params {
             Some(p) => hil_tests::envelope::params_file(p),
             None => Ok(Params::default_crane()),
@@ -681,7 +681,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
         | Command::Serve(_)
         | Command::Fleet(_) => Err(input("handled in main".into())),
         Command::PaperCase { common } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
+            let (p, every) = (common.params().map_err(bad)?, common.every_ticks().map_err(bad)?);
             let mut out = open(&common, &[])?;
             let r = if common.f64 {
                 runs::run_paper_case::<f64, _>(p, every, &mut out)
@@ -691,7 +691,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             finish(out, result(r))
         }
         Command::Drive { refs, wind, l0, x0, y0, common, limit } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
+            let (p, every) = (common.params().map_err(bad)?, common.every_ticks().map_err(bad)?);
             let (l0, x0, y0) = (
                 position(&p, "--l0", Quantity::L, l0).map_err(bad)?,
                 position(&p, "--x0", Quantity::X, x0).map_err(bad)?,
@@ -710,7 +710,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             finish(out, result(r))
         }
         Command::Replay { kinematics, wind, common, limit } => {
-            let (p, every) = (common.params().map_err(input)?, common.every_ticks().map_err(bad)?);
+            let (p, every) = (common.params().map_err(bad)?, common.every_ticks().map_err(bad)?);
             let w = wind.checked().map_err(bad)?;
             let kin = Kinematics::read_checked(&kinematics, &p, limit.max_sim_time)
                 .map_err(|e| input(e.to_string()))?;
