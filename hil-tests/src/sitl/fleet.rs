@@ -156,7 +156,8 @@ fn concrete(endpoint: &str) -> Result<String, FleetOptionError> {
 /// http://ADDR` (the centre), then where the cabs are on Zenoh; at the end, each cab's pace.
 pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
     let input = JobError::Input;
-    let token = o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(input)?;
+    let token =
+        o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
     station::check_bind(o.http, token.as_deref()).map_err(input)?;
     let (cabs, trainees) = cabs_of(o)?;
     let (cab_session, centre_session, zc) = sessions(o)?;

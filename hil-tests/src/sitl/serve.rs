@@ -642,7 +642,7 @@ impl Live {
 /// [`JobError::Input`].
 pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     let token =
-        o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::Input)?;
+        o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
     station::check_bind(o.http, token.as_deref()).map_err(JobError::Input)?;
     let cab = cab(&o.cab, o.scenario.as_deref(), o.drill.as_deref(), o.library.as_deref(), token)?;
     let zcfg = o.zenoh.config(&[CAB_LISTEN]).map_err(JobError::Input)?;
