@@ -67,6 +67,8 @@ struct SignalSpec {
     unit: String,
     kind: Kind,
     values: Vec<(i64, String)>,
+    /// Bit names of a bit set (`BitNames` attribute), bit 0 first.
+    bits: Vec<String>,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -75,6 +77,8 @@ enum Kind {
     Bool,
     Uint(u32), // Rust width
     Enum,
+    /// A set of named bits (`BitNames`); the bits above them are spare and must be zero.
+    Bits(u32), // Rust width
 }
 
 impl SignalSpec {
@@ -82,7 +86,7 @@ impl SignalSpec {
         match self.kind {
             Kind::Float => "f32".into(),
             Kind::Bool => "bool".into(),
-            Kind::Uint(w) => format!("u{w}"),
+            Kind::Uint(w) | Kind::Bits(w) => format!("u{w}"),
             Kind::Enum => self.dbc_name.clone(),
         }
     }
@@ -170,7 +174,37 @@ fn parse_signal(
         .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
         .unwrap_or_default();
     let integer = s.factor == 1.0 && s.offset == 0.0 && !signed;
-    let kind = if !values.is_empty() {
+    let bits: Vec<String> = match dbc.resolved_signal_attribute(m.id, &s.name, "BitNames") {
+        Some(AttributeValue::String(names)) if !names.is_empty() => {
+            names.split(',').map(str::to_string).collect()
+        }
+        _ => Vec::new(),
+    };
+    let rust_width = |size: u64| {
+        if size <= 8 {
+            8
+        } else if size <= 16 {
+            16
+        } else {
+            32
+        }
+    };
+    let kind = if !bits.is_empty() {
+        // The DBC range must be exactly the named bits, so that tools reading it agree.
+        let named = bits.len() as u64;
+        if !integer
+            || !values.is_empty()
+            || named > s.size
+            || num(&s.min) != 0.0
+            || num(&s.max) != ((1u64 << named) - 1) as f64
+        {
+            return Err(err("a BitNames set must be raw unsigned, no value table, range [0|2^names - 1]"));
+        }
+        if bits.iter().any(|b| b.is_empty() || !b.chars().all(|c| c.is_ascii_alphanumeric())) {
+            return Err(err("BitNames must be comma-separated identifiers"));
+        }
+        Kind::Bits(rust_width(s.size))
+    } else if !values.is_empty() {
         if !integer || s.size > 8 {
             return Err(err("enums must be raw u8"));
         }
@@ -178,13 +212,7 @@ fn parse_signal(
     } else if integer && s.size == 1 {
         Kind::Bool
     } else if integer {
-        Kind::Uint(if s.size <= 8 {
-            8
-        } else if s.size <= 16 {
-            16
-        } else {
-            32
-        })
+        Kind::Uint(rust_width(s.size))
     } else {
         // f32 carries 24 bits exactly; wider raw values would lose steps.
         if s.size > 24 {
@@ -222,6 +250,7 @@ fn parse_signal(
         unit: s.unit.clone(),
         kind,
         values,
+        bits,
     })
 }
 
@@ -397,8 +426,8 @@ fn emit_signal_table(o: &mut String, m: &MessageSpec) -> fmt::Result {
     for s in &m.signals {
         writeln!(
             o,
-            "    SignalInfo {{ name: {:?}, field: {:?}, start: {}, size: {}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, unit: {:?} }},",
-            s.dbc_name, s.field, s.start, s.size, s.signed, lit(s.factor), lit(s.offset), lit(s.min), lit(s.max), s.unit
+            "    SignalInfo {{ name: {:?}, field: {:?}, start: {}, size: {}, signed: {}, factor: {}, offset: {}, min: {}, max: {}, unit: {:?}, bits: &{:?} }},",
+            s.dbc_name, s.field, s.start, s.size, s.signed, lit(s.factor), lit(s.offset), lit(s.min), lit(s.max), s.unit, s.bits
         )?;
     }
     writeln!(o, "];")
@@ -419,6 +448,10 @@ fn emit_struct(o: &mut String, m: &MessageSpec) -> fmt::Result {
         }
         if s.kind == Kind::Float {
             write!(d, ", resolution {}, range {}..={}", s.factor, s.min, s.max)?;
+        }
+        if !s.bits.is_empty() {
+            let named: Vec<String> = s.bits.iter().enumerate().map(|(i, b)| format!("bit {i} {b}")).collect();
+            write!(d, ", bit set: {}; the other bits are spare, zero", named.join(", "))?;
         }
         if !s.doc.is_empty() {
             write!(d, ": {}", s.doc)?;
@@ -458,6 +491,7 @@ fn emit_impl(o: &mut String, m: &MessageSpec) -> fmt::Result {
             }
             Kind::Bool => format!("let (r, c) = (u32::from(self.{f}), false);"),
             Kind::Uint(_) => format!("let (r, c) = int_to_raw(u32::from(self.{f}), {});", s.raw_max),
+            Kind::Bits(_) => format!("let (r, c) = bits_to_raw(u32::from(self.{f}), {});", s.raw_max),
             Kind::Enum => format!("let (r, c) = int_to_raw(self.{f} as u32, {});", s.raw_max),
         };
         writeln!(o, "        {{\n            {raw}")?;
@@ -480,6 +514,10 @@ fn emit_impl(o: &mut String, m: &MessageSpec) -> fmt::Result {
             Kind::Float => format!("raw_to_phys({get} as i32, {}, {})", lit(s.factor), lit(s.offset)),
             Kind::Bool => format!("{get} != 0"),
             Kind::Uint(w) => format!("{get} as u{w}"),
+            Kind::Bits(w) => format!(
+                "match {get} {{ r if r & !{} == 0 => r as u{w}, _ => return Err(DecodeError::InvalidValue {{ id: Self::ID, signal: {:?} }}) }}",
+                s.raw_max, s.dbc_name
+            ),
             Kind::Enum => format!(
                 "match {}::from_raw({get} as u8) {{ Some(v) => v, None => return Err(DecodeError::InvalidValue {{ id: Self::ID, signal: {:?} }}) }}",
                 s.dbc_name, s.dbc_name
@@ -494,7 +532,7 @@ fn emit_impl(o: &mut String, m: &MessageSpec) -> fmt::Result {
         let v = match s.kind {
             Kind::Float => format!("SignalValue::Float(self.{})", s.field),
             Kind::Bool => format!("SignalValue::Bool(self.{})", s.field),
-            Kind::Uint(_) => format!("SignalValue::Uint(u32::from(self.{}))", s.field),
+            Kind::Uint(_) | Kind::Bits(_) => format!("SignalValue::Uint(u32::from(self.{}))", s.field),
             Kind::Enum => {
                 format!("SignalValue::Enum {{ raw: self.{0} as u8, name: self.{0}.name() }}", s.field)
             }

@@ -65,6 +65,17 @@ impl AssistSet {
         [self.sway, self.positioning, self.soft_landing]
     }
 
+    /// The set from a frame's assist-set field (`InstructorAssists`); a decoded field has no
+    /// spare bit set (decoding rejects the frame).
+    pub const fn from_bits(bits: u8) -> AssistSet {
+        AssistSet::from_flags(protocol::assist_flags(bits))
+    }
+
+    /// Its assist-set field (`CtrlAssists`, `MoveAssists`).
+    pub const fn bits(self) -> u8 {
+        protocol::assist_bits(self.flags())
+    }
+
     /// The assists on in either set.
     pub fn union(self, o: AssistSet) -> AssistSet {
         AssistSet {

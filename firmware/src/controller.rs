@@ -797,8 +797,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             self.wind.set(cmd.wind_mean, cmd.wind_dir, cmd.gust, WIND_DIVIDER as f32 * crate::TICK_S);
             self.wind_setting = setting;
         }
-        let assists =
-            AssistSet { sway: cmd.sway, positioning: cmd.positioning, soft_landing: cmd.soft_landing };
+        let assists = AssistSet::from_bits(cmd.assists);
         (cmd.freeze, cmd.fault_inject & inject::ALL, assists)
     }
 

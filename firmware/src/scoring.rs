@@ -141,9 +141,7 @@ impl MoveScore {
             collisions: count("collisions", self.collisions),
             kind: self.kind,
             hard_landing: self.hard_landing,
-            sway: self.assists.sway,
-            positioning: self.assists.positioning,
-            soft_landing: self.assists.soft_landing,
+            assists: self.assists.bits(),
         }
     }
 
@@ -653,13 +651,16 @@ mod tests {
         assert!(!msg.encode_checked().1.any(), "to_msg already in range");
         let d = protocol::MoveScore::decode(&m.encode()).unwrap();
         assert!(close(d.cycle_time, 655.35), "{}", d.cycle_time);
-        assert!(close(d.max_swing, 1.023));
-        assert!(close(d.residual_swing, 0.2046));
+        assert!(close(d.max_swing, 0.511));
+        assert!(close(d.residual_swing, 0.1022));
         assert!(close(d.landing_speed, 2.55));
         assert!(close(d.align_error, 0.255), "None is sent as the maximum");
         assert_eq!((d.attempts, d.collisions), (15, 7));
         assert_eq!((d.kind, d.hard_landing), (MoveKind::Place, true));
-        assert_eq!((d.sway, d.positioning, d.soft_landing), (true, false, true));
+        assert_eq!(
+            AssistSet::from_bits(d.assists),
+            AssistSet { sway: true, positioning: false, soft_landing: true }
+        );
 
         // In range: round trip within half a resolution step.
         let m = MoveScore {

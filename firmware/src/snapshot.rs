@@ -169,9 +169,7 @@ impl Broadcast for Snapshot {
                 frozen: s.frozen,
                 host_ok: s.host_ok,
                 state_seq: 0,
-                sway: s.assists.sway,
-                positioning: s.assists.positioning,
-                soft_landing: s.assists.soft_landing,
+                assists: s.assists.bits(),
             },
             trolley_state: TrolleyState {
                 x: st.x(),

@@ -36,7 +36,7 @@ fn rig(start: [f32; 3], supports: &[Support<f32>], targets: &[[f32; 2]], set: As
     };
     let mut r = Rig::new(cfg).ready();
     let cmd = r.instructor();
-    (cmd.sway, cmd.positioning, cmd.soft_landing) = (set.sway, set.positioning, set.soft_landing);
+    cmd.assists = set.bits();
     r.run(200);
     r
 }
@@ -149,7 +149,7 @@ fn onto_a_box_wide_chassis(set: AssistSet) -> (f32, bool) {
     };
     let mut r = Rig::new(cfg).ready();
     let cmd = r.instructor();
-    (cmd.sway, cmd.positioning, cmd.soft_landing) = (set.sway, set.positioning, set.soft_landing);
+    cmd.assists = set.bits();
     r.run(200);
     r.lever(HOIST, -1.0);
     let mut struck = false;
@@ -187,7 +187,7 @@ fn lowered_on_the_way_to_a_chassis(set: AssistSet) -> f32 {
     let cfg =
         Config { initial: State::at_rest(12.0, 50.0, 24.0), bay, loaded: true, ..Config::default_crane() };
     let mut r = Rig::new(cfg).ready();
-    r.instructor().soft_landing = set.soft_landing;
+    r.instructor().assists = AssistSet { soft_landing: set.soft_landing, ..NONE }.bits();
     r.run(200);
     r.lever(TROLLEY, -1.0);
     r.lever(HOIST, -1.0);

@@ -24,7 +24,7 @@ fn rig(x: f32, l: f32, set: AssistSet) -> Rig {
     let cfg = Config { initial: State::at_rest(x, 50.0, l), bay, loaded: false, ..Config::default_crane() };
     let mut r = Rig::new(cfg).ready();
     let cmd = r.instructor();
-    (cmd.sway, cmd.positioning, cmd.soft_landing) = (set.sway, set.positioning, set.soft_landing);
+    cmd.assists = set.bits();
     r.run(200);
     r
 }

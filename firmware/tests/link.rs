@@ -84,6 +84,36 @@ fn a_repeated_or_replayed_instructor_command_is_refused() {
     assert_eq!(frozen(&r), Some(true));
 }
 
+/// A command with a spare bit of its assist set is malformed (a sender that knows an assist
+/// this cab does not): it is rejected and counted like a bad CRC, sealed correctly or not, and
+/// the cab keeps the last good command's assists. The next good command is taken.
+#[test]
+fn an_instructor_command_with_a_spare_assist_bit_is_rejected() {
+    use firmware::assists::AssistSet;
+    let mut r = Rig::default().ready();
+    let mut tx = TxCounter::new();
+    let sway = AssistSet { sway: true, ..AssistSet::NONE };
+    r.send(tx.encode(&InstructorCmd { assists: sway.bits(), ..InstructorCmd::default() }));
+    r.run(20);
+    assert_eq!(r.c.snapshot().assists, sway);
+    let rejected = r.c.snapshot().counters.link.rx_rejected;
+    let info = InstructorCmd::SIGNALS.iter().find(|s| s.name == "InstructorAssists").unwrap();
+    let spares = info.bits.len()..usize::from(info.size);
+    for spare in spares.clone() {
+        // Every assist on, and the spare bit: resealed, so only the spare bit is wrong.
+        let mut f = InstructorCmd { assists: AssistSet::ALL.bits(), ..InstructorCmd::default() }.encode();
+        f.data = (u64::from_le_bytes(f.data) | 1 << (usize::from(info.start) + spare)).to_le_bytes();
+        tx.seal(&mut f);
+        r.send(f);
+        r.run(20);
+        assert_eq!(r.c.snapshot().assists, sway, "spare bit {spare} taken");
+    }
+    assert_eq!(r.c.snapshot().counters.link.rx_rejected, rejected + spares.len() as u32);
+    r.send(tx.encode(&InstructorCmd { assists: AssistSet::ALL.bits(), ..InstructorCmd::default() }));
+    r.run(20);
+    assert_eq!(r.c.snapshot().assists, AssistSet::ALL);
+}
+
 #[test]
 fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
     use firmware::link::{Link, EVENT_ALARM_TICKS, SCORE_QUEUE};

@@ -137,7 +137,7 @@ mod tests {
     #[test]
     fn the_dbc_ranges_are_found() {
         assert_eq!(wind_mean(), (0.0, 50.0));
-        assert_eq!(gust(), (0.0, 1.0));
+        assert_eq!(gust(), (0.0, 0.63));
         let p = Params::default_crane();
         assert!(outside(&p, Quantity::X, 500.0).is_some());
         assert!(outside(&p, Quantity::L, f64::NAN).is_some());

@@ -100,7 +100,7 @@ fn scenario_values_outside_the_envelope_are_refused_at_their_place() {
     }
     scenario_probe(
         "[[event]]\nt = 1\nwind = { mean = 5, gust = 2 }\n",
-        &["s.toml:4:27:", "gust = 2", "0..=1"],
+        &["s.toml:4:27:", "gust = 2", "0..=0.63"],
     );
     scenario_probe("[[event]]\nt = 1\nwind = { mean = 5, dir = inf }\n", &["s.toml:4:26:", "dir = inf"]);
     scenario_probe(

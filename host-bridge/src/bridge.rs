@@ -579,6 +579,32 @@ mod tests {
         assert_eq!((m.stats.unknown_id, m.stats.wrong_length, m.stats.bad_crc), (1, 1, 1));
     }
 
+    /// A cab frame with a spare bit of its assist set (a cab that knows an assist this host
+    /// does not) is malformed: counted as an invalid value, and the host keeps what the last
+    /// good frame said.
+    #[test]
+    fn a_spare_assist_bit_in_a_cab_frame_is_rejected_and_counted() {
+        let mut m = Mirror::new();
+        let sway = assist_bits([true, false, false]);
+        let good = CtrlStatus { assists: sway, ..Default::default() }.encode();
+        assert!(m.on_frame(0.0, &good).0.is_ok());
+        let score = MoveScore { assists: sway, ..Default::default() };
+        assert!(m.on_frame(0.0, &score.encode()).0.is_ok());
+        for (f, info) in [(good, &CtrlStatus::SIGNALS), (score.encode(), &MoveScore::SIGNALS)] {
+            let set = info.iter().find(|s| !s.bits.is_empty()).unwrap();
+            let spare = usize::from(set.start) + set.bits.len();
+            let mut bad = f;
+            bad.data = (u64::from_le_bytes(f.data) | 1 << spare).to_le_bytes();
+            assert!(matches!(
+                m.on_frame(0.0, &bad).0,
+                Err(FrameIssue::Decode(DecodeError::InvalidValue { .. }))
+            ));
+        }
+        assert_eq!(m.stats.invalid_value, 2);
+        assert_eq!(m.status.map(|s| s.assists), Some(sway), "the status of the last good frame");
+        assert_eq!(m.last_score.map(|s| s.assists), Some(sway), "the score of the last good frame");
+    }
+
     #[test]
     fn out_of_range_values_reach_the_visual_pc_clamped_and_flagged() {
         let mut m = Mirror::new();

@@ -82,6 +82,16 @@ pub fn parse_faults(names: &[String]) -> Result<u16, String> {
     Ok(bits)
 }
 
+/// The largest scenario number `InstructorScenario` carries (its DBC maximum).
+pub fn scenario_max() -> u8 {
+    InstructorCmd::SIGNALS.iter().find(|s| s.field == "scenario").map_or(0, |s| s.max as u8)
+}
+
+/// A scenario number beyond [`scenario_max`], in words.
+pub fn scenario_error(n: u32) -> String {
+    format!("scenario {n} outside 0..={} (the DBC's InstructorScenario)", scenario_max())
+}
+
 impl Settings {
     /// Loads the state file; a missing file means defaults. Anything but a regular file
     /// of at most [`MAX_STATE_BYTES`] holding the settings as JSON is an error naming
@@ -140,6 +150,9 @@ impl Settings {
         range("wind speed [m/s]", self.wind_mean, lo, hi)?;
         let (lo, hi) = sig("gust");
         range("gust intensity", self.gust, lo, hi)?;
+        if self.scenario > scenario_max() {
+            return Err(scenario_error(self.scenario.into()));
+        }
         if !self.wind_dir.is_finite() {
             return Err(format!("wind direction {} is not finite", self.wind_dir));
         }
@@ -162,9 +175,7 @@ impl Settings {
             freeze: self.freeze,
             fault_inject: self.faults,
             scenario: self.scenario,
-            sway: self.sway,
-            positioning: self.positioning,
-            soft_landing: self.soft_landing,
+            assists: protocol::assist_bits([self.sway, self.positioning, self.soft_landing]),
             ..Default::default()
         };
         if reset {

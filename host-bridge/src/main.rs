@@ -570,7 +570,7 @@ impl Served {
             trainee,
             kind: SessionKind::Run,
             name: self.st.title(),
-            assists: station::assist_names(c.sway, c.positioning, c.soft_landing)
+            assists: station::assist_names(protocol::assist_bits([c.sway, c.positioning, c.soft_landing]))
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),

@@ -374,8 +374,9 @@ fn send_takes_negative_numbers_as_values_and_range_checks_them() {
     assert!(err.contains("CAN interface \"nosuchcan5\" does not exist"), "{err}");
     for (rest, want) in [
         (&["wind", "-5"][..], "wind speed [m/s] -5 outside 0..=50"),
-        (&["gusts", "-0.2"][..], "gust intensity -0.2 outside 0..=1"),
+        (&["gusts", "-0.2"][..], "gust intensity -0.2 outside 0..=0.63"),
         (&["scenario", "-1"][..], "invalid value '-1'"),
+        (&["scenario", "64"][..], "scenario 64 outside 0..=63 (the DBC's InstructorScenario)"),
         (&["wind", "5", "-361"][..], "expected degrees from -360 to 360"),
     ] {
         let (code, _, err) = with(rest);
@@ -411,8 +412,9 @@ fn out_of_range_log() -> (PathBuf, usize, usize) {
     lines.extend(second.iter().map(|f| format_line(1000.01, "can0", f)));
     let lever_line = lines.len();
     let mut cmd = InstructorCmd { wind_mean: 50.0, ..Default::default() }.encode();
-    cmd.data[2] = 0xFF;
-    cmd.data[3] |= 0x01;
+    let wind = InstructorCmd::SIGNALS.iter().find(|s| s.field == "wind_mean").unwrap();
+    let all_ones = ((1u64 << wind.size) - 1) << wind.start;
+    cmd.data = (u64::from_le_bytes(cmd.data) | all_ones).to_le_bytes();
     seal(&mut cmd, 0);
     lines.push(format_line(1000.02, "can0", &cmd));
     (write_log("out-of-range.log", &lines), lever_line, lines.len())

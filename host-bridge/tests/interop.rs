@@ -98,6 +98,7 @@ fn cantools_and_python_can_read_what_rust_writes() {
                 freeze: k % 3 == 0,
                 scenario: k,
                 fault_inject: (u16::from(k) * 97) & inject::ALL,
+                assists: assist_bits([k % 2 == 0, k % 3 == 2, k % 5 == 2]),
                 ..Default::default()
             },
             &mut cmd,
@@ -111,9 +112,7 @@ fn cantools_and_python_can_read_what_rust_writes() {
             frozen: k % 2 == 0,
             host_ok: true,
             state_seq: u16::from(k) * 1000,
-            sway: k % 2 == 1,
-            positioning: k % 3 == 1,
-            soft_landing: k % 5 == 1,
+            assists: assist_bits([k % 2 == 1, k % 3 == 1, k % 5 == 1]),
         });
         o.add(&CtrlTiming {
             tick_counter: u32::from(k) * 100_000_007,
@@ -191,9 +190,7 @@ fn cantools_and_python_can_read_what_rust_writes() {
             collisions: k % 2,
             kind: if k % 2 == 0 { MoveKind::Pick } else { MoveKind::Place },
             hard_landing: k % 3 == 0,
-            sway: k % 2 == 1,
-            positioning: k % 3 == 1,
-            soft_landing: k % 5 == 1,
+            assists: assist_bits([k % 2 == 1, k % 3 == 1, k % 5 == 1]),
         });
     }
     // Saturated values: cantools must see the clamped bound.

@@ -51,7 +51,7 @@ fn score(seed: u64, i: usize) -> (Frame, MoveScore) {
         align_error: 0.0123,
         attempts: 1 + (i % 2) as u8,
         collisions: 0,
-        sway: true,
+        assists: protocol::assist_bits([true, false, false]),
         ..Default::default()
     };
     let f = s.encode();

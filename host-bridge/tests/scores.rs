@@ -95,7 +95,8 @@ fn table_numbers_from_encoded_frames() {
         assert!((r.score.landing_speed - want.landing_speed).abs() <= 0.005 + 1e-6);
         assert_eq!((r.score.attempts, r.score.kind), (want.attempts, want.kind));
     }
-    assert!((s.rows[2].score.residual_swing - 0.2046).abs() < 1e-5, "saturated, not wrapped");
+    let top = MoveScore::SIGNALS.iter().find(|s| s.field == "residual_swing").unwrap().max as f32;
+    assert!((s.rows[2].score.residual_swing - top).abs() < 1e-5, "saturated, not wrapped");
     assert!((s.rows[2].score.align_error - 0.255).abs() < 1e-5);
 
     let t = Totals::of(&s.rows);
@@ -119,10 +120,10 @@ fn table_numbers_from_encoded_frames() {
     );
     assert_eq!(
         cols(lines[4]),
-        ["3", "pick", "1000.250", "68.00", "0.040", ">=0.2046", "0.30", "-", ">=0.255", "1", "0"]
+        ["3", "pick", "1000.250", "68.00", "0.040", ">=0.1022", "0.30", "-", ">=0.255", "1", "0"]
     );
     assert_eq!(cols(lines[6]), ["3", "total", "2", "pk,", "1", "pl", "163.00", "1", "5", "1"]);
-    assert_eq!(cols(lines[7]), ["mean", "54.33", "0.034", ">=0.0799", "0.38", ">=0.104", "1.67", "0.33"]);
+    assert_eq!(cols(lines[7]), ["mean", "54.33", "0.034", ">=0.0457", "0.38", ">=0.104", "1.67", "0.33"]);
 }
 
 #[test]

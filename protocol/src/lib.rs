@@ -15,7 +15,8 @@
 //! - [`Msg`] and [`decode_any`]: the enum over all messages.
 //! - [`seal`], [`TxCounter`], [`RxGuard`]: rolling counter and CRC-8 of host → cab frames.
 //! - [`MESSAGES`], [`BITRATE`]: the DBC's message table (used e.g. by the bus-load test).
-//! - [`ASSIST_NAMES`], [`assist_index`]: the assists' names, in the order of their bits.
+//! - [`ASSIST_NAMES`], [`assist_index`], [`assist_bits`], [`assist_flags`]: the assists' names
+//!   in the order of their bits in the `*Assists` fields, and the fields to and from flags.
 //!
 //! # Encoding rules
 //! - Out-of-range physical values saturate to the DBC's `[min|max]` range, never wrap; the
@@ -24,6 +25,10 @@
 //!   centred lever, neutral cylinder) and is reported as clamped.
 //! - Decoding checks ID and exact length. Raw values outside the DBC range are passed through
 //!   (receivers decide); a raw enum value the DBC does not define is [`DecodeError::InvalidValue`].
+//! - A bit set (a raw signal with the DBC attribute `BitNames`, e.g. the `*Assists` fields) has
+//!   its named bits low and spare bits above them, which must be zero: encode clears a spare
+//!   bit and reports it clamped; decode rejects a frame with one set as
+//!   [`DecodeError::InvalidValue`], a malformed frame, so every receiver drops it.
 //!
 //! # Host → cab protection (`E2EProtected` frames)
 //! Byte 0 is a CRC-8 SAE J1850 (poly 0x1D, init 0xFF, final XOR 0xFF) over the frame ID as
@@ -52,14 +57,27 @@ mod generated {
 }
 pub use generated::*;
 
-/// The assists by name, in the order of their bits in every frame that carries them
-/// (`…Sway`, `…Positioning`, `…SoftLanding`): the one list the station, `send`, the
-/// scenarios and the records name them by.
+/// The assists by name: `ASSIST_NAMES[i]` is bit `i` of the assist set every frame that
+/// carries one has (`InstructorAssists`, `CtrlAssists`, `MoveAssists`, whose `BitNames` are
+/// these names in CamelCase); the one list the station, `send`, the scenarios and the records
+/// name them by.
 pub const ASSIST_NAMES: [&str; 3] = ["sway", "positioning", "soft-landing"];
 
 /// Where `name` is in [`ASSIST_NAMES`]; `None` for a name that is not an assist's.
 pub fn assist_index(name: &str) -> Option<usize> {
     ASSIST_NAMES.iter().position(|n| *n == name)
+}
+
+/// The assist-set field of the flags in [`ASSIST_NAMES`] order (spare bits zero).
+pub const fn assist_bits(flags: [bool; 3]) -> u8 {
+    let [a, b, c] = flags;
+    (a as u8) | (b as u8) << 1 | (c as u8) << 2
+}
+
+/// The flags of an assist-set field in [`ASSIST_NAMES`] order (a decoded field has no spare
+/// bit set: decoding rejects those).
+pub const fn assist_flags(bits: u8) -> [bool; 3] {
+    [bits & 1 != 0, bits & 2 != 0, bits & 4 != 0]
 }
 
 /// A classic CAN data frame with an 11-bit identifier.
@@ -203,6 +221,9 @@ pub struct SignalInfo {
     pub max: f64,
     /// Unit string.
     pub unit: &'static str,
+    /// A bit set's bit names, bit 0 first (DBC attribute `BitNames`); empty for other
+    /// signals. The bits above them are spare: encode clears them, decode rejects them.
+    pub bits: &'static [&'static str],
 }
 
 /// Facts about one message, straight from the DBC.
@@ -378,6 +399,12 @@ fn int_to_raw(v: u32, hi: u32) -> (u32, bool) {
     } else {
         (v, false)
     }
+}
+
+/// A bit set: the bits within `mask` (its named bits); a spare bit set is dropped and reported.
+#[inline]
+fn bits_to_raw(v: u32, mask: u32) -> (u32, bool) {
+    (v & mask, v & !mask != 0)
 }
 
 #[inline]

@@ -218,23 +218,80 @@ fn periods_and_ids_come_from_the_dbc() {
     assert!(MESSAGES.iter().filter(|m| m.from_host).all(|m| m.e2e));
 }
 
-/// The assists' names follow their bits' order in every frame that carries them: a name
-/// written without its dash and capitals is the signal's name after its message's prefix.
+/// Every frame that carries the assists has one bit set of them, whose DBC bit names are
+/// [`ASSIST_NAMES`] in their order (a name without its dash and capitals is the bit's name
+/// in lower case), at the same width, and the set converts to and from those bits.
 #[test]
-fn assist_names_follow_the_order_of_their_bits_in_every_frame_that_carries_them() {
+fn assist_names_are_the_bits_of_the_assist_set_of_every_frame_that_carries_it() {
     let bare = |s: &str| s.replace('-', "").to_lowercase();
-    for (signals, prefix) in
-        [(InstructorCmd::SIGNALS, "Instructor"), (CtrlStatus::SIGNALS, "Ctrl"), (MoveScore::SIGNALS, "Move")]
-    {
-        let found: Vec<String> = signals
-            .iter()
-            .filter_map(|s| s.name.strip_prefix(prefix))
-            .map(str::to_lowercase)
-            .filter(|n| ASSIST_NAMES.iter().any(|a| bare(a) == *n))
-            .collect();
-        let want: Vec<String> = ASSIST_NAMES.iter().map(|a| bare(a)).collect();
-        assert_eq!(found, want, "{prefix}");
+    let want: Vec<String> = ASSIST_NAMES.iter().map(|a| bare(a)).collect();
+    let mut widths = Vec::new();
+    for (signals, name) in [
+        (InstructorCmd::SIGNALS, "InstructorAssists"),
+        (CtrlStatus::SIGNALS, "CtrlAssists"),
+        (MoveScore::SIGNALS, "MoveAssists"),
+    ] {
+        let sets: Vec<&SignalInfo> = signals.iter().filter(|s| !s.bits.is_empty()).collect();
+        assert_eq!(sets.iter().map(|s| s.name).collect::<Vec<_>>(), [name], "one assist set");
+        let found: Vec<String> = sets[0].bits.iter().map(|b| b.to_lowercase()).collect();
+        assert_eq!(found, want, "{name}");
+        assert!(usize::from(sets[0].size) > ASSIST_NAMES.len(), "{name} has spare bits");
+        widths.push(sets[0].size);
     }
+    assert!(widths.iter().all(|w| *w == widths[0]), "{widths:?}");
+    for k in 0..ASSIST_NAMES.len() {
+        let mut flags = [false; 3];
+        flags[k] = true;
+        assert_eq!(assist_bits(flags), 1 << k, "{}", ASSIST_NAMES[k]);
+        assert_eq!(assist_flags(1 << k), flags);
+    }
+    assert_eq!(assist_flags(assist_bits([true, false, true])), [true, false, true]);
     assert_eq!(assist_index("soft-landing"), Some(2));
     assert_eq!(assist_index("softlanding"), None);
+}
+
+/// A spare bit of an assist set is a malformed frame: decode rejects it (so the cab counts the
+/// command rejected and the host drops the frame), and encode never sends one.
+#[test]
+fn a_spare_assist_bit_is_rejected_on_decode_and_cleared_on_encode() {
+    fn check<M: CanMessage + Copy>(msg: M, set: fn(&mut M, u8), get: fn(&M) -> u8) {
+        let info = M::SIGNALS.iter().find(|s| !s.bits.is_empty()).unwrap();
+        let named = (1u8 << info.bits.len()) - 1;
+        let mut m = msg;
+        set(&mut m, named);
+        let (f, c) = m.encode_checked();
+        assert!(!c.any(), "{}: the named bits are in range", M::NAME);
+        assert_eq!(get(&M::decode(&f).unwrap()), named);
+        for spare in info.bits.len()..usize::from(info.size) {
+            // The frame with the spare bit set on the wire.
+            let mut bad = f;
+            bad.data = (u64::from_le_bytes(f.data) | 1 << (usize::from(info.start) + spare)).to_le_bytes();
+            assert_eq!(
+                M::decode(&bad).err(),
+                Some(DecodeError::InvalidValue { id: M::ID, signal: info.name }),
+                "{} spare bit {spare}",
+                M::NAME
+            );
+            let mut m = msg;
+            set(&mut m, named | 1 << spare);
+            let (f, c) = m.encode_checked();
+            assert!(c.any(), "{} spare bit {spare} reported", M::NAME);
+            assert_eq!(get(&M::decode(&f).unwrap()), named, "{} spare bit {spare} cleared", M::NAME);
+        }
+    }
+    check(
+        InstructorCmd { wind_mean: 50.0, fault_inject: inject::ALL, ..Default::default() },
+        |m, v| m.assists = v,
+        |m| m.assists,
+    );
+    check(
+        CtrlStatus { faults: 0x3FF, state_seq: 0xFFFF, ..Default::default() },
+        |m, v| m.assists = v,
+        |m| m.assists,
+    );
+    check(
+        MoveScore { cycle_time: 655.35, hard_landing: true, ..Default::default() },
+        |m, v| m.assists = v,
+        |m| m.assists,
+    );
 }

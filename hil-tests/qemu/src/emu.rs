@@ -274,12 +274,7 @@ pub fn scripted_controller_with(assists: bool) -> Controller<Emu> {
         if cfg.bay.push_target(SCRIPT_TARGET).is_err() {
             panic!("target rejected");
         }
-        let cmd = protocol::InstructorCmd {
-            sway: true,
-            positioning: true,
-            soft_landing: true,
-            ..Default::default()
-        };
+        let cmd = protocol::InstructorCmd { assists: protocol::assist_bits([true; 3]), ..Default::default() };
         // The cab takes commands only from a live host: a heartbeat echoing the status of the
         // latest cycle (one every 10 ticks from tick 0, the first numbered 0) goes first.
         let hb = protocol::HostHeartbeat {

@@ -469,10 +469,7 @@ pub fn apply(rig: &mut Rig, a: &Action) {
         Action::Bus(f) => rig.hw.bus.set_faults(*f),
         Action::TickCost(us) => rig.hw.clock.set_tick_cost(*us),
         Action::Assists(a) => {
-            let c = rig.host.instructor();
-            c.sway = a.sway;
-            c.positioning = a.positioning;
-            c.soft_landing = a.soft_landing;
+            rig.host.instructor().assists = a.bits();
         }
     }
 }

@@ -667,7 +667,7 @@ impl Desk {
             trainee,
             kind: self.session.0,
             name: self.session.1.clone(),
-            assists: station::assist_names(c.sway, c.positioning, c.soft_landing)
+            assists: station::assist_names(protocol::assist_bits([c.sway, c.positioning, c.soft_landing]))
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),

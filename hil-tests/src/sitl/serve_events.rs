@@ -54,12 +54,7 @@ pub fn command(a: &Action) -> Option<CommandMsg> {
         },
         Action::Freeze(on) => CommandMsg { freeze: Some(on), ..Default::default() },
         Action::Assists(s) => CommandMsg {
-            assists: Some(
-                station::assist_names(s.sway, s.positioning, s.soft_landing)
-                    .into_iter()
-                    .map(String::from)
-                    .collect(),
-            ),
+            assists: Some(station::assist_names(s.bits()).into_iter().map(String::from).collect()),
             ..Default::default()
         },
         _ => return None,

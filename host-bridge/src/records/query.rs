@@ -80,11 +80,9 @@ impl MoveRow {
             align_error: self.align_error,
             attempts: self.attempts,
             collisions: self.collisions,
-            sway: self.sway,
             kind: if self.mv == "pick" { MoveKind::Pick } else { MoveKind::Place },
             hard_landing: self.hard_landing,
-            positioning: self.positioning,
-            soft_landing: self.soft_landing,
+            assists: protocol::assist_bits([self.sway, self.positioning, self.soft_landing]),
         }
     }
 

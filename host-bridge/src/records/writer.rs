@@ -718,6 +718,7 @@ impl Writer {
             }
             None => (None, None),
         };
+        let [sway, positioning, soft_landing] = protocol::assist_flags(s.assists);
         self.conn
             .execute(
                 "INSERT INTO moves (session_id, n, t, kind, cycle_time, max_swing, residual_swing,
@@ -737,9 +738,9 @@ impl Writer {
                     s.attempts,
                     s.collisions,
                     s.hard_landing,
-                    s.sway,
-                    s.positioning,
-                    s.soft_landing,
+                    sway,
+                    positioning,
+                    soft_landing,
                     frame.payload(),
                     pass,
                     failed,

@@ -439,8 +439,8 @@ impl Station {
             s.faults = parse_faults(names)?;
         }
         if let Some(n) = cmd.scenario {
-            if n > 127 {
-                return Err(format!("scenario {n} outside 0..=127 (the DBC's InstructorScenario)"));
+            if n > crate::instructor::scenario_max() {
+                return Err(crate::instructor::scenario_error(n.into()));
             }
             s.scenario = n;
         }
@@ -534,7 +534,7 @@ fn describe(cmd: &CommandMsg, s: &Settings, src: Source) -> String {
         parts.push(format!("scenario no. {n}"));
     }
     if cmd.assists.is_some() {
-        let n = assist_names(s.sway, s.positioning, s.soft_landing);
+        let n = assist_names(protocol::assist_bits([s.sway, s.positioning, s.soft_landing]));
         parts.push(if n.is_empty() { "assists off".into() } else { format!("assists {}", n.join(", ")) });
     }
     format!("{} ({src})", parts.join("; "))

@@ -45,9 +45,9 @@ pub fn inject_names(bits: u16) -> Vec<&'static str> {
     FAULT_NAMES.iter().filter(|(_, b)| bits & b != 0).map(|(n, _)| *n).collect()
 }
 
-/// The assist names ([`ASSIST_NAMES`]) of the three assist bits.
-pub fn assist_names(sway: bool, positioning: bool, soft_landing: bool) -> Vec<&'static str> {
-    let on = [sway, positioning, soft_landing];
+/// The assist names ([`ASSIST_NAMES`]) of the bits on in a frame's assist-set field.
+pub fn assist_names(bits: u8) -> Vec<&'static str> {
+    let on = protocol::assist_flags(bits);
     ASSIST_NAMES.iter().zip(on).filter(|(_, on)| *on).map(|(n, _)| *n).collect()
 }
 
@@ -94,7 +94,7 @@ impl From<&InstructorCmd> for Commanded {
             freeze: c.freeze,
             scenario: c.scenario,
             inject: inject_names(c.fault_inject),
-            assists: assist_names(c.sway, c.positioning, c.soft_landing),
+            assists: assist_names(c.assists),
         }
     }
 }
@@ -152,7 +152,7 @@ impl CabEcho {
     /// What `m` has seen so far.
     pub fn of(m: &Mirror) -> CabEcho {
         CabEcho {
-            assists: m.status.map_or_else(Vec::new, |s| assist_names(s.sway, s.positioning, s.soft_landing)),
+            assists: m.status.map_or_else(Vec::new, |s| assist_names(s.assists)),
             inputs: m.levers.map(|l| CabInputs {
                 key: l.key,
                 estop_open: l.e_stop,

@@ -34,7 +34,7 @@ fn commands_become_sealed_instructor_frames_the_cab_accepts() {
     assert!((c.wind_mean - 12.0).abs() < 0.05 && (c.gust - 0.1).abs() < 0.01);
     assert!((c.wind_dir - std::f32::consts::FRAC_PI_2).abs() < 0.002);
     assert_eq!(c.fault_inject, protocol::inject::ESTOP | protocol::inject::HOST_LOSS);
-    assert_eq!((c.sway, c.positioning, c.soft_landing), (true, false, true));
+    assert_eq!(protocol::assist_flags(c.assists), [true, false, true]);
     for f in st.periodic_frame() {
         assert_eq!(guard.check(&f), Ok(()), "the periodic frame continues the counter");
     }
@@ -67,7 +67,7 @@ fn bad_commands_are_refused_with_the_reason_and_change_nothing() {
         (br#"{"cab":"cab9","freeze":true}"#, "not served here"),
         (br#"{"wind":{"dir_deg":1000}}"#, "dir_deg"),
         (br#"{"assists":["autopilot"]}"#, "unknown assist"),
-        (br#"{"scenario":200}"#, "outside 0..=127"),
+        (br#"{"scenario":200}"#, "outside 0..=63"),
         (br#"{"clear":true,"freeze":true}"#, "alone"),
     ] {
         let e = st.command_json(body, HTTP).unwrap_err();
@@ -191,7 +191,7 @@ fn state_json_has_the_datagram_fields_names_and_the_cabs_echo() {
         wind_dir: std::f32::consts::PI,
         fault_inject: protocol::inject::ESTOP,
         scenario: 3,
-        sway: true,
+        assists: protocol::assist_bits([true, false, false]),
         ..Default::default()
     };
     let _ = m.on_frame(0.0, &protocol::TxCounter::new().encode(&cmd));
