@@ -29,6 +29,8 @@ pub enum SettingError {
     },
     /// A wind direction that is NaN or infinite.
     Direction(f32),
+    /// A scenario number beyond [`scenario_max`].
+    Scenario(u32),
 }
 
 impl fmt::Display for SettingError {
@@ -43,6 +45,9 @@ impl fmt::Display for SettingError {
             }
             Self::Range { name, value, lo, hi } => write!(f, "{name} {value} outside {lo}..={hi}"),
             Self::Direction(v) => write!(f, "wind direction {v} is not finite"),
+            Self::Scenario(n) => {
+                write!(f, "scenario {n} outside 0..={} (the DBC's InstructorScenario)", scenario_max())
+            }
         }
     }
 }
@@ -187,6 +192,11 @@ pub fn parse_faults(names: &[String]) -> Result<u16, SettingError> {
     Ok(bits)
 }
 
+/// The largest scenario number `InstructorScenario` carries (its DBC maximum).
+pub fn scenario_max() -> u8 {
+    InstructorCmd::SIGNALS.iter().find(|s| s.field == "scenario").map_or(0, |s| s.max as u8)
+}
+
 impl Settings {
     /// Loads the state file; a missing file means defaults. Anything but a regular file
     /// of at most [`MAX_STATE_BYTES`] holding the settings as JSON is an error naming
@@ -238,6 +248,9 @@ impl Settings {
         range("wind speed [m/s]", self.wind_mean, lo, hi)?;
         let (lo, hi) = sig("gust");
         range("gust intensity", self.gust, lo, hi)?;
+        if self.scenario > scenario_max() {
+            return Err(SettingError::Scenario(self.scenario.into()));
+        }
         if !self.wind_dir.is_finite() {
             return Err(SettingError::Direction(self.wind_dir));
         }
@@ -260,9 +273,7 @@ impl Settings {
             freeze: self.freeze,
             fault_inject: self.faults,
             scenario: self.scenario,
-            sway: self.sway,
-            positioning: self.positioning,
-            soft_landing: self.soft_landing,
+            assists: protocol::assist_bits([self.sway, self.positioning, self.soft_landing]),
             ..Default::default()
         };
         if reset {

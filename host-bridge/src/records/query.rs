@@ -118,9 +118,7 @@ impl MoveRow {
     /// The score as a `MoveScore`.
     pub fn score(&self) -> MoveScore {
         MoveScore {
-            sway: self.sway,
-            positioning: self.positioning,
-            soft_landing: self.soft_landing,
+            assists: protocol::assist_bits([self.sway, self.positioning, self.soft_landing]),
             ..self.figures.score()
         }
     }
