@@ -55,6 +55,8 @@ pub mod schedule;
 pub mod scoring;
 pub mod snapshot;
 pub mod spreader;
+#[cfg(feature = "testing")]
+pub mod testing;
 pub(crate) mod zero_interlock;
 pub mod zones;
 

@@ -44,7 +44,7 @@ fn no_motion_without_the_host_or_the_key() {
     assert_eq!(r.c.snapshot().mode, CtrlMode::WaitLeversZero);
     assert_ne!(r.c.snapshot().alarms & alarm::HOST_LOST, 0);
     let mut r = Rig::default();
-    r.c.io_mut().key.0 = false;
+    r.c.io_mut().key.0.level = false;
     r.lever(TROLLEY, 1.0);
     r.run(1000);
     assert_eq!(r.c.snapshot().model.xd(), 0.0);
@@ -139,9 +139,9 @@ fn estop_at_speed_brakes_every_drive_and_cuts_the_cylinder_enable_at_once() {
     r.lever(TROLLEY, 1.0);
     r.run(5000);
     assert!(r.c.snapshot().cylinder.enable);
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     r.step();
-    assert!(!r.c.io().servo_enable.0, "enable cut in the same tick");
+    assert!(!r.c.io().servo_enable.0.level, "enable cut in the same tick");
     r.run(10);
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::EStop);
@@ -152,21 +152,21 @@ fn estop_at_speed_brakes_every_drive_and_cuts_the_cylinder_enable_at_once() {
     let k = r.run_until(3000, |s| s.modes[TROLLEY] == Effective::Locked).expect("trolley stops");
     assert!(k < 2000, "{k}");
     // Releasing the e-stop is not enough.
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(500);
     assert_eq!(r.c.snapshot().mode, CtrlMode::EStop);
     // Reset with the lever still deflected is refused, with it at zero accepted.
-    r.c.io_mut().reset.0 = true;
+    r.c.io_mut().reset.0.level = true;
     r.run(50);
-    r.c.io_mut().reset.0 = false;
+    r.c.io_mut().reset.0.level = false;
     r.run(50);
     assert_eq!(r.c.snapshot().mode, CtrlMode::EStop);
     assert_eq!(r.c.snapshot().counters.resets_refused, 1);
     r.lever(TROLLEY, 0.0);
     r.run(200);
-    r.c.io_mut().reset.0 = true;
+    r.c.io_mut().reset.0.level = true;
     r.run(50);
-    r.c.io_mut().reset.0 = false;
+    r.c.io_mut().reset.0.level = false;
     assert!(r.run_until(100, |s| s.mode == CtrlMode::Ready).is_some());
     assert_eq!(r.c.snapshot().faults, 0);
 }
@@ -416,7 +416,7 @@ fn injected_faults_reach_the_status_frame() {
 #[test]
 fn tick_overruns_are_counted_latch_timing_and_starve_the_watchdog() {
     let mut r = Rig::default().ready();
-    let fed = r.c.io().watchdog.0;
+    let fed = u64::from(r.c.io().watchdog.0);
     assert_eq!(fed, r.c.ticks(), "fed once per completed tick");
     // One slow tick: counted, no fault.
     r.c.io_mut().clock.step = 1200;
@@ -425,14 +425,14 @@ fn tick_overruns_are_counted_latch_timing_and_starve_the_watchdog() {
     r.run(10);
     assert_eq!(r.c.snapshot().counters.overruns, 1);
     assert_eq!(r.c.snapshot().faults, 0);
-    assert_eq!(r.c.io().watchdog.0, fed + 10);
+    assert_eq!(u64::from(r.c.io().watchdog.0), fed + 10);
     // Three in a row: timing fault.
     r.c.io_mut().clock.step = 1200;
     r.run(3);
     let s = *r.c.snapshot();
     assert_eq!(s.counters.overruns, 4);
     assert_ne!(s.faults & fault::TIMING, 0);
-    assert_eq!(r.c.io().watchdog.0, fed + 10, "no feed from an overrunning tick");
+    assert_eq!(u64::from(r.c.io().watchdog.0), fed + 10, "no feed from an overrunning tick");
 }
 
 #[test]
@@ -534,20 +534,21 @@ fn cylinder_homes_holds_neutral_and_shuts_down_on_a_fault() {
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::Fault);
     assert!(!s.cylinder.enable, "at neutral, then disabled");
-    assert!(!r.c.io().servo_enable.0);
+    assert!(!r.c.io().servo_enable.0.level);
 }
 
 #[test]
 fn frames_the_protocol_cannot_hold_are_counted_as_ignored() {
-    use common::Wire;
     use embedded_can::{ExtendedId, Frame as _, Id, StandardId};
+    use firmware::testing::Wire;
     let mut r = Rig::default().ready();
     let before = r.c.snapshot().counters.link;
     let std_id = Id::Standard(StandardId::new(0x321).expect("11-bit"));
     let bus = &mut r.c.io_mut().can.rx_wire;
-    bus.push_back(Wire::new(ExtendedId::new(0x1234_5678).expect("29-bit"), &[1, 2]).expect("frame"));
-    bus.push_back(Wire { id: std_id, remote: false, data: vec![0; 12] });
-    bus.push_back(Wire::new_remote(std_id, 2).expect("remote"));
+    bus.push_back(Wire::new(ExtendedId::new(0x1234_5678).expect("29-bit"), &[1, 2]).expect("frame"))
+        .expect("room");
+    bus.push_back(Wire { id: std_id, remote: false, len: 12, data: [0; 16] }).expect("room");
+    bus.push_back(Wire::new_remote(std_id, 2).expect("remote")).expect("room");
     r.step();
     let after = r.c.snapshot().counters.link;
     assert_eq!(after.rx_ignored, before.rx_ignored + 3, "{after:?}");

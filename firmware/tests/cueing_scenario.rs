@@ -79,9 +79,9 @@ fn estop_at_full_speed_with_wind_and_lift_off_keeps_the_stroke_and_cuts_the_enab
     let l = Limits::default().cylinder;
     let (mut r, mut w) = at_full_speed();
     let cmd_before = r.c.snapshot().cylinder.cmd;
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     w.step(&mut r);
-    assert!(!r.c.io().servo_enable.0, "enable cut in the same tick");
+    assert!(!r.c.io().servo_enable.0.level, "enable cut in the same tick");
     // The braking jolt and the swinging box keep the vibration model busy for 10 s.
     w.run(&mut r, 10_000);
     let s = *r.c.snapshot();
@@ -101,11 +101,11 @@ fn estop_at_full_speed_with_wind_and_lift_off_keeps_the_stroke_and_cuts_the_enab
     );
     // Loop closed and reset: the seat homes to neutral at ≤ 20 mm/s.
     r.lever(TROLLEY, 0.0);
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     w.run(&mut r, 100);
-    r.c.io_mut().reset.0 = true;
+    r.c.io_mut().reset.0.level = true;
     w.run(&mut r, 50);
-    r.c.io_mut().reset.0 = false;
+    r.c.io_mut().reset.0.level = false;
     for _ in 0..4000 {
         w.step(&mut r);
         let c = r.c.snapshot().cylinder;

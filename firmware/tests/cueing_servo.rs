@@ -16,19 +16,19 @@ fn lim() -> firmware::limits::CylinderLimits {
 fn enable_waits_for_servo_ready_then_homes_at_low_speed() {
     let l = lim();
     let mut r = Rig::default();
-    r.c.io_mut().servo_ready.0 = false;
+    r.c.io_mut().servo_ready.0.level = false;
     r.c.io_mut().feedback.0 = -0.04;
     // The Rig's ideal servo would follow the command; a servo that is not ready does not
     // move, so hold the feedback by hand.
     for _ in 0..2000 {
         r.step();
         r.c.io_mut().feedback.0 = -0.04;
-        assert!(!r.c.io().servo_enable.0, "no enable without ready");
+        assert!(!r.c.io().servo_enable.0.level, "no enable without ready");
     }
     assert_eq!(r.c.snapshot().cylinder.mode, CylMode::Disabled);
-    r.c.io_mut().servo_ready.0 = true;
+    r.c.io_mut().servo_ready.0.level = true;
     r.step();
-    assert!(r.c.io().servo_enable.0, "enable on the first tick with ready");
+    assert!(r.c.io().servo_enable.0.level, "enable on the first tick with ready");
     assert_eq!(r.c.snapshot().cylinder.mode, CylMode::Homing);
     let mut ticks = 1;
     while r.c.snapshot().cylinder.mode == CylMode::Homing && ticks < 5000 {
@@ -86,18 +86,18 @@ fn following_error_latches_then_disables_at_neutral() {
 fn end_switch_fault_stays_latched_until_reset_then_the_seat_rehomes() {
     let mut r = Rig::default().ready();
     r.run(200);
-    r.c.io_mut().end_switch.0 = true;
+    r.c.io_mut().end_switch.0.level = true;
     r.run(50);
-    r.c.io_mut().end_switch.0 = false;
+    r.c.io_mut().end_switch.0.level = false;
     r.run(3000);
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::Fault);
     assert_ne!(s.faults & fault::CYL_END_SWITCH, 0);
     assert!(!s.cylinder.enable);
     // Reset (button, debounced) clears it; the seat homes and goes back into service.
-    r.c.io_mut().reset.0 = true;
+    r.c.io_mut().reset.0.level = true;
     r.run(50);
-    r.c.io_mut().reset.0 = false;
+    r.c.io_mut().reset.0.level = false;
     r.run(3000);
     let s = *r.c.snapshot();
     assert_eq!(s.faults & fault::CYL_END_SWITCH, 0, "{:?}", s.mode);

@@ -141,9 +141,9 @@ fn after_an_estop_sway_control_waits_for_the_lever_and_a_tap_is_no_licence_to_tr
         let mut r = rig(10.0, 20.0, set);
         r.lever(TROLLEY, 1.0);
         r.run(10_000);
-        r.c.io_mut().estop.0 = false;
+        r.c.io_mut().estop.0.level = false;
         r.run(50);
-        r.c.io_mut().estop.0 = true;
+        r.c.io_mut().estop.0.level = true;
         r.lever(TROLLEY, 0.0);
         let mut swing = 0.0f32;
         for _ in 0..3000 {

@@ -26,13 +26,13 @@ fn trolley_at_speed() -> Rig {
 fn chatter(r: &mut Rig, open_ms: u64, period_ms: u64) -> Option<u64> {
     let mut latched = None;
     for k in 0..2000 {
-        r.c.io_mut().estop.0 = k % period_ms >= open_ms;
+        r.c.io_mut().estop.0.level = k % period_ms >= open_ms;
         r.step();
         if latched.is_none() && r.c.snapshot().faults & fault::ESTOP != 0 {
             latched = Some(k);
         }
     }
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     latched
 }
 
@@ -162,25 +162,25 @@ fn an_intermittent_lever_wire_is_a_lever_fault() {
 fn the_alarm_lamp_follows_faults_and_alarms() {
     let mut r = Rig::default();
     r.step();
-    assert!(r.c.io().lamp.0, "no host yet at power-up: HOST_LOST lights it");
+    assert!(r.c.io().lamp.0.level, "no host yet at power-up: HOST_LOST lights it");
     let mut r = r.ready();
     r.run(100);
-    assert!(!r.c.io().lamp.0, "healthy and Ready: off");
-    r.c.io_mut().estop.0 = false;
+    assert!(!r.c.io().lamp.0.level, "healthy and Ready: off");
+    r.c.io_mut().estop.0.level = false;
     r.step();
-    assert!(r.c.io().lamp.0, "e-stop");
-    r.c.io_mut().estop.0 = true;
+    assert!(r.c.io().lamp.0.level, "e-stop");
+    r.c.io_mut().estop.0.level = true;
     r.run(50);
     r.instructor().reset = true;
     r.run_until(500, |s| s.mode == CtrlMode::WaitLeversZero || s.mode == CtrlMode::Ready).expect("reset");
-    assert!(!r.c.io().lamp.0, "only the zero interlock waits: off");
+    assert!(!r.c.io().lamp.0.level, "only the zero interlock waits: off");
     r.instructor().wind_mean = 25.0;
     r.run_until(3000, |s| s.alarms & alarm::WIND != 0).expect("wind alarm");
-    assert!(r.c.io().lamp.0, "an alarm lights it");
+    assert!(r.c.io().lamp.0.level, "an alarm lights it");
     r.instructor().wind_mean = 0.0;
     r.run_until(20_000, |s| s.alarms & alarm::WIND == 0).expect("the wind drops");
     r.run(2);
-    assert!(!r.c.io().lamp.0, "cleared: off");
+    assert!(!r.c.io().lamp.0.level, "cleared: off");
 }
 
 /// The key gates the seat too: with the key off at power-up the seat is never enabled or
@@ -189,12 +189,12 @@ fn the_alarm_lamp_follows_faults_and_alarms() {
 #[test]
 fn with_the_key_off_the_seat_is_never_enabled() {
     let mut r = Rig::default();
-    r.c.io_mut().key.0 = false;
+    r.c.io_mut().key.0.level = false;
     for _ in 0..3000 {
         r.step();
         assert!(!r.c.snapshot().cylinder.enable, "enabled with the key off at tick {}", r.c.ticks());
     }
-    r.c.io_mut().key.0 = true;
+    r.c.io_mut().key.0.level = true;
     r.run_until(2000, |s| s.cylinder.enable).expect("enabled once the key is on");
 }
 
@@ -219,33 +219,32 @@ fn a_wind_of_exactly_the_limit_is_not_a_wind_stop() {
 #[test]
 fn a_pin_that_cannot_be_read_reads_as_its_safe_level() {
     let mut r = Rig::default().ready();
-    r.c.io_mut().estop.1 = true;
+    r.c.io_mut().estop.0.fails = true;
     r.step();
     assert_eq!(r.c.snapshot().mode, CtrlMode::EStop, "e-stop pin error");
     let mut r = Rig::default().ready();
-    r.c.io_mut().key.1 = true;
+    r.c.io_mut().key.0.fails = true;
     r.run(100);
     assert_eq!(r.c.snapshot().mode, CtrlMode::WaitLeversZero, "key pin error");
     assert!(!r.c.snapshot().inputs.key);
     let mut r = Rig::default().ready();
     r.run_until(3000, |s| s.cylinder.enable).expect("seat enabled");
-    r.c.io_mut().servo_ready.1 = true;
+    r.c.io_mut().servo_ready.0.fails = true;
     r.step();
     assert!(!r.c.snapshot().cylinder.enable, "servo ready pin error");
     assert_ne!(r.c.snapshot().faults & fault::SERVO, 0);
     let mut r = Rig::default().ready();
-    r.c.io_mut().end_switch.1 = true;
+    r.c.io_mut().end_switch.0.fails = true;
     r.step();
     assert_ne!(r.c.snapshot().faults & fault::CYL_END_SWITCH, 0, "end switch pin error");
     // The reset, lock and unlock buttons read as released.
     let mut r = Rig::default().ready();
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     r.step();
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(50);
     let io = r.c.io_mut();
-    (io.reset, io.lock, io.unlock) =
-        (common::Pin(true, true), common::Pin(true, true), common::Pin(true, true));
+    (io.reset, io.lock, io.unlock) = (common::failing_pin(), common::failing_pin(), common::failing_pin());
     r.run(500);
     let s = r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::EStop, "a reset from a pin that cannot be read");
@@ -257,11 +256,11 @@ fn a_pin_that_cannot_be_read_reads_as_its_safe_level() {
 fn an_output_that_cannot_be_written_is_counted() {
     let mut r = Rig::default().ready();
     let before = r.c.snapshot().counters.io_errors;
-    r.c.io_mut().lamp.1 = true;
+    r.c.io_mut().lamp.0.fails = true;
     r.run(10);
     assert_eq!(r.c.snapshot().counters.io_errors, before + 10);
-    r.c.io_mut().lamp.1 = false;
-    r.c.io_mut().servo_enable.1 = true;
+    r.c.io_mut().lamp.0.fails = false;
+    r.c.io_mut().servo_enable.0.fails = true;
     r.run(10);
     assert_eq!(r.c.snapshot().counters.io_errors, before + 20);
 }

@@ -222,9 +222,9 @@ fn a_host_that_comes_back_with_another_counter_is_taken_after_a_loss() {
 /// The cab in EStop with the loop closed again, its host gone for 1 s: `r.instructor` and the
 /// heartbeat stopped.
 fn estop_and_host_gone(r: &mut Rig) {
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     r.run(20);
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(100);
     (r.heartbeat, r.instructor) = (false, None);
     r.run(1000);
@@ -405,9 +405,9 @@ fn no_reset_from_a_host_whose_loss_is_injected() {
     let mut r = Rig::default().ready();
     r.instructor().fault_inject = inject::HOST_LOSS;
     r.run(1000);
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     r.run(20);
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(100);
     r.instructor().reset = true;
     r.run(500);
@@ -428,7 +428,7 @@ fn a_frame_pushed_out_of_its_mailbox_is_sent_later() {
     use firmware::link::in_state_cycle;
     let mut r = Rig::default();
     r.keep_tx = true;
-    r.c.io_mut().can.mailboxes = Some(Vec::new());
+    r.c.io_mut().can.mailboxes = Some(heapless::Vec::new());
     for t in 0..400u64 {
         r.step();
         if t % 3 == 2 {
@@ -454,7 +454,7 @@ fn a_frame_pushed_out_of_its_mailbox_is_sent_later() {
 fn a_status_waiting_in_a_mailbox_is_withdrawn_for_the_next() {
     let mut r = Rig::default();
     r.keep_tx = true;
-    r.c.io_mut().can.mailboxes = Some(Vec::new());
+    r.c.io_mut().can.mailboxes = Some(heapless::Vec::new());
     // Nothing wins the bus for 25 ticks: the statuses of cycles 0, 1 and 2 are queued.
     r.run(25);
     let bus = &r.c.io().can;

@@ -92,11 +92,11 @@ proptest! {
                 r.c.io_mut().adc.0 = Axes::from_array(levers[(k / 10) % levers.len()]);
                 let p = pins[(k / 10) % pins.len()];
                 let io = r.c.io_mut();
-                io.estop.0 = p & 1 != 0;
-                io.reset.0 = p & 2 != 0;
-                io.key.0 = p & 4 != 0;
-                io.servo_ready.0 = p & 8 != 0;
-                io.end_switch.0 = p & 16 != 0;
+                io.estop.0.level = p & 1 != 0;
+                io.reset.0.level = p & 2 != 0;
+                io.key.0.level = p & 4 != 0;
+                io.servo_ready.0.level = p & 8 != 0;
+                io.end_switch.0.level = p & 16 != 0;
             }
             r.step();
             r.c.io_mut().feedback.0 = feedback[k % feedback.len()];

@@ -44,9 +44,9 @@ fn press(r: &mut Rig, lock: bool) -> Option<Event> {
     for k in 0..60 {
         let down = k < 30;
         if lock {
-            r.c.io_mut().lock.0 = down;
+            r.c.io_mut().lock.0.level = down;
         } else {
-            r.c.io_mut().unlock.0 = down;
+            r.c.io_mut().unlock.0.level = down;
         }
         r.step();
         ev = ev.or(r.c.snapshot().spreader.event);

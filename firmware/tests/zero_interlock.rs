@@ -83,9 +83,9 @@ fn host_lost_for_4_s_at_full_speed_does_not_restart_with_the_levers_held() {
 #[test]
 fn key_off_for_half_a_second_does_not_restart_with_the_levers_held() {
     let mut r = travelling();
-    r.c.io_mut().key.0 = false;
+    r.c.io_mut().key.0.level = false;
     r.run(500);
-    r.c.io_mut().key.0 = true;
+    r.c.io_mut().key.0.level = true;
     r.run_until(10_000, |s| s.model.xd() == 0.0 && s.model.yd() == 0.0).expect("comes to rest");
     r.run(200);
     stays_at_rest(&mut r, 5000, "key back on, levers held");
@@ -166,13 +166,13 @@ fn a_chattering_estop_loop_latches_and_the_seat_stays_off_until_reset() {
     let mut enables = 0;
     let mut was = true;
     for k in 0..2000 {
-        r.c.io_mut().estop.0 = k % 5 == 4;
+        r.c.io_mut().estop.0.level = k % 5 == 4;
         r.step();
         let en = r.c.snapshot().cylinder.enable;
         enables += u32::from(en && !was);
         was = en;
     }
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(1000);
     let s = *r.c.snapshot();
     assert_eq!(s.mode, CtrlMode::EStop);
@@ -197,10 +197,10 @@ fn a_chattering_estop_loop_latches_and_the_seat_stays_off_until_reset() {
 fn a_1_ms_estop_bounce_is_an_estop_and_the_seat_stays_off_until_a_reset() {
     let mut r = Rig::default().ready();
     r.run_until(5000, |s| s.cylinder.enable).expect("seat enabled");
-    r.c.io_mut().estop.0 = false;
+    r.c.io_mut().estop.0.level = false;
     r.step();
     assert!(!r.c.snapshot().cylinder.enable, "the enable is cut in the same tick");
-    r.c.io_mut().estop.0 = true;
+    r.c.io_mut().estop.0.level = true;
     r.run(2000);
     let s = *r.c.snapshot();
     assert_eq!(s.faults, fault::ESTOP, "one open sample is an e-stop, and the cab says so");

@@ -3,8 +3,9 @@
 //! a pure function of the tick count, so host and target see the same inputs.
 
 use core::convert::Infallible;
-use firmware::io::{Board, CylinderFeedback, Io, LeverAdc, Watchdog};
+use firmware::io::{Board, CylinderFeedback, Io, LeverAdc};
 use firmware::levers::AxisConfig;
+use firmware::testing::{Pin, Pwm, Watchdog};
 use firmware::{Axes, Config, Controller};
 
 /// Ticks of the scripted Controller run (the first 10 s of a crane move).
@@ -97,20 +98,6 @@ impl LeverAdc for Adc {
     }
 }
 
-/// An input pin at a fixed level.
-pub struct Fixed(pub bool);
-impl embedded_hal::digital::ErrorType for Fixed {
-    type Error = Infallible;
-}
-impl embedded_hal::digital::InputPin for Fixed {
-    fn is_high(&mut self) -> Result<bool, Infallible> {
-        Ok(self.0)
-    }
-    fn is_low(&mut self) -> Result<bool, Infallible> {
-        Ok(!self.0)
-    }
-}
-
 /// The reset button following [`script_reset`].
 pub struct ResetButton;
 impl embedded_hal::digital::ErrorType for ResetButton {
@@ -122,39 +109,6 @@ impl embedded_hal::digital::InputPin for ResetButton {
     }
     fn is_low(&mut self) -> Result<bool, Infallible> {
         Ok(!script_reset(tick()))
-    }
-}
-
-/// An output pin that keeps its level.
-#[derive(Default)]
-pub struct Out(pub bool);
-impl embedded_hal::digital::ErrorType for Out {
-    type Error = Infallible;
-}
-impl embedded_hal::digital::OutputPin for Out {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        self.0 = false;
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        self.0 = true;
-        Ok(())
-    }
-}
-
-/// The cylinder command PWM; keeps the duty.
-#[derive(Default)]
-pub struct Pwm(pub u16);
-impl embedded_hal::pwm::ErrorType for Pwm {
-    type Error = Infallible;
-}
-impl embedded_hal::pwm::SetDutyCycle for Pwm {
-    fn max_duty_cycle(&self) -> u16 {
-        10_000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
-        self.0 = duty;
-        Ok(())
     }
 }
 
@@ -212,15 +166,6 @@ impl firmware::io::TxAbort for Bus {
     }
 }
 
-/// Watchdog that counts feeds.
-#[derive(Default)]
-pub struct Dog(pub u32);
-impl Watchdog for Dog {
-    fn feed(&mut self) {
-        self.0 = self.0.wrapping_add(1);
-    }
-}
-
 /// Clock at 1000 µs per tick (the tick's start), so timing is the same on host and target.
 pub struct TickClock;
 impl firmware::io::Clock for TickClock {
@@ -231,19 +176,19 @@ impl firmware::io::Clock for TickClock {
 
 impl Board for Emu {
     type Adc = Adc;
-    type EStop = Fixed;
+    type EStop = Pin;
     type Reset = ResetButton;
-    type Key = Fixed;
-    type Lock = Fixed;
-    type Unlock = Fixed;
-    type ServoReady = Fixed;
-    type EndSwitch = Fixed;
-    type ServoEnable = Out;
-    type Lamp = Out;
+    type Key = Pin;
+    type Lock = Pin;
+    type Unlock = Pin;
+    type ServoReady = Pin;
+    type EndSwitch = Pin;
+    type ServoEnable = Pin;
+    type Lamp = Pin;
     type Pwm = Pwm;
     type Feedback = Feedback;
     type Can = Bus;
-    type Watchdog = Dog;
+    type Watchdog = Watchdog;
     type Clock = TickClock;
 }
 
@@ -291,19 +236,19 @@ pub fn scripted_controller_with(assists: bool) -> Controller<Emu> {
     }
     let io = Io::<Emu> {
         adc: Adc(cfg.levers),
-        estop: Fixed(true),
+        estop: Pin(true),
         reset: ResetButton,
-        key: Fixed(true),
-        lock: Fixed(false),
-        unlock: Fixed(false),
-        servo_ready: Fixed(true),
-        end_switch: Fixed(false),
-        servo_enable: Out::default(),
-        lamp: Out::default(),
+        key: Pin(true),
+        lock: Pin(false),
+        unlock: Pin(false),
+        servo_ready: Pin(true),
+        end_switch: Pin(false),
+        servo_enable: Pin(false),
+        lamp: Pin(false),
         pwm: Pwm::default(),
         feedback: Feedback,
         can,
-        watchdog: Dog::default(),
+        watchdog: Watchdog::default(),
         clock: TickClock,
     };
     match Controller::new(cfg, io) {

@@ -19,15 +19,15 @@ pub struct Emu;
 
 impl Board for Emu {
     type Adc = adc::Adc;
-    type EStop = pins::Pin;
-    type Reset = pins::Pin;
-    type Key = pins::Pin;
-    type Lock = pins::Pin;
-    type Unlock = pins::Pin;
+    type EStop = pins::Pin<pins::Line>;
+    type Reset = pins::Pin<pins::Line>;
+    type Key = pins::Pin<pins::Line>;
+    type Lock = pins::Pin<pins::Line>;
+    type Unlock = pins::Pin<pins::Line>;
     type ServoReady = servo::Ready;
     type EndSwitch = servo::EndSwitch;
     type ServoEnable = servo::Enable;
-    type Lamp = pins::Pin;
+    type Lamp = pins::Pin<pins::Line>;
     type Pwm = servo::Pwm;
     type Feedback = servo::Feedback;
     type Can = bus::Can;

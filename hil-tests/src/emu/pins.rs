@@ -1,6 +1,7 @@
 //! Digital lines shared between a pin object the Controller owns and the harness.
 
 use core::convert::Infallible;
+use firmware::testing::Level;
 use std::cell::Cell;
 use std::rc::Rc;
 
@@ -24,30 +25,17 @@ impl Line {
     }
 }
 
-/// A GPIO pin on a [`Line`], usable as input or output.
-#[derive(Clone, Debug)]
-pub struct Pin(pub Line);
+/// The Controller's GPIO pins: `firmware::testing`'s pin on a [`Line`].
+pub use firmware::testing::Pin;
 
-impl embedded_hal::digital::ErrorType for Pin {
+/// A pin on a line never fails: a read or write always reaches the shared level.
+impl Level for Line {
     type Error = Infallible;
-}
-
-impl embedded_hal::digital::InputPin for Pin {
-    fn is_high(&mut self) -> Result<bool, Infallible> {
+    fn get(&self) -> Result<bool, Infallible> {
         Ok(self.0.get())
     }
-    fn is_low(&mut self) -> Result<bool, Infallible> {
-        Ok(!self.0.get())
-    }
-}
-
-impl embedded_hal::digital::OutputPin for Pin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        self.0.set(false);
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        self.0.set(true);
+    fn set(&mut self, high: bool) -> Result<(), Infallible> {
+        self.0.set(high);
         Ok(())
     }
 }
