@@ -36,16 +36,6 @@ pub trait Cue {
     fn reset(&mut self) {}
 }
 
-/// Placeholder cue: the seat stays at neutral (the default cue is the `cueing` module's washout).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct NeutralCue;
-
-impl Cue for NeutralCue {
-    fn target(&mut self, _: &CueInput) -> f32 {
-        0.0
-    }
-}
-
 /// A position command limited in speed and acceleration that never overshoots its target.
 ///
 /// Each tick it picks the fastest speed from which it can still stop exactly at the target
@@ -714,14 +704,6 @@ mod tests {
         assert_eq!(at(-l.full_stroke), 0);
         assert_eq!(at(0.5 * l.full_stroke), 750);
         assert_eq!(at(-0.25 * l.full_stroke), 375);
-    }
-
-    #[test]
-    fn the_neutral_cue_renders_nothing() {
-        let mut q = NeutralCue;
-        let i = CueInput { cab_acc: 3.0, tension: 1e5, ..CueInput::default() };
-        assert_eq!(q.target(&i), 0.0);
-        assert_eq!(q.cue_acc(), 0.0);
     }
 
     #[test]

@@ -208,10 +208,12 @@ impl Axis {
     }
 
     /// The current output.
+    #[cfg(test)]
     pub fn value(&self) -> f32 {
         self.out
     }
     /// The lever is in its neutral (deadband) position and the axis is healthy.
+    #[cfg(test)]
     pub fn at_zero(&self) -> bool {
         self.fault.is_none() && self.shaped == 0.0
     }
@@ -232,6 +234,7 @@ impl Axis {
         self.fault.is_none()
     }
     /// The calibration in use.
+    #[cfg(test)]
     pub fn config(&self) -> &AxisConfig {
         &self.cfg
     }
@@ -266,10 +269,6 @@ impl Levers {
     /// Latched faults per axis.
     pub fn faults(&self) -> Axes<bool> {
         self.axes.each_ref().map(|a| a.fault().is_some())
-    }
-    /// Current outputs.
-    pub fn values(&self) -> Axes<f32> {
-        self.axes.each_ref().map(Axis::value)
     }
     /// Tries to clear every axis fault; an axis still faulty stays latched ([`Levers::faults`]).
     pub fn reset(&mut self) {

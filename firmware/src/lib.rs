@@ -6,28 +6,29 @@
 //! generic over the traits of [`io`], so the same [`Controller`] runs on the STM32F407 board
 //! (`src/bin/board.rs`) and in hil-tests against emulated hardware.
 //!
-//! | module | concept |
-//! |---|---|
-//! | [`board_adapters`] | the board's ADC scaling, CAN frame conversion, cycle-counter clock, RX queue (no registers) |
-//! | [`io`] | hardware traits: lever ADC, cylinder feedback, watchdog, clock; the [`io::Board`] bundle |
-//! | [`limits`] | the one table of ratings and limits, derived from model-core's parameters |
-//! | [`levers`] | calibration, deadband, curve, notches, wire-break/short detection, slew |
-//! | [`drives`] | speed references, ramps, n0 with hoist load compensation, brake sequencing |
-//! | [`assists`] | sway control, target positioning and soft landing, as the instructor switches them |
-//! | `envelope` (inside the crate) | the one safety envelope every demand passes last: end zones, permits, the stop window |
-//! | `zero_interlock` (inside the crate) | per axis: after an automatic stop, motion only from the lever back at zero |
-//! | [`zones`] | slowdown zones, stop limits and final limits at every travel end |
-//! | `interlocks` (inside the crate) | overload and wind supervision |
-//! | `safety` (inside the crate) | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset |
-//! | [`cueing`] | the vertical washout: the default cue from the cab vibration model |
-//! | [`cylinder`] | the cue seam and the cylinder command limiter with neutral return |
-//! | [`link`] | CAN: state broadcast, host heartbeat, instructor commands, bounded queues |
-//! | [`spreader`] | twistlock buttons, the bay's targets, lock only landed and aligned, unlock only landed |
-//! | [`scoring`] | per-move score of picks and places: cycle time, swing, landing speed, alignment, attempts, collisions |
-//! | [`schedule`] | the 10 ms slot table: which tick does which periodic work |
-//! | [`config`] | what a controller is built from: the crane, levers, bay, start state |
-//! | [`snapshot`] | the [`Snapshot`] of a tick, and the broadcast frames made from it |
-//! | [`controller`] | [`Controller::tick`] as its stages in order |
+//! | module | concept | outside the crate |
+//! |---|---|---|
+//! | [`io`] | hardware traits: lever ADC, cylinder feedback, watchdog, clock; the [`io::Board`] bundle | the module |
+//! | [`board_adapters`] | the board's ADC scaling, CAN frame conversion, cycle-counter clock, RX queue (no registers) | the module |
+//! | `testing` (feature `testing`) | plain fakes of the [`io`] traits for tests | the module |
+//! | `config` | what a controller is built from: the crane, levers, bay, start state | [`Config`] |
+//! | `controller` | [`Controller::tick`] as its stages in order | [`Controller`] |
+//! | `snapshot` | the [`Snapshot`] of a tick, and the broadcast frames made from it | [`Snapshot`] |
+//! | `limits` | the one table of ratings and limits, derived from model-core's parameters | [`Limits`], [`CylinderLimits`] |
+//! | `levers` | calibration, deadband, curve, notches, wire-break/short detection, slew | [`AxisConfig`], [`Axis`] |
+//! | `drives` | speed references, ramps, n0 with hoist load compensation, brake sequencing | [`Brake`] |
+//! | `assists` | sway control, target positioning and soft landing, as the instructor switches them | [`AssistSet`] |
+//! | `envelope` | the one safety envelope every demand passes last: end zones, permits, the stop window | |
+//! | `zero_interlock` | per axis: after an automatic stop, motion only from the lever back at zero | |
+//! | `zones` | slowdown zones, stop limits and final limits at every travel end | [`Zone`] |
+//! | `interlocks` | overload and wind supervision | |
+//! | `safety` | the state machine ([`CtrlMode`]), e-stop debounce, latched faults, reset | |
+//! | `cueing` | the vertical washout: the default cue from the cab vibration model | [`Washout`], [`WashoutParams`] |
+//! | `cylinder` | the cue seam and the cylinder command limiter with neutral return | [`Cue`], [`CueInput`], [`Cylinder`], [`CylInputs`], [`CylMode`], [`Limiter`] |
+//! | `link` | CAN: state broadcast, host heartbeat, instructor commands, bounded queues | [`Link`], [`in_state_cycle`], its queue sizes |
+//! | `spreader` | twistlock buttons, the bay's targets, lock only landed and aligned, unlock only landed | [`Bay`], [`BayError`], [`Spreader`], [`Event`], [`Refusal`] |
+//! | `scoring` | per-move score of picks and places: cycle time, swing, landing speed, alignment, attempts, collisions | [`MoveScore`] |
+//! | `schedule` | the 10 ms slot table: which tick does which periodic work | [`PERIOD`] and the cycle's frame counts |
 #![no_std]
 #![forbid(unsafe_code)]
 // Tests may index and unwrap; the library itself may not (checked by the non-test lint run).
@@ -37,36 +38,49 @@
 )]
 #![warn(missing_docs)]
 
-pub mod assists;
-pub mod board_adapters;
-pub mod config;
-pub mod controller;
-pub mod cueing;
-pub mod cylinder;
-pub mod drives;
-pub(crate) mod envelope;
-pub(crate) mod interlocks;
 pub mod io;
-pub mod levers;
-pub mod limits;
-pub mod link;
-pub(crate) mod safety;
-pub mod schedule;
-pub mod scoring;
-pub mod snapshot;
-pub mod spreader;
+pub use io::{Board, Io};
+pub mod board_adapters;
 #[cfg(feature = "testing")]
 pub mod testing;
-pub(crate) mod zero_interlock;
-pub mod zones;
 
+mod config;
 pub use config::Config;
+mod controller;
 pub use controller::Controller;
-pub use io::{Board, Io};
-pub use limits::Limits;
-pub use model_core::{Axes, Mechanism};
-pub use protocol::CtrlMode;
+mod snapshot;
 pub use snapshot::Snapshot;
+mod limits;
+pub use limits::{CylinderLimits, Limits};
+mod levers;
+pub use levers::{Axis, AxisConfig};
+mod drives;
+pub use drives::Brake;
+mod assists;
+pub use assists::AssistSet;
+mod envelope;
+mod zero_interlock;
+mod zones;
+pub use zones::Zone;
+mod interlocks;
+mod safety;
+pub use protocol::CtrlMode;
+mod cueing;
+pub use cueing::{Washout, WashoutParams};
+mod cylinder;
+pub use cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder, Limiter};
+mod link;
+pub use link::{
+    in_state_cycle, Link, EVENT_ALARM_TICKS, MAX_COUNTER_SKIP, RX_PER_TICK, SCORE_QUEUE, TX_QUEUE,
+};
+mod spreader;
+pub use spreader::{Bay, BayError, Event, Refusal, Spreader};
+mod scoring;
+pub use scoring::MoveScore;
+mod schedule;
+pub use schedule::{CYCLE_SPREAD_TICKS, FRAMES_PER_TICK, PERIOD, STATE_FRAMES};
+
+pub use model_core::{Axes, Mechanism};
 
 /// `f32::clamp` without its panic: `clamp` asserts `lo <= hi`, a panic path the compiler
 /// keeps wherever the bounds are not constants. Same result for ordered bounds (NaN stays

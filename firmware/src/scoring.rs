@@ -214,28 +214,33 @@ impl Scorer {
     }
 
     /// The parameters in use.
+    #[cfg(test)]
     pub fn params(&self) -> ScoreParams {
         self.params
     }
 
     /// Forgets the move in progress; the next sample starts a new move (and sets the levels).
     /// The non-finite sample count is kept.
+    #[cfg(test)]
     pub fn reset(&mut self) {
         self.acc = Acc::default();
         self.prev = None;
     }
 
     /// Samples with at least one non-finite value since [`new`](Self::new) (saturating).
+    #[cfg(test)]
     pub fn nonfinite_samples(&self) -> u32 {
         self.nonfinite
     }
 
     /// Start time of the move in progress; `None` before the first sample.
+    #[cfg(test)]
     pub fn move_start(&self) -> Option<f32> {
         self.prev.map(|_| self.acc.t_start)
     }
 
     /// Touchdowns so far in the move in progress.
+    #[cfg(test)]
     pub fn attempts_so_far(&self) -> u32 {
         self.acc.attempts
     }

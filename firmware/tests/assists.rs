@@ -5,8 +5,8 @@
 mod common;
 
 use common::Rig;
-use firmware::assists::AssistSet;
-use firmware::spreader::Bay;
+use firmware::AssistSet;
+use firmware::Bay;
 use firmware::Config;
 use firmware::Mechanism;
 use model_core::{State, Support};

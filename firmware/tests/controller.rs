@@ -3,9 +3,9 @@
 mod common;
 
 use common::{decode, Rig};
-use firmware::drives::Brake;
-use firmware::zones::Zone;
+use firmware::Brake;
 use firmware::Config;
+use firmware::Zone;
 use firmware::{Axes, Mechanism};
 use model_core::{Effective, State};
 use protocol::{alarm, fault, inject, CtrlMode, CtrlStatus, CtrlTiming, Frame, LeverEcho, TrolleyState};
@@ -468,7 +468,7 @@ fn full_tx_queue_drops_the_oldest_frames_counts_them_and_never_blocks() {
     // 10 cycles × 8 frames + 1 timing + 2 spreader frames = 83 queued into 24 places.
     let queued = s.counters.link.tx_queued;
     assert_eq!(queued, 83);
-    assert_eq!(s.counters.link.tx_dropped, queued - firmware::link::TX_QUEUE as u32);
+    assert_eq!(s.counters.link.tx_dropped, queued - firmware::TX_QUEUE as u32);
     assert_ne!(s.alarms & alarm::CAN_TX_DROP, 0);
     assert_eq!(r.c.ticks(), 100, "every tick completed");
     // Each new status replaced the one still waiting: no status older than a cycle is sent.

@@ -1,10 +1,10 @@
 //! The washout in front of the cylinder command stage: limits for any cue, frequency
 //! response, washout of sustained offsets.
 
-use firmware::cueing::{Washout, WashoutParams};
-use firmware::cylinder::{Cue, CueInput, CylInputs, CylMode, Cylinder};
-use firmware::limits::{CylinderLimits, Limits};
 use firmware::TICK_S;
+use firmware::{Cue, CueInput, CylInputs, CylMode, Cylinder};
+use firmware::{CylinderLimits, Limits};
+use firmware::{Washout, WashoutParams};
 use proptest::prelude::*;
 
 fn lim() -> CylinderLimits {

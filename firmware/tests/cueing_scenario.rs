@@ -6,7 +6,7 @@
 mod common;
 
 use common::Rig;
-use firmware::cylinder::CylMode;
+use firmware::CylMode;
 use firmware::Mechanism;
 use firmware::{Config, Limits};
 use protocol::{fault, inject, CtrlMode};

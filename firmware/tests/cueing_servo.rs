@@ -4,11 +4,11 @@
 mod common;
 
 use common::Rig;
-use firmware::cylinder::CylMode;
+use firmware::CylMode;
 use firmware::Limits;
 use protocol::{fault, inject, CtrlMode};
 
-fn lim() -> firmware::limits::CylinderLimits {
+fn lim() -> firmware::CylinderLimits {
     Limits::default().cylinder
 }
 

@@ -7,8 +7,8 @@
 mod common;
 
 use common::Rig;
-use firmware::assists::AssistSet;
-use firmware::spreader::Bay;
+use firmware::AssistSet;
+use firmware::Bay;
 use firmware::{Config, Mechanism};
 use model_core::{State, Support};
 use protocol::{fault, CtrlMode};

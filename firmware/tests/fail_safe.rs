@@ -294,12 +294,12 @@ fn the_slowdown_alarm_shows_the_zone() {
             .ready();
     r.lever(TROLLEY, 1.0);
     r.run_until(20_000, |s| s.alarms & alarm::SLOWDOWN != 0).expect("the slowdown alarm");
-    assert_eq!(r.c.snapshot().zones.trolley, firmware::zones::Zone::Slowdown);
+    assert_eq!(r.c.snapshot().zones.trolley, firmware::Zone::Slowdown);
     // Standing in the zone with the lever at zero is no slowdown.
     r.lever(TROLLEY, 0.0);
     r.run(3000);
     assert_eq!(r.c.snapshot().alarms & alarm::SLOWDOWN, 0);
-    assert_eq!(r.c.snapshot().zones.trolley, firmware::zones::Zone::Free);
+    assert_eq!(r.c.snapshot().zones.trolley, firmware::Zone::Free);
     r.lever(TROLLEY, -1.0);
     r.run_until(20_000, |s| s.alarms & alarm::SLOWDOWN == 0).expect("out of the zone");
 }

@@ -86,7 +86,7 @@ fn a_repeated_or_replayed_instructor_command_is_refused() {
 
 #[test]
 fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
-    use firmware::link::{Link, EVENT_ALARM_TICKS, SCORE_QUEUE};
+    use firmware::{Link, EVENT_ALARM_TICKS, SCORE_QUEUE};
     let mut link = Link::new(100, 0);
     assert!(!link.recent_drop(0) && !link.recent_reject(0), "nothing happened yet");
     // A garbage instructor frame at tick 10 (its CRC does not match).
@@ -106,14 +106,14 @@ fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
 }
 
 /// The ids a link sends at `now` (after its broadcast), all of them taken off the queue.
-fn drain(link: &mut firmware::link::Link) -> Vec<u16> {
+fn drain(link: &mut firmware::Link) -> Vec<u16> {
     core::iter::from_fn(|| link.pop()).map(|f| f.id).collect()
 }
 
 #[test]
 fn a_state_cycle_is_encoded_two_frames_a_tick_after_its_latch() {
-    use firmware::link::Link;
-    use firmware::schedule::{CYCLE_SPREAD_TICKS, FRAMES_PER_TICK, STATE_FRAMES};
+    use firmware::Link;
+    use firmware::{CYCLE_SPREAD_TICKS, FRAMES_PER_TICK, STATE_FRAMES};
     let mut link = Link::new(100, 0);
     let state = firmware::Snapshot::default();
     // The cycle of tick 0 also carries the timing and spreader frames.
@@ -140,8 +140,8 @@ fn a_state_cycle_is_encoded_two_frames_a_tick_after_its_latch() {
 
 #[test]
 fn frames_still_queued_at_a_latch_are_a_backlog_that_a_bus_off_supersedes() {
-    use firmware::link::{in_state_cycle, Link};
-    use firmware::schedule::STATE_FRAMES;
+    use firmware::STATE_FRAMES;
+    use firmware::{in_state_cycle, Link};
     let mut link = Link::new(100, 0);
     let state = firmware::Snapshot::default();
     // Nothing taken off the queue for a whole cycle (the bus is off).
@@ -184,7 +184,7 @@ fn beat(r: &mut Rig, tx: &mut TxCounter, n: u64) {
 
 #[test]
 fn a_host_counter_may_skip_up_to_its_limit_and_no_more() {
-    use firmware::link::{Link, MAX_COUNTER_SKIP};
+    use firmware::{Link, MAX_COUNTER_SKIP};
     let mut tx = TxCounter::new();
     let mut link = Link::new(100, 0);
     // One cycle latched: its sequence number 0 is what the host echoes.
@@ -425,7 +425,7 @@ fn no_reset_from_a_host_whose_loss_is_injected() {
 /// cycle's eight frames reach the bus, none lost, and the oldest of equal identifiers first.
 #[test]
 fn a_frame_pushed_out_of_its_mailbox_is_sent_later() {
-    use firmware::link::in_state_cycle;
+    use firmware::in_state_cycle;
     let mut r = Rig::default();
     r.keep_tx = true;
     r.c.io_mut().can.mailboxes = Some(heapless::Vec::new());
@@ -471,7 +471,7 @@ fn a_status_waiting_in_a_mailbox_is_withdrawn_for_the_next() {
 /// The queue sends the lowest identifier first and, of equal identifiers, the oldest.
 #[test]
 fn the_transmit_queue_sends_by_priority_then_age() {
-    use firmware::link::Link;
+    use firmware::Link;
     use protocol::Frame;
     let mut link = Link::new(100, 0);
     let f = |id: u16, tag: u8| Frame { id, len: 1, data: [tag, 0, 0, 0, 0, 0, 0, 0] };
@@ -490,7 +490,7 @@ fn the_transmit_queue_sends_by_priority_then_age() {
 /// never panics.
 #[test]
 fn taking_a_place_past_the_queue_takes_nothing() {
-    use firmware::link::Link;
+    use firmware::Link;
     let mut link = Link::new(100, 0);
     link.enqueue(protocol::Frame { id: 0x300, len: 1, data: [7, 0, 0, 0, 0, 0, 0, 0] }, 0);
     link.take(1);

@@ -3,9 +3,9 @@
 mod common;
 
 use common::Rig;
-use firmware::cylinder::{CylInputs, Cylinder, Limiter};
-use firmware::levers::{Axis, AxisConfig};
 use firmware::{Axes, Config, Limits, Mechanism, TICK_S};
+use firmware::{Axis, AxisConfig};
+use firmware::{CylInputs, Cylinder, Limiter};
 use proptest::prelude::*;
 use protocol::Frame;
 

@@ -4,9 +4,9 @@
 mod common;
 
 use common::{decode, score, Rig};
-use firmware::spreader::{Bay, Event, Refusal};
 use firmware::Config;
 use firmware::Mechanism;
+use firmware::{Bay, Event, Refusal};
 use model_core::{Params, State, Support};
 use protocol::{CanMessage, Frame, MoveScore, SpreaderState};
 
@@ -152,7 +152,7 @@ fn lowering_stops_on_a_slack_rope() {
 
 #[test]
 fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
-    use firmware::link::Link;
+    use firmware::Link;
     let mut link = Link::new(100, 0);
     let state = firmware::Snapshot::default();
     // Three moves 10 ms apart: the first goes at once, the others 1 s after each other.
@@ -184,7 +184,7 @@ fn move_scores_respect_the_frames_minimum_interval_and_none_is_lost() {
 
 #[test]
 fn a_target_needs_both_coordinates_finite() {
-    use firmware::spreader::BayError;
+    use firmware::BayError;
     let mut bay = Bay::empty();
     assert_eq!(bay.push_target([f32::NAN, 1.0]), Err(BayError::Invalid));
     assert_eq!(bay.push_target([1.0, f32::INFINITY]), Err(BayError::Invalid));
@@ -195,7 +195,7 @@ fn a_target_needs_both_coordinates_finite() {
 
 #[test]
 fn the_first_target_is_active_from_the_start_and_an_empty_bay_has_none() {
-    use firmware::spreader::Spreader;
+    use firmware::Spreader;
     let empty = Spreader::new(&Bay::empty(), 0.03, 2, false);
     assert_eq!((empty.status().target, empty.active_target()), (None, None));
     let mut bay = Bay::empty();

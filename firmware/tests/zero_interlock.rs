@@ -4,8 +4,8 @@
 mod common;
 
 use common::Rig;
-use firmware::drives::Brake;
-use firmware::spreader::Bay;
+use firmware::Bay;
+use firmware::Brake;
 use firmware::{Config, Mechanism};
 use model_core::{Params, State, Support};
 use protocol::{alarm, fault, inject, CtrlMode, Frame, TxCounter};
@@ -312,5 +312,5 @@ fn the_receive_loop_takes_at_most_16_frames_per_tick() {
         r.send(Frame { id: 0x7F0, len: 8, data: [0; 8] });
     }
     r.step();
-    assert_eq!(r.c.io().can.rx.len(), 40 - firmware::link::RX_PER_TICK);
+    assert_eq!(r.c.io().can.rx.len(), 40 - firmware::RX_PER_TICK);
 }

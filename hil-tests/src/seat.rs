@@ -2,7 +2,7 @@
 //! 1 ms commands while the cylinder is enabled, against the cylinder's limits.
 
 use crate::sitl::job::CmdRates;
-use firmware::limits::CylinderLimits;
+use firmware::CylinderLimits;
 use firmware::Snapshot;
 
 /// Largest magnitudes of the seat command over a run.

@@ -3,8 +3,8 @@
 //! and a 15 m/s wind, soft landing with the hoist lever held at full down, and the travel
 //! limits overriding positioning.
 
-use firmware::assists::AssistSet;
-use firmware::spreader::Bay;
+use firmware::AssistSet;
+use firmware::Bay;
 use hil_tests::sitl::cycle::{self, Action, Between, CycleSetup, Event};
 use model_core::{State, Support};
 

@@ -4,7 +4,7 @@
 //! does not stop keep going. Each case runs twice: as the file is, and with every crane
 //! assist switched on from the start (the interlocks override every assist).
 
-use firmware::assists::AssistSet;
+use firmware::AssistSet;
 use hil_tests::sitl::{cycle, scenario};
 use protocol::CtrlMode;
 use std::path::Path;

@@ -43,7 +43,7 @@ fn graded_drill(d: &Path) -> PathBuf {
 }
 
 /// The firmware's score as the frame carries it.
-fn as_sent(m: &firmware::scoring::MoveScore) -> MoveScore {
+fn as_sent(m: &firmware::MoveScore) -> MoveScore {
     MoveScore::decode(&m.to_msg().encode()).unwrap()
 }
 

@@ -3,7 +3,7 @@
 //! lost: the host's state-frame counters are continuous (or every gap is accounted for),
 //! and every injected fault shows up in the frames the host decoded.
 
-use firmware::drives::Brake;
+use firmware::Brake;
 use firmware::Config;
 use hil_tests::emu::adc::Wiring;
 use hil_tests::emu::bus::BusFaults;

@@ -194,8 +194,8 @@ pub fn decode<M: CanMessage>(frames: &[Frame]) -> Vec<M> {
 }
 
 /// The score of a calm pick that ended at `t` [s], for tests of how scores are sent.
-pub fn score(t: f32) -> firmware::scoring::MoveScore {
-    firmware::scoring::MoveScore {
+pub fn score(t: f32) -> firmware::MoveScore {
+    firmware::MoveScore {
         kind: protocol::MoveKind::Pick,
         t_start: 0.0,
         t_end: t,
@@ -207,6 +207,6 @@ pub fn score(t: f32) -> firmware::scoring::MoveScore {
         align_error: Some(0.01),
         attempts: 1,
         collisions: 0,
-        assists: firmware::assists::AssistSet::NONE,
+        assists: firmware::AssistSet::NONE,
     }
 }

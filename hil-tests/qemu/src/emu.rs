@@ -4,8 +4,8 @@
 
 use core::convert::Infallible;
 use firmware::io::{Board, CylinderFeedback, Io, LeverAdc};
-use firmware::levers::AxisConfig;
 use firmware::testing::{Pin, Pwm, Watchdog};
+use firmware::AxisConfig;
 use firmware::{Axes, Config, Controller};
 
 /// Ticks of the scripted Controller run (the first 10 s of a crane move).
@@ -228,7 +228,7 @@ pub fn scripted_controller_with(assists: bool) -> Controller<Emu> {
         // The cab takes commands only from a live host: a heartbeat echoing the status of the
         // latest cycle (one every 10 ticks from tick 0, the first numbered 0) goes first.
         let hb = protocol::HostHeartbeat {
-            status_echo: (INSTRUCTOR_TICK / u64::from(firmware::schedule::PERIOD)) as u16,
+            status_echo: (INSTRUCTOR_TICK / u64::from(firmware::PERIOD)) as u16,
             ..Default::default()
         };
         can.rx =

@@ -1,7 +1,7 @@
 //! Lever potentiometers behind a 12-bit ADC: calibrated counts from a lever position, seeded
 //! noise, wire-break and short injection.
 
-use firmware::levers::AxisConfig;
+use firmware::AxisConfig;
 use model_core::Rng;
 use std::cell::RefCell;
 use std::rc::Rc;

@@ -40,7 +40,7 @@ pub enum FeedbackFault {
 impl ServoParams {
     /// A drive a bit faster than the Controller's command limits, switches 5 mm beyond the
     /// usable stroke.
-    pub fn for_limits(l: &firmware::limits::CylinderLimits) -> Self {
+    pub fn for_limits(l: &firmware::CylinderLimits) -> Self {
         ServoParams {
             full_stroke: l.full_stroke,
             bandwidth_hz: 15.0,

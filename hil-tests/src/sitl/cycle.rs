@@ -4,9 +4,9 @@
 use super::expert::{self, DrillTarget, Expert, Geometry};
 use super::operator::{lever_for, Gains, Operator, SetDown, Target};
 use super::rig::Rig;
-use firmware::scoring::MoveScore;
-use firmware::spreader::Bay;
+use firmware::Bay;
 use firmware::Config;
+use firmware::MoveScore;
 use model_core::{State, Support};
 use protocol::CtrlMode;
 use protocol::MoveKind;
@@ -47,7 +47,7 @@ pub enum Action {
     /// Emulated tick execution time [µs] (above 1000 is an overrun).
     TickCost(u32),
     /// Instructor assists on/off.
-    Assists(firmware::assists::AssistSet),
+    Assists(firmware::AssistSet),
 }
 
 /// Servo drive and cylinder faults.

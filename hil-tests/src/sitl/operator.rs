@@ -1,7 +1,7 @@
 //! A scripted trainee: aims the spreader at targets and damps the swing by chasing the load,
 //! moving the levers through the same calibration and response curve the Controller uses.
 
-use firmware::levers::AxisConfig;
+use firmware::AxisConfig;
 use firmware::{Limits, Snapshot};
 use model_core::State;
 

@@ -213,14 +213,14 @@ struct EventRow {
 }
 
 /// Assist names ([`protocol::ASSIST_NAMES`]) into the set; an unknown name is the error's text.
-pub fn parse_assists(names: &[String]) -> Result<firmware::assists::AssistSet, String> {
+pub fn parse_assists(names: &[String]) -> Result<firmware::AssistSet, String> {
     let mut on = [false; protocol::ASSIST_NAMES.len()];
     for n in names {
         let i = protocol::assist_index(n)
             .ok_or_else(|| format!("unknown assist {n:?}; known: {}", protocol::ASSIST_NAMES.join(", ")))?;
         on[i] = true;
     }
-    Ok(firmware::assists::AssistSet::from_flags(on))
+    Ok(firmware::AssistSet::from_flags(on))
 }
 
 pub(crate) use crate::files::line_col;

@@ -535,7 +535,7 @@ impl Cab {
 struct Live {
     rig: Rig,
     /// The levers' calibration, for the page's demands.
-    cal: [firmware::levers::AxisConfig; 3],
+    cal: [firmware::AxisConfig; 3],
     mirror: Mirror,
     seat: Exposure,
     levers: Levers,
