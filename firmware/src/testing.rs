@@ -331,3 +331,101 @@ impl<T: Extend<Frame>> TxAbort for Can<T> {
         n
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use embedded_can::nb::Can as _;
+    use embedded_can::{Frame as _, StandardId};
+    use embedded_hal::digital::{InputPin, OutputPin};
+
+    /// The frames a test's bus collected.
+    type Log = heapless::Vec<Frame, 8>;
+
+    fn wire(id: u16) -> Wire {
+        Wire::of(&Frame { id, len: 1, data: [id as u8, 0, 0, 0, 0, 0, 0, 0] })
+    }
+
+    #[test]
+    fn full_mailboxes_take_only_a_higher_priority_frame_and_hand_back_the_lowest() {
+        let mut can = Can::<Log> { mailboxes: Some(heapless::Vec::new()), ..Can::default() };
+        let late = Wire { data: [9; WIRE_MAX], ..wire(0x300) };
+        for f in [wire(0x300), wire(0x200), late] {
+            assert_eq!(can.transmit(&f), Ok(None));
+        }
+        assert_eq!(can.transmit(&wire(0x300)), Err(nb::Error::WouldBlock), "not above the lowest");
+        // The later of the two 0x300 frames makes way.
+        assert_eq!(can.transmit(&wire(0x100)), Ok(Some(Wire::of(&Frame::from_can(&late).unwrap()))));
+        assert_eq!(can.mailboxes.as_ref().map(|mb| mb[0].data[0]), Some(0x00));
+        assert!(can.tx.is_empty(), "nothing leaves before deliver");
+        can.deliver();
+        let ids: heapless::Vec<u16, 8> = can.tx.iter().map(|f| f.id).collect();
+        assert_eq!(ids, [0x100, 0x200, 0x300]);
+    }
+
+    #[test]
+    fn equal_identifiers_leave_in_the_order_they_were_queued() {
+        let mut can = Can::<Log> { mailboxes: Some(heapless::Vec::new()), ..Can::default() };
+        for (id, b) in [(0x200, 1), (0x100, 2), (0x200, 3)] {
+            let f = Wire::new(StandardId::new(id).unwrap(), &[b]).unwrap();
+            can.transmit(&f).unwrap();
+        }
+        can.deliver();
+        let order: heapless::Vec<(u16, u8), 8> = can.tx.iter().map(|f| (f.id, f.data[0])).collect();
+        assert_eq!(order, [(0x100, 2), (0x200, 1), (0x200, 3)]);
+    }
+
+    #[test]
+    fn withdrawn_frames_leave_the_mailboxes_for_the_withdrawn_log() {
+        let mut can = Can::<Log> { mailboxes: Some(heapless::Vec::new()), ..Can::default() };
+        for id in [0x100, 0x101, 0x200] {
+            can.transmit(&wire(id)).unwrap();
+        }
+        assert_eq!(can.abort_waiting(|id| id < 0x200), 2);
+        let gone: heapless::Vec<u16, 8> = can.withdrawn.iter().map(|f| f.id).collect();
+        assert_eq!(gone, [0x100, 0x101]);
+        can.deliver();
+        assert_eq!(can.tx.len(), 1);
+        // Without mailboxes nothing waits.
+        let mut direct = Can::<Log>::default();
+        direct.transmit(&wire(0x100)).unwrap();
+        assert_eq!((direct.abort_waiting(|_| true), direct.tx.len()), (0, 1));
+    }
+
+    #[test]
+    fn the_bus_refuses_what_the_protocol_cannot_carry_and_reports_its_switches() {
+        let mut can = Can::<Log>::default();
+        let long = Wire { len: 12, ..wire(0x100) };
+        assert_eq!((long.dlc(), long.data().len()), (12, 12));
+        assert_eq!(can.transmit(&long), Err(nb::Error::Other(ErrorKind::Other)));
+        can.busy = true;
+        assert_eq!(can.transmit(&wire(0x100)), Err(nb::Error::WouldBlock));
+        can.rx.push_back(Frame { id: 0x10, len: 0, data: [0; 8] }).unwrap();
+        can.rx_wire.push_back(Wire::new_remote(StandardId::new(5).unwrap(), 2).unwrap()).unwrap();
+        can.overrun = true;
+        assert_eq!(can.receive(), Err(nb::Error::Other(ErrorKind::Overrun)));
+        assert!(can.receive().unwrap().is_remote_frame(), "the odd frames come first");
+        assert_eq!(can.receive().map(|w| w.id), Ok(Id::Standard(StandardId::new(0x10).unwrap())));
+        assert_eq!(can.receive(), Err(nb::Error::WouldBlock));
+    }
+
+    #[test]
+    fn a_failing_pin_reports_errors_but_an_output_still_takes_the_level() {
+        let mut p = Pin(Fallible::at(true));
+        assert_eq!(p.is_high(), Ok(true));
+        p.0.fails = true;
+        assert_eq!(p.is_low(), Err(PinError));
+        assert_eq!(p.set_low(), Err(PinError));
+        assert!(!p.0.level);
+        let mut plain = Pin(false);
+        plain.set_high().unwrap();
+        assert_eq!(plain.is_high(), Ok(true));
+    }
+
+    #[test]
+    fn the_clock_advances_its_step_per_reading_and_wraps() {
+        let mut c = Clock { now: u32::MAX - 50, step: 100 };
+        assert_eq!(crate::io::Clock::now_us(&mut c), u32::MAX - 50);
+        assert_eq!(crate::io::Clock::now_us(&mut c), 49);
+    }
+}
