@@ -394,13 +394,13 @@ struct EventRow {
 }
 
 /// Assist names ([`protocol::ASSIST_NAMES`]) into the set.
-pub fn parse_assists(names: &[String]) -> Result<firmware::assists::AssistSet, UnknownAssist> {
+pub fn parse_assists(names: &[String]) -> Result<firmware::AssistSet, UnknownAssist> {
     let mut on = [false; protocol::ASSIST_NAMES.len()];
     for n in names {
         let i = protocol::assist_index(n).ok_or_else(|| UnknownAssist(n.clone()))?;
         on[i] = true;
     }
-    Ok(firmware::assists::AssistSet::from_flags(on))
+    Ok(firmware::AssistSet::from_flags(on))
 }
 
 pub(crate) use crate::files::line_col;
