@@ -586,31 +586,13 @@ fn event(
     chatter_periods: &mut u64,
     events: &mut Vec<Event>,
 ) -> Result<(), ScenarioError> {
-    let t = *e.t.get_ref();
-    if let Some(m) = outside_time(t, limit) {
-        return Err(bounds(p.loc(e.t.span()), format!("[[event]] {n} t"), envelope::num(t), m));
-    }
-    if t > end {
-        return Err(bounds(
-            p.loc(e.t.span()),
-            format!("[[event]] {n} t"),
-            t,
-            format!("after the run's end (max_time {end} s); it would never happen"),
-        ));
-    }
+    let t = event_time(p, n, &e.t, (limit, end))?;
     let mut push = |action| events.push(Event { t, action });
     if let Some(w) = e.wind {
         push(wind(p, w)?);
     }
     if let Some(names) = e.inject {
-        let bits = host_bridge::instructor::parse_faults(names.get_ref()).map_err(|m| {
-            ScenarioError::UnknownName {
-                at: p.loc(names.span()),
-                key: format!("[[event]] {n} inject"),
-                message: m.to_string(),
-            }
-        })?;
-        push(Action::Inject(bits));
+        push(inject(p, n, &names)?);
     }
     if let Some(o) = e.estop_open {
         push(Action::EStop(o));
@@ -628,15 +610,7 @@ fn event(
         push(bus(p, b)?);
     }
     if let Some(c) = e.tick_cost_us {
-        if *c.get_ref() > MAX_TICK_COST_US {
-            return Err(bounds(
-                p.loc(c.span()),
-                "tick_cost_us",
-                c.get_ref(),
-                format!("expected at most {MAX_TICK_COST_US} µs"),
-            ));
-        }
-        push(Action::TickCost(*c.get_ref()));
+        push(Action::TickCost(at_most(p, "tick_cost_us", &c, MAX_TICK_COST_US)?));
     }
     if let Some(k) = e.key {
         push(Action::Key(k));
@@ -645,26 +619,13 @@ fn event(
         push(Action::Freeze(fr));
     }
     if let Some(a) = &e.assists {
-        let set = parse_assists(a.get_ref()).map_err(|m| ScenarioError::UnknownName {
-            at: p.loc(a.span()),
-            key: "assists".into(),
-            message: m.to_string(),
-        })?;
-        push(Action::Assists(set));
+        push(assists(p, a)?);
     }
     if let Some(c) = e.estop_chatter {
         push(chatter(p, c, (t, limit), chatter_periods)?);
     }
     if let Some(us) = e.stall_us {
-        if *us.get_ref() > MAX_STALL_US {
-            return Err(bounds(
-                p.loc(us.span()),
-                "stall_us",
-                us.get_ref(),
-                format!("expected at most {MAX_STALL_US} µs"),
-            ));
-        }
-        push(Action::Stall(*us.get_ref()));
+        push(Action::Stall(at_most(p, "stall_us", &us, MAX_STALL_US)?));
     }
     if let Some(fl) = e.flood {
         push(flood(p, fl, (t, limit))?);
@@ -677,6 +638,57 @@ fn event(
     }
     events.extend(unjam);
     Ok(())
+}
+
+/// An event's time: within the run's limit and not after its end.
+fn event_time(p: &Place, n: usize, at: &Sp<f64>, (limit, end): (f64, f64)) -> Result<f64, ScenarioError> {
+    let t = *at.get_ref();
+    if let Some(m) = outside_time(t, limit) {
+        return Err(bounds(p.loc(at.span()), format!("[[event]] {n} t"), envelope::num(t), m));
+    }
+    if t > end {
+        return Err(bounds(
+            p.loc(at.span()),
+            format!("[[event]] {n} t"),
+            t,
+            format!("after the run's end (max_time {end} s); it would never happen"),
+        ));
+    }
+    Ok(t)
+}
+
+/// Faults injected by name.
+fn inject(p: &Place, n: usize, names: &Sp<Vec<String>>) -> Result<Action, ScenarioError> {
+    let bits =
+        host_bridge::instructor::parse_faults(names.get_ref()).map_err(|m| ScenarioError::UnknownName {
+            at: p.loc(names.span()),
+            key: format!("[[event]] {n} inject"),
+            message: m.to_string(),
+        })?;
+    Ok(Action::Inject(bits))
+}
+
+/// The assists switched on, by name.
+fn assists(p: &Place, a: &Sp<Vec<String>>) -> Result<Action, ScenarioError> {
+    let set = parse_assists(a.get_ref()).map_err(|m| ScenarioError::UnknownName {
+        at: p.loc(a.span()),
+        key: "assists".into(),
+        message: m.to_string(),
+    })?;
+    Ok(Action::Assists(set))
+}
+
+/// A duration [µs] of at most `max`.
+fn at_most<T: Copy + PartialOrd + fmt::Display>(
+    p: &Place,
+    key: &'static str,
+    v: &Sp<T>,
+    max: T,
+) -> Result<T, ScenarioError> {
+    if *v.get_ref() > max {
+        return Err(bounds(p.loc(v.span()), key, v.get_ref(), format!("expected at most {max} µs")));
+    }
+    Ok(*v.get_ref())
 }
 
 fn bounds(
