@@ -13,7 +13,7 @@ use super::keys::{self, key};
 use crate::station::listen::MAX_BODY_BYTES;
 use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
-use crate::station::{CommandMsg, Source, Station};
+use crate::station::{CommandError, CommandMsg, Source, Station};
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,24 +27,23 @@ use zenoh::query::{Query, Queryable};
 pub const ALARMS_EVERY: Duration = Duration::from_secs(1);
 
 /// The reply to a command: `{"ok":true}` (with `result`) or `{"ok":false,"error"}`.
-pub fn reply_json(r: &Result<Option<String>, String>) -> String {
+pub fn reply_json<E: std::fmt::Display>(r: &Result<Option<String>, E>) -> String {
     match r {
         Ok(None) => json!({"ok": true}).to_string(),
         Ok(Some(m)) => json!({"ok": true, "result": m}).to_string(),
-        Err(e) => json!({"ok": false, "error": e}).to_string(),
+        Err(e) => json!({"ok": false, "error": e.to_string()}).to_string(),
     }
 }
 
 /// Carries out one command of a query's payload, as the station's HTTP route does.
-pub async fn execute(st: &Station, payload: &[u8]) -> Result<Option<String>, String> {
+pub async fn execute(st: &Station, payload: &[u8]) -> Result<Option<String>, CommandError> {
     if payload.len() > MAX_BODY_BYTES {
-        return Err(format!("a command is at most {MAX_BODY_BYTES} bytes"));
+        return Err(CommandError::TooLong);
     }
-    let cmd: CommandMsg =
-        serde_json::from_slice(payload).map_err(|e| format!("not a station command: {e}"))?;
+    let cmd: CommandMsg = serde_json::from_slice(payload).map_err(CommandError::NotJson)?;
     if cmd.clear == Some(true) {
         if cmd != (CommandMsg { cab: cmd.cab.clone(), clear: cmd.clear, ..Default::default() }) {
-            return Err("clear is a sequence: give it alone".into());
+            return Err(CommandError::ClearNotAlone);
         }
         return st.clear_and_reset(Source::Remote).await.map(Some);
     }
@@ -182,12 +181,12 @@ impl OnZenoh<'_> {
     async fn command(&mut self, q: Query) {
         if q.key_expr().as_str() != self.own_cmd {
             let e = format!("a command names its cab: query {}, not {}", self.own_cmd, q.key_expr());
-            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+            return answer(&q, reply_json::<String>(&Err(e)), Encoding::APPLICATION_JSON).await;
         }
         // A refused command costs a token too: a flood is refused at once.
         if self.bucket.take(std::time::Instant::now()).is_err() {
             let e = format!("too many commands over Zenoh: at most {COMMANDS_PER_S} a second");
-            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+            return answer(&q, reply_json::<String>(&Err(e)), Encoding::APPLICATION_JSON).await;
         }
         let body = payload(&q);
         if is_clear(&body) {

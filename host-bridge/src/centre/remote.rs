@@ -219,7 +219,7 @@ impl Client {
     fn take(&mut self, text: &str, out: &mut Vec<String>) {
         let mut v: Value = match serde_json::from_str(text) {
             Ok(v @ Value::Object(_)) => v,
-            _ => return out.push(reply(None, Err("not a station command: expected a JSON object".into()))),
+            _ => return out.push(reply(None, Err("not a station command: expected a JSON object"))),
         };
         let mid = v.as_object_mut().and_then(|o| o.remove("id")).and_then(|i| i.as_u64());
         let r = if let Some(tok) = v.get("auth").filter(|_| v.as_object().is_some_and(|o| o.len() == 1)) {
@@ -286,7 +286,7 @@ async fn client(mut sock: WebSocket, c: Arc<Centre>, cab: Arc<Cab>, authed: bool
             Some(r) = done.recv() => out.push(r),
             m = sock.recv() => match received(m) {
                 Heard::Text(t) => page.take(&t, &mut out),
-                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY.into()))),
+                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY))),
                 Heard::Gone => break,
                 Heard::Nothing => {}
             },

@@ -4,7 +4,7 @@
 //! that releases an injected e-stop is refused), the reset; then the mode the cab reaches,
 //! or what keeps it from Ready, read from its state.
 
-use super::{CommandMsg, Source, StateMsg, Station};
+use super::{CommandError, CommandMsg, Source, StateMsg, Station};
 use std::time::Duration;
 use tokio::time::Instant;
 
@@ -89,24 +89,19 @@ async fn until(
     }
 }
 
-fn still(s: &StateMsg) -> String {
-    let b = blockers(s);
-    if b.is_empty() {
-        format!("still {}: the cab refused the reset", s.mode_name)
-    } else {
-        format!("still {}: {}", s.mode_name, b.join("; "))
-    }
+fn still(s: &StateMsg) -> CommandError {
+    CommandError::Still { mode: s.mode_name, blockers: blockers(s) }
 }
 
-pub(super) async fn run(st: &Station, src: Source) -> Result<String, String> {
+pub(super) async fn run(st: &Station, src: Source) -> Result<String, CommandError> {
     if st.last_state().is_none() {
-        return Err("no state from the cab yet".into());
+        return Err(CommandError::NoState);
     }
     if st.settings().faults != 0 {
         st.command(&CommandMsg { inject: Some(Vec::new()), ..Default::default() }, src)?;
         until(st, RELEASE_TIMEOUT, |s| s.echo.instructor.as_ref().is_some_and(|c| c.inject.is_empty()))
             .await
-            .map_err(|_| "the release of the injections did not reach the bus within 2 s".to_string())?;
+            .map_err(|_| CommandError::ReleaseLate)?;
     }
     let mut closed_since = None;
     let s = until(st, LOOP_TIMEOUT, |s| {

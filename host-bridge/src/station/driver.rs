@@ -58,6 +58,31 @@ impl Holder {
     }
 }
 
+/// Why a client may not move or take the levers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DriverError {
+    /// A take while a scenario's series holds them.
+    Held(Holder),
+    /// A move by a client that does not hold them.
+    ViewOnly(Holder),
+    /// A move by a page while nobody holds them: it takes them first.
+    NotTaken,
+}
+
+impl std::fmt::Display for DriverError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Held(h) => write!(f, "the levers are held by {}", h.describe()),
+            Self::ViewOnly(h) => write!(f, "view only: the levers are held by {}", h.describe()),
+            Self::NotTaken => {
+                f.write_str("view only: nobody holds the levers; take them first ({\"drive\":\"take\"})")
+            }
+        }
+    }
+}
+
+impl std::error::Error for DriverError {}
+
 /// The levers' ownership.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Driver {
@@ -87,9 +112,9 @@ impl Driver {
 
     /// A page takes the levers over (the instructor hands over); false while a scenario
     /// drives them.
-    pub fn take(&mut self, client: u64) -> Result<bool, String> {
+    pub fn take(&mut self, client: u64) -> Result<bool, DriverError> {
         match self.holder {
-            Holder::Scenario { .. } => Err(format!("the levers are held by {}", self.holder.describe())),
+            Holder::Scenario { .. } => Err(DriverError::Held(self.holder)),
             Holder::Page { client: c } if c == client => Ok(false),
             _ => {
                 self.holder = Holder::Page { client };
@@ -117,14 +142,12 @@ impl Driver {
     }
 
     /// Whether `who` may move the levers now; the reason if not.
-    pub fn may_drive(&self, who: Source) -> Result<(), String> {
+    pub fn may_drive(&self, who: Source) -> Result<(), DriverError> {
         match (who, self.holder) {
             (Source::Page(c), Holder::Page { client }) if c == client => Ok(()),
             (Source::Http | Source::Remote, Holder::Free) => Ok(()),
-            (Source::Page(_), Holder::Free) => {
-                Err("view only: nobody holds the levers; take them first ({\"drive\":\"take\"})".into())
-            }
-            (_, h) => Err(format!("view only: the levers are held by {}", h.describe())),
+            (Source::Page(_), Holder::Free) => Err(DriverError::NotTaken),
+            (_, h) => Err(DriverError::ViewOnly(h)),
         }
     }
 }
@@ -139,15 +162,19 @@ mod tests {
         assert!(d.connect(1), "the first page drives");
         assert!(!d.connect(2), "a second page only views");
         assert_eq!(d.may_drive(Source::Page(1)), Ok(()));
-        assert!(d.may_drive(Source::Page(2)).unwrap_err().contains("page 1"));
-        assert!(d.may_drive(Source::Http).is_err(), "a tool cannot move a held lever");
+        assert_eq!(d.may_drive(Source::Page(2)), Err(DriverError::ViewOnly(Holder::Page { client: 1 })));
+        assert_eq!(
+            d.may_drive(Source::Http),
+            Err(DriverError::ViewOnly(Holder::Page { client: 1 })),
+            "a tool cannot move a held lever"
+        );
         assert!(!d.release(2), "only the holder releases");
         assert_eq!(d.take(2), Ok(true), "the instructor hands over");
-        assert!(d.may_drive(Source::Page(1)).is_err());
+        assert_eq!(d.may_drive(Source::Page(1)), Err(DriverError::ViewOnly(Holder::Page { client: 2 })));
         assert!(d.release(2));
         assert_eq!(d.holder(), Holder::Free);
         assert_eq!(d.may_drive(Source::Http), Ok(()));
-        assert!(d.may_drive(Source::Page(1)).unwrap_err().contains("take them"));
+        assert_eq!(d.may_drive(Source::Page(1)), Err(DriverError::NotTaken));
     }
 
     #[test]
@@ -155,8 +182,9 @@ mod tests {
         let mut d = Driver::default();
         d.connect(1);
         d.script(Some(55.0));
-        assert!(d.may_drive(Source::Page(1)).unwrap_err().contains("lever series"));
-        assert!(d.take(1).is_err());
+        let held = Holder::Scenario { until: 55.0 };
+        assert_eq!(d.may_drive(Source::Page(1)), Err(DriverError::ViewOnly(held)));
+        assert_eq!(d.take(1), Err(DriverError::Held(held)));
         assert!(!d.release(1));
         d.script(None);
         assert_eq!(d.holder(), Holder::Free);

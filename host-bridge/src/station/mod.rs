@@ -27,6 +27,7 @@
 
 mod clear;
 pub mod driver;
+pub mod error;
 pub mod guard;
 mod history;
 pub mod listen;
@@ -42,7 +43,8 @@ pub mod token;
 pub(crate) mod ws;
 
 pub use clear::blockers;
-pub use driver::{Holder, Source};
+pub use driver::{DriverError, Holder, Source};
+pub use error::CommandError;
 pub use msg::*;
 pub use records::{Recording, RecordsSetup, SessionChange};
 pub use scene::{BayView, Geometry, SupportView};
@@ -342,9 +344,9 @@ impl Station {
     }
 
     /// A page takes the levers over (they go to zero first) or hands them back.
-    pub fn drive(&self, client: u64, take: bool) -> Result<(), String> {
+    pub fn drive(&self, client: u64, take: bool) -> Result<(), CommandError> {
         if !self.cfg.levers {
-            return Err("levers come from the cab's own master controllers here (sitl serve only)".into());
+            return Err(CommandError::NoLevers);
         }
         let changed =
             if take { lock(&self.driver).take(client)? } else { lock(&self.driver).release(client) };
@@ -367,32 +369,34 @@ impl Station {
     }
 
     /// Parses and applies one command (JSON text) from `src`; the reason on refusal.
-    pub fn command_json(&self, body: &[u8], src: Source) -> Result<(), String> {
-        let cmd: CommandMsg =
-            serde_json::from_slice(body).map_err(|e| format!("not a station command: {e}"))?;
+    pub fn command_json(&self, body: &[u8], src: Source) -> Result<(), CommandError> {
+        let cmd: CommandMsg = serde_json::from_slice(body).map_err(CommandError::NotJson)?;
         self.command(&cmd, src)
     }
 
     /// Applies one command: validated as a whole first, so a refused command changes
     /// nothing. `clear` is a sequence: [`Station::clear_and_reset`].
-    pub fn command(&self, cmd: &CommandMsg, src: Source) -> Result<(), String> {
+    pub fn command(&self, cmd: &CommandMsg, src: Source) -> Result<(), CommandError> {
         if let Some(c) = &cmd.cab {
             if *c != self.cfg.cab {
-                return Err(format!("cab {c:?} is not served here (this is {:?})", self.cfg.cab));
+                return Err(CommandError::OtherCab { asked: c.clone(), here: self.cfg.cab.clone() });
             }
         }
         if let Some(run) = &cmd.run {
             let alone = CommandMsg { cab: cmd.cab.clone(), run: Some(run.clone()), ..Default::default() };
             if *cmd != alone {
-                return Err("a run restarts the cab: give it alone, not with other keys".into());
+                return Err(CommandError::RunNotAlone);
             }
             return match &self.runs {
-                Some(r) => r.start(run).inspect(|_| self.note(kind_of(src), format!("run chosen ({src})"))),
-                None => Err(NO_RUN_FILES.into()),
+                Some(r) => r
+                    .start(run)
+                    .map(|_| self.note(kind_of(src), format!("run chosen ({src})")))
+                    .map_err(CommandError::Run),
+                None => Err(CommandError::NoRunFiles),
             };
         }
         if cmd.clear.is_some() {
-            return Err("clear is a sequence: give it alone (POST /api/command or the WebSocket)".into());
+            return Err(CommandError::ClearIsSequence);
         }
         let instructor = cmd.freeze.is_some()
             || cmd.reset.is_some()
@@ -401,19 +405,15 @@ impl Station {
             || cmd.scenario.is_some()
             || cmd.assists.is_some();
         if !instructor && cmd.levers.is_none() {
-            return Err(
-                "empty command; give one of freeze, reset, wind, inject, scenario, assists, levers, \
-                        run, clear"
-                    .into(),
-            );
+            return Err(CommandError::Empty);
         }
         if let Some(l) = &cmd.levers {
             if !self.cfg.levers {
-                return Err("levers come from the cab's own master controllers here (sitl serve only)".into());
+                return Err(CommandError::NoLevers);
             }
-            for (n, v) in [("hoist", l.hoist), ("trolley", l.trolley), ("gantry", l.gantry)] {
-                if !(v.is_finite() && (-1.0..=1.0).contains(&v)) {
-                    return Err(format!("levers.{n} {v} outside -1..=1"));
+            for (name, value) in [("hoist", l.hoist), ("trolley", l.trolley), ("gantry", l.gantry)] {
+                if !(value.is_finite() && (-1.0..=1.0).contains(&value)) {
+                    return Err(CommandError::Lever { name, value });
                 }
             }
             lock(&self.driver).may_drive(src)?;
@@ -432,24 +432,24 @@ impl Station {
             }
             if let Some(d) = w.dir_deg {
                 if !(d.is_finite() && (-360.0..=360.0).contains(&d)) {
-                    return Err(format!("wind.dir_deg {d} outside -360..=360"));
+                    return Err(CommandError::WindDirection(d));
                 }
                 s.wind_dir = d.to_radians();
             }
         }
         if let Some(names) = &cmd.inject {
-            s.faults = parse_faults(names).map_err(|e| e.to_string())?;
+            s.faults = parse_faults(names)?;
         }
         if let Some(n) = cmd.scenario {
             if n > 127 {
-                return Err(format!("scenario {n} outside 0..=127 (the DBC's InstructorScenario)"));
+                return Err(CommandError::Scenario(n));
             }
             s.scenario = n;
         }
         if let Some(names) = &cmd.assists {
-            crate::instructor::set_assists(&mut s, names).map_err(|e| e.to_string())?;
+            crate::instructor::set_assists(&mut s, names)?;
         }
-        s.validate().map_err(|e| e.to_string())?;
+        s.validate()?;
         if instructor {
             console.settings = s;
             console.changed = true;
@@ -468,9 +468,9 @@ impl Station {
     /// Clear faults and reset: the injections released, then (once the cab reads its e-stop
     /// loop closed, as it must before it takes a reset) the reset; the mode reached, or what
     /// keeps the cab from Ready.
-    pub async fn clear_and_reset(&self, src: Source) -> Result<String, String> {
+    pub async fn clear_and_reset(&self, src: Source) -> Result<String, CommandError> {
         if self.clearing.swap(true, Ordering::AcqRel) {
-            return Err("a clear faults + reset is already under way".into());
+            return Err(CommandError::ClearUnderWay);
         }
         let r = clear::run(self, src).await;
         self.clearing.store(false, Ordering::Release);

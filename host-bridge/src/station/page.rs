@@ -54,11 +54,11 @@ pub fn received(m: Option<Result<Message, axum::Error>>) -> Heard {
 pub const TEXT_ONLY: &str = "text messages only";
 
 /// The reply to one message of a page (`id`, when the page gave one, is echoed).
-pub fn reply(id: Option<u64>, r: Result<Option<String>, String>) -> String {
+pub fn reply<E: std::fmt::Display>(id: Option<u64>, r: Result<Option<String>, E>) -> String {
     let mut m = match r {
         Ok(None) => json!({"type": "reply", "ok": true}),
         Ok(Some(result)) => json!({"type": "reply", "ok": true, "result": result}),
-        Err(e) => json!({"type": "reply", "ok": false, "error": e}),
+        Err(e) => json!({"type": "reply", "ok": false, "error": e.to_string()}),
     };
     if let Some(id) = id {
         m["id"] = id.into();

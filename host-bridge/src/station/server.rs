@@ -142,12 +142,12 @@ async fn command(
         }
         return match st.clear_and_reset(Source::Http).await {
             Ok(m) => json(serde_json::json!({"ok": true, "result": m}).to_string()),
-            Err(e) => text(StatusCode::CONFLICT, e),
+            Err(e) => text(StatusCode::CONFLICT, e.to_string()),
         };
     }
     match st.command(&cmd, Source::Http) {
         Ok(()) => json("{\"ok\":true}"),
-        Err(e) => text(StatusCode::BAD_REQUEST, e),
+        Err(e) => text(StatusCode::BAD_REQUEST, e.to_string()),
     }
 }
 

@@ -1,5 +1,6 @@
 use super::*;
 use crate::bridge::{flags, Mirror};
+use crate::instructor::SettingError;
 use protocol::{alarm, fault, CanMessage, InstructorCmd, RxGuard};
 
 fn station(levers: bool) -> Arc<Station> {
@@ -57,26 +58,39 @@ fn any_number_of_commands_between_two_takes_is_one_set_of_frames() {
 #[test]
 fn bad_commands_are_refused_with_the_reason_and_change_nothing() {
     let st = station(false);
-    for (body, why) in [
-        (&br#"{"wind":{"mean":80}}"#[..], "outside"),
-        (br#"{"inject":["bogus"]}"#, "unknown fault"),
-        (br#"{"freez":true}"#, "unknown field"),
-        (br#"{}"#, "empty command"),
-        (br#"not json"#, "not a station command"),
-        (br#"{"levers":{"trolley":0.5}}"#, "sitl serve only"),
-        (br#"{"cab":"cab9","freeze":true}"#, "not served here"),
-        (br#"{"wind":{"dir_deg":1000}}"#, "dir_deg"),
-        (br#"{"assists":["autopilot"]}"#, "unknown assist"),
-        (br#"{"scenario":200}"#, "outside 0..=127"),
-        (br#"{"clear":true,"freeze":true}"#, "alone"),
-    ] {
+    type Is = fn(&CommandError) -> bool;
+    let cases: [(&[u8], Is); 11] = [
+        (br#"{"wind":{"mean":80}}"#, |e| matches!(e, CommandError::Setting(SettingError::Range { .. }))),
+        (
+            br#"{"inject":["bogus"]}"#,
+            |e| matches!(e, CommandError::Setting(SettingError::UnknownFault(n)) if n == "bogus"),
+        ),
+        (br#"{"freez":true}"#, |e| matches!(e, CommandError::NotJson(_))),
+        (br#"{}"#, |e| matches!(e, CommandError::Empty)),
+        (br#"not json"#, |e| matches!(e, CommandError::NotJson(_))),
+        (br#"{"levers":{"trolley":0.5}}"#, |e| matches!(e, CommandError::NoLevers)),
+        (
+            br#"{"cab":"cab9","freeze":true}"#,
+            |e| matches!(e, CommandError::OtherCab { asked, .. } if asked == "cab9"),
+        ),
+        (br#"{"wind":{"dir_deg":1000}}"#, |e| matches!(e, CommandError::WindDirection(d) if *d == 1000.0)),
+        (br#"{"assists":["autopilot"]}"#, |e| {
+            matches!(e, CommandError::Setting(SettingError::UnknownAssist(_)))
+        }),
+        (br#"{"scenario":200}"#, |e| matches!(e, CommandError::Scenario(200))),
+        (br#"{"clear":true,"freeze":true}"#, |e| matches!(e, CommandError::ClearIsSequence)),
+    ];
+    for (body, is) in cases {
         let e = st.command_json(body, HTTP).unwrap_err();
-        assert!(e.contains(why), "{e}");
+        assert!(is(&e), "{}: {e:?}", String::from_utf8_lossy(body));
     }
     assert!(st.take_frames().is_empty(), "nothing reached the cab");
     assert_eq!(st.settings(), Settings::default());
     let st = station(true);
-    assert!(st.command_json(br#"{"levers":{"trolley":1.5}}"#, HTTP).unwrap_err().contains("outside -1..=1"));
+    assert!(matches!(
+        st.command_json(br#"{"levers":{"trolley":1.5}}"#, HTTP),
+        Err(CommandError::Lever { name: "trolley", value: 1.5 })
+    ));
     st.command_json(br#"{"levers":{"trolley":0.5,"lock":true}}"#, HTTP).unwrap();
     assert_eq!(st.take_levers(), Some(Levers { trolley: 0.5, lock: true, ..Default::default() }));
     assert_eq!(st.take_levers(), None, "taken once");
@@ -91,13 +105,17 @@ fn a_second_page_never_moves_a_held_lever() {
         ..Default::default()
     };
     st.command(&l(0.5), Source::Page(p1)).unwrap();
-    assert!(st.command(&l(0.0), Source::Page(p2)).unwrap_err().contains("view only"));
-    assert!(st.command(&l(0.0), HTTP).unwrap_err().contains("view only"));
+    let held = DriverError::ViewOnly(Holder::Page { client: p1 });
+    assert!(matches!(st.command(&l(0.0), Source::Page(p2)), Err(CommandError::Driver(e)) if e == held));
+    assert!(matches!(st.command(&l(0.0), HTTP), Err(CommandError::Driver(e)) if e == held));
     assert_eq!(st.take_levers().map(|l| l.trolley), Some(0.5), "page 2 changed nothing");
     // Handed over: the levers go to zero first, then page 2 drives.
     st.drive(p2, true).unwrap();
     assert_eq!(st.take_levers(), Some(Levers::default()));
-    assert!(st.command(&l(0.5), Source::Page(p1)).is_err());
+    assert!(matches!(
+        st.command(&l(0.5), Source::Page(p1)),
+        Err(CommandError::Driver(DriverError::ViewOnly(_)))
+    ));
     st.command(&l(-0.5), Source::Page(p2)).unwrap();
     // Its page closes: zero, free.
     st.client_gone(p2);
@@ -130,7 +148,7 @@ fn run(title: &str) -> RunInfo {
 fn a_run_choice_needs_runs_and_goes_alone_and_a_new_run_starts_afresh() {
     let st = station(false);
     let e = st.command_json(br#"{"run":{"scenario":"a.toml"}}"#, HTTP).unwrap_err();
-    assert!(e.contains("sitl serve only") && e.contains("scenario number"), "{e}");
+    assert!(matches!(e, CommandError::NoRunFiles), "{e:?}");
     assert!(!st.runs().choosable);
     assert!(st.take_frames().is_empty(), "nothing reached the cab");
 
@@ -140,13 +158,18 @@ fn a_run_choice_needs_runs_and_goes_alone_and_a_new_run_starts_afresh() {
     assert!(st.runs().choosable);
     st.command_json(br#"{"run":{"scenario":"ok.toml"}}"#, HTTP).unwrap();
     st.command_json(br#"{"run":"default"}"#, HTTP).unwrap();
-    for (body, why) in [
-        (&br#"{"run":{"scenario":"no.toml"}}"#[..], "no scenario"),
-        (br#"{"run":"default","freeze":true}"#, "alone"),
-        (br#"{"run":{"file":"x"}}"#, "unknown variant"),
-    ] {
+    type Is = fn(&CommandError) -> bool;
+    let cases: [(&[u8], Is); 3] = [
+        (
+            br#"{"run":{"scenario":"no.toml"}}"#,
+            |e| matches!(e, CommandError::Run(why) if why.contains("no.toml")),
+        ),
+        (br#"{"run":"default","freeze":true}"#, |e| matches!(e, CommandError::RunNotAlone)),
+        (br#"{"run":{"file":"x"}}"#, |e| matches!(e, CommandError::NotJson(_))),
+    ];
+    for (body, is) in cases {
         let e = st.command_json(body, HTTP).unwrap_err();
-        assert!(e.contains(why), "{e}");
+        assert!(is(&e), "{}: {e:?}", String::from_utf8_lossy(body));
     }
     assert_eq!(*lock(&started), [RunChoice::Scenario("ok.toml".into()), RunChoice::Default]);
 

@@ -8,7 +8,7 @@
 use super::listen::Slot;
 use super::page::{received, reply, send_all, Fed, Feed, Heard, TEXT_ONLY};
 use super::rate::{Bucket, LEVER_MIN_INTERVAL, QUEUE_MAX};
-use super::{CommandMsg, Source, Station};
+use super::{CommandError, CommandMsg, Source, Station};
 use axum::extract::ws::WebSocket;
 use serde_json::{json, Value};
 use std::collections::VecDeque;
@@ -27,34 +27,29 @@ enum Incoming {
     Command(CommandMsg),
 }
 
-fn parse(text: &str) -> (Option<u64>, Result<Incoming, String>) {
+fn parse(text: &str) -> (Option<u64>, Result<Incoming, CommandError>) {
     let mut v: Value = match serde_json::from_str(text) {
         Ok(v) => v,
-        Err(e) => return (None, Err(format!("not a station command: {e}"))),
+        Err(e) => return (None, Err(CommandError::NotJson(e))),
     };
     let Some(o) = v.as_object_mut() else {
-        return (None, Err("not a station command: expected an object".into()));
+        return (None, Err(CommandError::NotObject));
     };
     let id = o.remove("id").and_then(|i| i.as_u64());
     let only = |o: &serde_json::Map<String, Value>, k: &str| o.len() == 1 && o.contains_key(k);
     let r = if only(o, "auth") {
-        o["auth"]
-            .as_str()
-            .map(|t| Incoming::Auth(t.into()))
-            .ok_or_else(|| "auth: expected the token as a string".into())
+        o["auth"].as_str().map(|t| Incoming::Auth(t.into())).ok_or(CommandError::AuthNotText)
     } else if only(o, "drive") {
         match o["drive"].as_str() {
             Some("take") => Ok(Incoming::Drive(true)),
             Some("release") => Ok(Incoming::Drive(false)),
-            _ => Err("drive: expected \"take\" or \"release\"".into()),
+            _ => Err(CommandError::DriveWord),
         }
     } else {
-        serde_json::from_value(v).map(Incoming::Command).map_err(|e| format!("not a station command: {e}"))
+        serde_json::from_value(v).map(Incoming::Command).map_err(CommandError::NotJson)
     };
     (id, r)
 }
-
-const NEED_TOKEN: &str = "commands need the station's token: send {\"auth\": TOKEN} first";
 
 /// A lever sample alone (with at most the cab's id): those replace each other.
 fn lever_sample(c: &CommandMsg) -> bool {
@@ -107,29 +102,21 @@ impl Client {
                 // An attempt costs a command token: guessing is as slow as commanding.
                 self.authed =
                     self.bucket.take(std::time::Instant::now()).is_ok() && self.st.authorised(Some(&tok));
-                out.push(reply(mid, if self.authed { Ok(None) } else { Err("wrong token".into()) }));
+                out.push(reply(mid, if self.authed { Ok(None) } else { Err(CommandError::WrongToken) }));
             }
-            Ok(_) if !self.authed => out.push(reply(mid, Err(NEED_TOKEN.into()))),
+            Ok(_) if !self.authed => out.push(reply(mid, Err(CommandError::NeedToken))),
             Ok(Incoming::Drive(take)) => {
                 // Counted as a command: every change is told to every page.
                 let r = match self.bucket.take(std::time::Instant::now()) {
                     Ok(()) => self.st.drive(self.id, take).map(|_| None),
-                    Err(_) => {
-                        Err(format!("too many commands: at most {} a second", super::rate::COMMANDS_PER_S))
-                    }
+                    Err(_) => Err(CommandError::TooFast),
                 };
                 out.push(reply(mid, r));
             }
             Ok(Incoming::Command(c)) if lever_sample(&c) => self.levers = Some((mid, c)),
             Ok(Incoming::Command(c)) => {
                 if self.queue.len() >= QUEUE_MAX {
-                    out.push(reply(
-                        mid,
-                        Err(format!(
-                            "too many commands: {QUEUE_MAX} waiting; at most {} a second",
-                            super::rate::COMMANDS_PER_S
-                        )),
-                    ));
+                    out.push(reply(mid, Err(CommandError::QueueFull)));
                 } else {
                     self.queue.push_back((mid, c));
                 }
@@ -163,7 +150,7 @@ impl Client {
         if c.clear != Some(true) {
             out.push(reply(mid, self.st.command(&c, Source::Page(self.id)).map(|_| None)));
         } else if c != (CommandMsg { cab: c.cab.clone(), clear: c.clear, ..Default::default() }) {
-            out.push(reply(mid, Err("clear is a sequence: give it alone".into())));
+            out.push(reply(mid, Err(CommandError::ClearNotAlone)));
         } else {
             let (st, tx, id) = (self.st.clone(), self.done.clone(), self.id);
             tokio::spawn(async move {
@@ -212,7 +199,7 @@ pub(super) async fn client(mut sock: WebSocket, st: Arc<Station>, authed: bool, 
             Some(r) = done.recv() => out.push(r),
             m = sock.recv() => match received(m) {
                 Heard::Text(t) => c.take(&t, &mut out),
-                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY.into()))),
+                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY))),
                 Heard::Gone => break,
                 Heard::Nothing => {}
             },
@@ -228,16 +215,19 @@ mod tests {
 
     #[test]
     fn page_messages_parse_with_their_ids() {
-        assert_eq!(parse(r#"{"auth":"x","id":3}"#), (Some(3), Ok(Incoming::Auth("x".into()))));
-        assert_eq!(parse(r#"{"drive":"take"}"#), (None, Ok(Incoming::Drive(true))));
-        assert!(parse(r#"{"drive":"steal"}"#).1.is_err());
-        let (id, c) = parse(r#"{"id":7,"freeze":true}"#);
-        assert_eq!(
-            (id, c),
-            (Some(7), Ok(Incoming::Command(CommandMsg { freeze: Some(true), ..Default::default() })))
+        assert!(matches!(parse(r#"{"auth":"x","id":3}"#), (Some(3), Ok(Incoming::Auth(t))) if t == "x"));
+        assert!(matches!(parse(r#"{"drive":"take"}"#), (None, Ok(Incoming::Drive(true)))));
+        assert!(matches!(parse(r#"{"drive":"steal"}"#).1, Err(CommandError::DriveWord)));
+        let freeze = CommandMsg { freeze: Some(true), ..Default::default() };
+        assert!(
+            matches!(parse(r#"{"id":7,"freeze":true}"#), (Some(7), Ok(Incoming::Command(c))) if c == freeze)
         );
-        assert!(parse(r#"{"auth":"x","freeze":true}"#).1.unwrap_err().contains("unknown field"));
-        assert!(parse("[1]").1.unwrap_err().contains("object"));
+        let e = parse(r#"{"auth":"x","freeze":true}"#).1;
+        assert!(
+            matches!(&e, Err(CommandError::NotJson(j)) if j.to_string().contains("unknown field")),
+            "{e:?}"
+        );
+        assert!(matches!(parse("[1]").1, Err(CommandError::NotObject)));
         let l = |s: &str| match parse(s).1 {
             Ok(Incoming::Command(c)) => lever_sample(&c),
             _ => false,
