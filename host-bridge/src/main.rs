@@ -546,7 +546,8 @@ fn serve(
     let (records, setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
     st.set_records(setup);
     eprintln!("serving http://{}", served.addr);
-    centre::publish::spawn(st.clone(), zsession, o.trainee.clone()).map_err(Fail::System)?;
+    centre::publish::spawn(st.clone(), zsession, o.trainee.clone())
+        .map_err(|e| Fail::System(e.to_string()))?;
     eprintln!("zenoh: crane/{cab}/… {}", o.zenoh.describe(&[CAB_LISTEN]));
     for n in notes {
         eprintln!("host-bridge: {n}");

@@ -67,7 +67,7 @@ enum FleetOptionError {
     /// A cab that is not one of `cab1`…`cabN`.
     Cab { opt: &'static str, value: String, cab: String, n: u32 },
     /// A trainee's name that is not fit (the centre's reason).
-    Trainee { value: String, why: String },
+    Trainee { value: String, why: centre::publish::TraineeError },
     /// A `--run` file that says neither scenario nor drill.
     Kind { value: String },
     /// A `--zenoh-listen` port 0 that no free port could replace.
@@ -321,7 +321,10 @@ mod tests {
         assert!(matches!(e, FleetOptionError::Kind { .. }), "{e}");
         assert_eq!(parse_trainee("cab3=Ann Smith", 3), Ok((3, "Ann Smith".into())));
         let e = parse_trainee("cab3=", 3).unwrap_err();
-        assert!(matches!(&e, FleetOptionError::Trainee { why, .. } if why.contains("1 to 64")), "{e}");
+        assert!(
+            matches!(&e, FleetOptionError::Trainee { why: centre::publish::TraineeError::Length(_), .. }),
+            "{e}"
+        );
         let e = parse_trainee("cab9=Ann", 3).unwrap_err();
         assert!(matches!(e, FleetOptionError::Cab { opt: "--trainee", n: 3, .. }), "{e}");
     }

@@ -76,7 +76,7 @@ pub struct ServeOptions {
     pub zenoh: ZenohOptions,
 }
 
-fn trainee(s: &str) -> Result<String, String> {
+fn trainee(s: &str) -> Result<String, host_bridge::centre::publish::TraineeError> {
     host_bridge::centre::publish::check_trainee(s).map(|_| s.to_string())
 }
 
@@ -425,7 +425,7 @@ pub fn cab(
     library: Option<&Path>,
     token: Option<String>,
 ) -> Result<Cab, JobError> {
-    host_bridge::centre::keys::check_cab(cab).map_err(JobError::Input)?;
+    host_bridge::centre::keys::check_cab(cab).map_err(JobError::input)?;
     let o = ServeOptions {
         http: SocketAddr::from(([127, 0, 0, 1], 0)),
         scenario: None,
@@ -658,7 +658,8 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     cab.st.set_records(records_setup);
     let session = open(zcfg, &o.zenoh).map_err(JobError::Input)?;
     eprintln!("serving http://{}", served.addr);
-    host_bridge::centre::publish::spawn(cab.st.clone(), session, o.trainee.clone()).map_err(JobError::Run)?;
+    host_bridge::centre::publish::spawn(cab.st.clone(), session, o.trainee.clone())
+        .map_err(|e| JobError::Run(e.to_string()))?;
     eprintln!("zenoh: crane/{}/… {}", o.cab, o.zenoh.describe(&[CAB_LISTEN]));
     for n in notes {
         eprintln!("sitl serve: {n}");

@@ -3,11 +3,110 @@
 //! scores when it is first heard, its debrief.
 
 use super::cabs::Cabs;
-use super::keys::{self, key};
+use super::keys::{self, key, CabNameError};
 use crate::station::rate::PerAddress;
 use serde_json::Value;
+use std::fmt;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// Why a command or a question to a cab has no answer from it, or the cab refused it.
+#[derive(Debug)]
+pub enum RemoteError {
+    /// Not a cab's name.
+    Cab(CabNameError),
+    /// Not a station command.
+    NotJson(serde_json::Error),
+    /// The command names another cab.
+    OtherCab {
+        /// The cab named.
+        asked: String,
+        /// The cab of the path.
+        here: String,
+    },
+    /// The query could not be sent.
+    Query {
+        /// Its selector.
+        selector: String,
+        /// Zenoh's error.
+        source: zenoh::Error,
+    },
+    /// The answer is not UTF-8 text.
+    NotText {
+        /// The query's selector.
+        selector: String,
+        /// Why.
+        source: std::str::Utf8Error,
+    },
+    /// The cab answered with a Zenoh error reply.
+    ErrorReply {
+        /// The query's selector.
+        selector: String,
+        /// Its text.
+        text: String,
+    },
+    /// Nothing answered in time: the cab is lost or unheard.
+    NoAnswer {
+        /// The query's selector.
+        selector: String,
+        /// How long it waited.
+        limit: Duration,
+    },
+    /// The cab's reply to a command is not JSON.
+    BadReply {
+        /// The cab.
+        cab: String,
+        /// serde's error.
+        source: serde_json::Error,
+    },
+    /// The cab refused the command: its reason, if it gave one.
+    Refused(Option<String>),
+    /// The cab's info is not JSON.
+    BadInfo {
+        /// The cab.
+        cab: String,
+        /// serde's error.
+        source: serde_json::Error,
+    },
+    /// The centre's subscriber could not be declared.
+    Subscribe(zenoh::Error),
+}
+
+impl fmt::Display for RemoteError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Cab(e) => e.fmt(f),
+            Self::NotJson(e) => write!(f, "not a station command: {e}"),
+            Self::OtherCab { asked, here } => write!(f, "cab {asked:?} is not this station's (this is {here:?})"),
+            Self::Query { selector, source } => write!(f, "{selector}: {source}"),
+            Self::NotText { selector, source } => write!(f, "{selector}: {source}"),
+            Self::ErrorReply { selector, text } => write!(f, "{selector}: {text}"),
+            Self::NoAnswer { selector, limit } => write!(
+                f,
+                "{selector}: no answer within {:.0} s (the cab is lost, or the network's access control refused the query)",
+                limit.as_secs_f64()
+            ),
+            Self::BadReply { cab, source } => write!(f, "cab {cab}'s reply: {source}"),
+            Self::Refused(why) => f.write_str(why.as_deref().unwrap_or("refused, no reason given")),
+            Self::BadInfo { cab, source } => write!(f, "cab {cab}'s info: {source}"),
+            Self::Subscribe(e) => write!(f, "Zenoh subscriber: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for RemoteError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Cab(e) => Some(e),
+            Self::NotJson(e) | Self::BadReply { source: e, .. } | Self::BadInfo { source: e, .. } => Some(e),
+            Self::Query { source, .. } | Self::Subscribe(source) => Some(&**source),
+            Self::NotText { source, .. } => Some(source),
+            Self::OtherCab { .. } | Self::ErrorReply { .. } | Self::NoAnswer { .. } | Self::Refused(_) => {
+                None
+            }
+        }
+    }
+}
 
 /// A command's answer must come within this (a clear faults + reset's within [`CLEAR_TIMEOUT`]).
 pub const COMMAND_TIMEOUT: Duration = Duration::from_secs(3);
@@ -33,21 +132,25 @@ async fn ask(
     selector: &str,
     payload: Option<&[u8]>,
     limit: Duration,
-) -> Result<String, String> {
+) -> Result<String, RemoteError> {
     let mut g = session.get(selector).timeout(limit);
     if let Some(p) = payload {
         g = g.payload(p.to_vec());
     }
-    let replies = g.await.map_err(|e| format!("{selector}: {e}"))?;
+    let replies = g.await.map_err(|source| RemoteError::Query { selector: selector.into(), source })?;
     match replies.recv_async().await {
         Ok(r) => match r.result() {
-            Ok(s) => Ok(s.payload().try_to_string().map_err(|e| format!("{selector}: {e}"))?.into_owned()),
-            Err(e) => Err(format!("{selector}: {}", e.payload().try_to_string().unwrap_or_default())),
+            Ok(s) => Ok(s
+                .payload()
+                .try_to_string()
+                .map_err(|source| RemoteError::NotText { selector: selector.into(), source })?
+                .into_owned()),
+            Err(e) => Err(RemoteError::ErrorReply {
+                selector: selector.into(),
+                text: e.payload().try_to_string().unwrap_or_default().into_owned(),
+            }),
         },
-        Err(_) => Err(format!(
-            "{selector}: no answer within {:.0} s (the cab is lost, or the network's access control refused the query)",
-            limit.as_secs_f64()
-        )),
+        Err(_) => Err(RemoteError::NoAnswer { selector: selector.into(), limit }),
     }
 }
 
@@ -73,33 +176,33 @@ impl Centre {
 
     /// Sends one command (the `/api/command` JSON) to `cab` alone; its reply: a result
     /// (`clear`'s), or the cab's refusal.
-    pub async fn command(&self, cab: &str, body: &[u8]) -> Result<Option<String>, String> {
-        keys::check_cab(cab)?;
-        let cmd: crate::station::CommandMsg =
-            serde_json::from_slice(body).map_err(|e| format!("not a station command: {e}"))?;
+    pub async fn command(&self, cab: &str, body: &[u8]) -> Result<Option<String>, RemoteError> {
+        keys::check_cab(cab).map_err(RemoteError::Cab)?;
+        let cmd: crate::station::CommandMsg = serde_json::from_slice(body).map_err(RemoteError::NotJson)?;
         if let Some(c) = &cmd.cab {
             if c != cab {
-                return Err(format!("cab {c:?} is not this station's (this is {cab:?})"));
+                return Err(RemoteError::OtherCab { asked: c.clone(), here: cab.into() });
             }
         }
         let limit = if cmd.clear == Some(true) { CLEAR_TIMEOUT } else { COMMAND_TIMEOUT };
         let text = ask(&self.session, &key(cab, "cmd"), Some(body), limit).await?;
-        let v: Value = serde_json::from_str(&text).map_err(|e| format!("cab {cab}'s reply: {e}"))?;
+        let v: Value = serde_json::from_str(&text)
+            .map_err(|source| RemoteError::BadReply { cab: cab.into(), source })?;
         if v["ok"] == true {
             Ok(v["result"].as_str().map(String::from))
         } else {
-            Err(v["error"].as_str().unwrap_or("refused, no reason given").to_string())
+            Err(RemoteError::Refused(v["error"].as_str().map(String::from)))
         }
     }
 
     /// `cab`'s info (run, runs on offer, scores), as it answers now.
-    pub async fn info(&self, cab: &str) -> Result<Value, String> {
+    pub async fn info(&self, cab: &str) -> Result<Value, RemoteError> {
         let text = ask(&self.session, &key(cab, "info"), None, ASK_TIMEOUT).await?;
-        serde_json::from_str(&text).map_err(|e| format!("cab {cab}'s info: {e}"))
+        serde_json::from_str(&text).map_err(|source| RemoteError::BadInfo { cab: cab.into(), source })
     }
 
     /// `cab`'s debrief of run `n` (the current one by default).
-    pub async fn report(&self, cab: &str, n: Option<u32>) -> Result<String, String> {
+    pub async fn report(&self, cab: &str, n: Option<u32>) -> Result<String, RemoteError> {
         let sel = match n {
             Some(n) => format!("{}?run={n}", key(cab, "report")),
             None => key(cab, "report"),
@@ -109,7 +212,7 @@ impl Centre {
 
     /// Subscribes to every cab's keys and takes what arrives until the session closes; a
     /// cab heard for the first time is asked for its run and scores.
-    pub async fn hear(self: Arc<Self>) -> Result<(), String> {
+    pub async fn hear(self: Arc<Self>) -> Result<(), RemoteError> {
         use zenoh::handlers::RingChannel;
         let sub = self
             .session
@@ -117,7 +220,7 @@ impl Centre {
             // The newest matter: beyond this many waiting, the oldest are dropped.
             .with(RingChannel::new(4096))
             .await
-            .map_err(|e| format!("Zenoh subscriber: {e}"))?;
+            .map_err(RemoteError::Subscribe)?;
         let mut complained = 0u32;
         while let Ok(s) = sub.recv_async().await {
             let bytes = s.payload().to_bytes();

@@ -15,14 +15,41 @@ pub const ROOT: &str = "crane";
 /// Longest cab name.
 pub const MAX_CAB_CHARS: usize = 32;
 
+/// Why a name cannot be a cab's.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CabNameError {
+    /// Empty, or longer than [`MAX_CAB_CHARS`].
+    Length(String),
+    /// A character other than an ASCII letter, digit, `-` or `_`.
+    Char {
+        /// The name.
+        name: String,
+        /// The first such character.
+        c: char,
+    },
+}
+
+impl std::fmt::Display for CabNameError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Length(name) => write!(f, "cab name {name:?}: expected 1 to {MAX_CAB_CHARS} characters"),
+            Self::Char { name, c } => {
+                write!(f, "cab name {name:?}: {c:?} is not allowed; use letters, digits, - and _")
+            }
+        }
+    }
+}
+
+impl std::error::Error for CabNameError {}
+
 /// `name` is fit to be a cab's name: 1 to 32 ASCII letters, digits, `-` or `_` (no key
 /// expression wildcard or separator can hide in it).
-pub fn check_cab(name: &str) -> Result<(), String> {
+pub fn check_cab(name: &str) -> Result<(), CabNameError> {
     if name.is_empty() || name.len() > MAX_CAB_CHARS {
-        return Err(format!("cab name {name:?}: expected 1 to {MAX_CAB_CHARS} characters"));
+        return Err(CabNameError::Length(name.into()));
     }
     if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_')) {
-        return Err(format!("cab name {name:?}: {c:?} is not allowed; use letters, digits, - and _"));
+        return Err(CabNameError::Char { name: name.into(), c });
     }
     Ok(())
 }
@@ -48,8 +75,16 @@ mod tests {
         for ok in ["cab1", "Cab-2", "bay_3", &"x".repeat(32)] {
             assert_eq!(check_cab(ok), Ok(()), "{ok}");
         }
-        for bad in ["", "*", "**", "a/b", "cab$", "cab 1", "ümlaut", "a?b", "a#b", &"x".repeat(33)] {
-            assert!(check_cab(bad).is_err(), "{bad}");
+        for bad in ["", &"x".repeat(33)] {
+            assert_eq!(check_cab(bad), Err(CabNameError::Length(bad.into())), "{bad}");
+        }
+        for (bad, c) in
+            [("*", '*'), ("**", '*'), ("a/b", '/'), ("cab$", '$'), ("cab 1", ' '), ("ümlaut", 'ü')]
+        {
+            assert_eq!(check_cab(bad), Err(CabNameError::Char { name: bad.into(), c }), "{bad}");
+        }
+        for (bad, c) in [("a?b", '?'), ("a#b", '#')] {
+            assert_eq!(check_cab(bad), Err(CabNameError::Char { name: bad.into(), c }), "{bad}");
         }
         assert_eq!(split("crane/cab1/state"), Some(("cab1", "state")));
         assert_eq!(split(&key("cab2", "cmd")), Some(("cab2", "cmd")));

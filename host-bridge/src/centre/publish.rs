@@ -9,7 +9,7 @@
 //! a payload is at most [`MAX_BODY_BYTES`], and commands over Zenoh share one rate limit
 //! per cab ([`Bucket`]).
 
-use super::keys::{self, key};
+use super::keys::{self, key, CabNameError};
 use crate::station::listen::MAX_BODY_BYTES;
 use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
@@ -67,14 +67,77 @@ async fn answer(q: &Query, body: String, encoding: Encoding) {
 /// Longest trainee name.
 pub const MAX_TRAINEE_CHARS: usize = 64;
 
+/// Why a name cannot be shown as the trainee.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TraineeError {
+    /// Empty, or longer than [`MAX_TRAINEE_CHARS`].
+    Length(String),
+    /// A control character in it.
+    Control(String),
+}
+
+impl std::fmt::Display for TraineeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Length(name) => write!(f, "trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"),
+            Self::Control(name) => write!(f, "trainee {name:?}: control characters are not allowed"),
+        }
+    }
+}
+
+impl std::error::Error for TraineeError {}
+
+/// Why a cab cannot be put on Zenoh.
+#[derive(Debug)]
+pub enum PublishError {
+    /// Its name cannot be a key's.
+    Cab(CabNameError),
+    /// The trainee's name cannot be shown.
+    Trainee(TraineeError),
+    /// A publisher or queryable could not be declared.
+    Declare {
+        /// The cab.
+        cab: String,
+        /// Zenoh's error.
+        source: zenoh::Error,
+    },
+    /// The thread's runtime could not be built.
+    Runtime(std::io::Error),
+    /// The thread could not be started.
+    Thread(std::io::Error),
+}
+
+impl std::fmt::Display for PublishError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Cab(e) => e.fmt(f),
+            Self::Trainee(e) => e.fmt(f),
+            Self::Declare { cab, source } => write!(f, "Zenoh, cab {cab}: {source}"),
+            Self::Runtime(e) => write!(f, "runtime: {e}"),
+            Self::Thread(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for PublishError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Cab(e) => Some(e),
+            Self::Trainee(e) => Some(e),
+            Self::Declare { source, .. } => Some(&**source),
+            Self::Runtime(e) | Self::Thread(e) => Some(e),
+        }
+    }
+}
+
 /// `name` is fit to show as the trainee: 1 to 64 characters, none of them control characters.
-pub fn check_trainee(name: &str) -> Result<(), String> {
+pub fn check_trainee(name: &str) -> Result<(), TraineeError> {
     let n = name.chars().count();
     if n == 0 || n > MAX_TRAINEE_CHARS {
-        return Err(format!("trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"));
+        return Err(TraineeError::Length(name.into()));
     }
     if name.chars().any(char::is_control) {
-        return Err(format!("trainee {name:?}: control characters are not allowed"));
+        return Err(TraineeError::Control(name.into()));
     }
     Ok(())
 }
@@ -121,8 +184,8 @@ struct Declared {
 }
 
 impl Declared {
-    async fn on(session: &zenoh::Session, cab: &str) -> Result<Declared, String> {
-        let z = |e: zenoh::Error| format!("Zenoh, cab {cab}: {e}");
+    async fn on(session: &zenoh::Session, cab: &str) -> Result<Declared, PublishError> {
+        let z = |source: zenoh::Error| PublishError::Declare { cab: cab.into(), source };
         let publisher = |what: &'static str| {
             session.declare_publisher(key(cab, what)).encoding(Encoding::APPLICATION_JSON)
         };
@@ -217,11 +280,15 @@ impl OnZenoh<'_> {
 
 /// Publishes `st` on `session` (with `trainee` in the cab's seat, when told) and answers
 /// its queries until the session closes (or fails to declare what it needs).
-pub async fn serve(st: Arc<Station>, session: zenoh::Session, trainee: Option<String>) -> Result<(), String> {
+pub async fn serve(
+    st: Arc<Station>,
+    session: zenoh::Session,
+    trainee: Option<String>,
+) -> Result<(), PublishError> {
     let cab = st.config().cab.clone();
-    keys::check_cab(&cab)?;
+    keys::check_cab(&cab).map_err(PublishError::Cab)?;
     if let Some(t) = &trainee {
-        check_trainee(t)?;
+        check_trainee(t).map_err(PublishError::Trainee)?;
     }
     let z = Declared::on(&session, &cab).await?;
     let mut feed = Feed::new(st.subscribe());
@@ -265,11 +332,9 @@ pub fn spawn(
     st: Arc<Station>,
     session: zenoh::Session,
     trainee: Option<String>,
-) -> Result<std::thread::JoinHandle<()>, String> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| format!("runtime: {e}"))?;
+) -> Result<std::thread::JoinHandle<()>, PublishError> {
+    let rt =
+        tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(PublishError::Runtime)?;
     std::thread::Builder::new()
         .name("cab-zenoh".into())
         .spawn(move || {
@@ -277,5 +342,5 @@ pub fn spawn(
                 eprintln!("{e}");
             }
         })
-        .map_err(|e| e.to_string())
+        .map_err(PublishError::Thread)
 }

@@ -7,7 +7,7 @@
 //! commands.
 
 use super::cabs::Cab;
-use super::hub::Centre;
+use super::hub::{Centre, RemoteError};
 use crate::station::guard::Conn;
 use crate::station::listen::{Slot, BODY_TIMEOUT, MAX_BODY_BYTES};
 use crate::station::page::{received, reply, send_all, Fed, Feed, Heard, MAX_MESSAGE_BYTES, TEXT_ONLY};
@@ -139,10 +139,13 @@ fn authorised(c: &Centre, headers: &HeaderMap) -> bool {
     c.authorised(given)
 }
 
-/// The status of a refusal: the cab's own (400), or the way to it (502).
-fn refusal(e: String) -> Response {
-    let code =
-        if e.contains("no answer within") { StatusCode::GATEWAY_TIMEOUT } else { StatusCode::BAD_REQUEST };
+/// The status of a refusal: no answer in time (504), else the cab's own or the centre's (400).
+fn refusal(e: RemoteError) -> Response {
+    let code = if matches!(e, RemoteError::NoAnswer { .. }) {
+        StatusCode::GATEWAY_TIMEOUT
+    } else {
+        StatusCode::BAD_REQUEST
+    };
     text(code, e)
 }
 
