@@ -4,6 +4,7 @@
 
 use host_bridge::bridge::cycle_frames;
 use host_bridge::playback;
+use host_bridge::records::text::NameError;
 use host_bridge::records::{
     query, schema, Criteria, EventKind, Problem, Recorder, RecordsError, SessionEnd, SessionInfo,
     SessionKind, WindSetting,
@@ -180,10 +181,11 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 #[test]
 fn bad_names_and_criteria_are_refused_before_anything_is_written() {
     let rec = Recorder::open(&dir("names").join("t.sqlite")).unwrap();
-    let trainee =
-        |r: Result<_, RecordsError>, why: &str| matches!(r, Err(RecordsError::Trainee(m)) if m.contains(why));
-    assert!(trainee(rec.begin(info("", 1)), "empty"));
-    assert!(trainee(rec.begin(info(&"x".repeat(65), 1)), "at most 64"));
+    assert!(matches!(rec.begin(info("", 1)), Err(RecordsError::Trainee(NameError::Empty))));
+    assert!(matches!(
+        rec.begin(info(&"x".repeat(65), 1)),
+        Err(RecordsError::Trainee(NameError::TooLong(65)))
+    ));
     let mut bad = info("Ana", 1);
     bad.criteria = Some(Criteria { max_attempts: Some(99), ..Default::default() });
     assert!(matches!(rec.begin(bad), Err(RecordsError::Criteria(m)) if m.contains("max_attempts")));

@@ -155,18 +155,17 @@ fn concrete(endpoint: &str) -> Result<String, FleetOptionError> {
 /// Runs the fleet until killed (or `duration`). The first stderr line is `serving
 /// http://ADDR` (the centre), then where the cabs are on Zenoh; at the end, each cab's pace.
 pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
-    let input = JobError::Input;
     let token =
         o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
-    station::check_bind(o.http, token.as_deref()).map_err(input)?;
+    station::check_bind(o.http, token.as_deref()).map_err(JobError::input)?;
     let (cabs, trainees) = cabs_of(o)?;
     let (cab_session, centre_session, zc) = sessions(o)?;
     let c = Centre::new(centre_session, token);
     let served = centre::server::spawn(c, o.http).map_err(|e| {
-        if e.starts_with("--http") {
-            input(e)
+        if e.is_input() {
+            JobError::input(e)
         } else {
-            JobError::Run(e)
+            JobError::Run(e.to_string())
         }
     })?;
     eprintln!("serving http://{}", served.addr);

@@ -643,15 +643,15 @@ impl Live {
 pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     let token =
         o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
-    station::check_bind(o.http, token.as_deref()).map_err(JobError::Input)?;
+    station::check_bind(o.http, token.as_deref()).map_err(JobError::input)?;
     let cab = cab(&o.cab, o.scenario.as_deref(), o.drill.as_deref(), o.library.as_deref(), token)?;
     let zcfg = o.zenoh.config(&[CAB_LISTEN]).map_err(JobError::Input)?;
     // The address's own errors are bad input; the rest (a runtime, a thread) the system's.
     let served = station::spawn(cab.st.clone(), o.http).map_err(|e| {
-        if e.starts_with("--http") {
-            JobError::Input(e)
+        if e.is_input() {
+            JobError::input(e)
         } else {
-            JobError::Run(e)
+            JobError::Run(e.to_string())
         }
     })?;
     let (records, records_setup, notes) = station::records::open(o.db.as_deref(), o.no_db);

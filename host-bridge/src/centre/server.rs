@@ -92,7 +92,7 @@ pub struct Served {
 
 /// Binds `addr` (refusing a non-loopback address without a token), then hears the cabs on
 /// the centre's session and serves its pages on a thread of its own.
-pub fn spawn(c: Arc<Centre>, addr: SocketAddr) -> Result<Served, String> {
+pub fn spawn(c: Arc<Centre>, addr: SocketAddr) -> Result<Served, crate::station::HttpError> {
     let token = c.token.clone();
     let (addr, thread) =
         crate::station::server::spawn_http("centre", addr, token.as_deref(), move |l| async move {

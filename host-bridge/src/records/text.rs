@@ -6,23 +6,50 @@ pub const MAX_NAME_CHARS: usize = 64;
 /// Longest free text (an event's detail, a session's name), in characters; longer is cut.
 pub const MAX_TEXT_CHARS: usize = 256;
 
+/// Why a trainee's name is not fit for the records.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NameError {
+    /// Nothing but blanks.
+    Empty,
+    /// Longer than [`MAX_NAME_CHARS`] characters (this many).
+    TooLong(usize),
+    /// A control character, `/` or `\`.
+    Char {
+        /// The name, cut to 32 characters.
+        name: String,
+        /// The character.
+        c: char,
+    },
+}
+
+impl std::fmt::Display for NameError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Empty => f.write_str("trainee name is empty"),
+            Self::TooLong(n) => write!(f, "trainee name of {n} characters; at most {MAX_NAME_CHARS}"),
+            Self::Char { name, c } => write!(
+                f,
+                "trainee name {name:?}: character {c:?} not allowed (no control characters, `/` or `\\`)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for NameError {}
+
 /// A trainee's name as given: trimmed, 1 to [`MAX_NAME_CHARS`] characters, no control
 /// characters and no `/` or `\` (the name is a part of the station's URLs).
-pub fn trainee_name(s: &str) -> Result<String, String> {
+pub fn trainee_name(s: &str) -> Result<String, NameError> {
     let t = s.trim();
     let n = t.chars().count();
     if n == 0 {
-        return Err("trainee name is empty".into());
+        return Err(NameError::Empty);
     }
     if n > MAX_NAME_CHARS {
-        return Err(format!("trainee name of {n} characters; at most {MAX_NAME_CHARS}"));
+        return Err(NameError::TooLong(n));
     }
     if let Some(c) = t.chars().find(|c| c.is_control() || *c == '/' || *c == '\\') {
-        return Err(format!(
-            "trainee name {:?}: character {:?} not allowed (no control characters, `/` or `\\`)",
-            shorten(t, 32),
-            c
-        ));
+        return Err(NameError::Char { name: shorten(t, 32), c });
     }
     Ok(t.to_string())
 }
@@ -79,11 +106,11 @@ mod tests {
     #[test]
     fn names_are_trimmed_limited_and_refused_with_the_reason() {
         assert_eq!(trainee_name("  Ana Díaz ").unwrap(), "Ana Díaz");
-        assert!(trainee_name("   ").unwrap_err().contains("empty"));
-        assert!(trainee_name(&"é".repeat(65)).unwrap_err().contains("65 characters"));
+        assert_eq!(trainee_name("   "), Err(NameError::Empty));
+        assert_eq!(trainee_name(&"é".repeat(65)), Err(NameError::TooLong(65)));
         assert!(trainee_name(&"é".repeat(64)).is_ok(), "characters, not bytes");
-        assert!(trainee_name("a/b").unwrap_err().contains("'/'"));
-        assert!(trainee_name("a\u{7}b").is_err());
+        assert_eq!(trainee_name("a/b"), Err(NameError::Char { name: "a/b".into(), c: '/' }));
+        assert_eq!(trainee_name("a\u{7}b"), Err(NameError::Char { name: "a\u{7}b".into(), c: '\u{7}' }));
     }
 
     #[test]

@@ -27,7 +27,7 @@ use std::sync::{mpsc, Arc, Mutex};
 #[derive(Debug, Clone)]
 pub enum RecordsError {
     /// The trainee's name is not fit ([`text::trainee_name`]'s reason).
-    Trainee(String),
+    Trainee(text::NameError),
     /// The session's criteria are out of range (the reason).
     Criteria(String),
     /// The writer's thread has stopped.
@@ -43,7 +43,8 @@ pub enum RecordsError {
 impl std::fmt::Display for RecordsError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Trainee(m) | Self::Criteria(m) => f.write_str(m),
+            Self::Trainee(e) => e.fmt(f),
+            Self::Criteria(m) => f.write_str(m),
             Self::Stopped => f.write_str("the records writer has stopped"),
             Self::NotBegun(what) => write!(f, "{what} of a session not begun"),
             Self::Sqlite(e) => e.fmt(f),
@@ -55,6 +56,7 @@ impl std::fmt::Display for RecordsError {
 impl std::error::Error for RecordsError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
+            Self::Trainee(e) => Some(e),
             Self::Sqlite(e) => Some(e.as_ref()),
             Self::BusLog(e) => Some(e.as_ref()),
             _ => None,

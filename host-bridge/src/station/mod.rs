@@ -46,9 +46,9 @@ pub use clear::blockers;
 pub use driver::{DriverError, Holder, Source};
 pub use error::CommandError;
 pub use msg::*;
-pub use records::{Recording, RecordsSetup, SessionChange};
+pub use records::{Recording, RecordsSetup, SessionChange, SessionError};
 pub use scene::{BayView, Geometry, SupportView};
-pub use server::{check_bind, router, spawn, Served};
+pub use server::{check_bind, router, spawn, HttpError, Served};
 
 use crate::bridge::VisualState;
 use crate::instructor::{parse_faults, Settings, FAULT_NAMES};

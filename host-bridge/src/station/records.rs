@@ -29,6 +29,40 @@ pub struct RecordsSetup {
     pub off: Option<String>,
 }
 
+/// Why a sign-in or an end is refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SessionError {
+    /// No records are kept (why, when known).
+    RecordsOff(Option<String>),
+    /// The name is not fit for the records.
+    Name(names::NameError),
+    /// An end with nobody signed in.
+    NoTrainee,
+    /// Neither a trainee nor an end.
+    Form,
+}
+
+impl std::fmt::Display for SessionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::RecordsOff(Some(why)) => write!(f, "records are off: {why}"),
+            Self::RecordsOff(None) => f.write_str("records are off here"),
+            Self::Name(e) => e.fmt(f),
+            Self::NoTrainee => f.write_str("no trainee is signed in"),
+            Self::Form => f.write_str("expected {\"trainee\": NAME} or {\"end\": true}"),
+        }
+    }
+}
+
+impl std::error::Error for SessionError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Name(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
 /// A sign-in or an end, for the cab's side to act on.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SessionChange {
@@ -109,11 +143,11 @@ impl Station {
     }
 
     /// Signs `name` in at the cab: the cab's side starts a session of the current run.
-    pub fn sign_in(&self, name: &str, src: Source) -> Result<String, String> {
+    pub fn sign_in(&self, name: &str, src: Source) -> Result<String, SessionError> {
         if let Some(why) = self.records_off() {
             return Err(why);
         }
-        let name = names::trainee_name(name)?;
+        let name = names::trainee_name(name).map_err(SessionError::Name)?;
         {
             let mut d = lock(&self.desk);
             d.trainee = Some(name.clone());
@@ -125,13 +159,13 @@ impl Station {
     }
 
     /// Ends the session of the trainee signed in.
-    pub fn end_session(&self, src: Source) -> Result<(), String> {
+    pub fn end_session(&self, src: Source) -> Result<(), SessionError> {
         if let Some(why) = self.records_off() {
             return Err(why);
         }
         let who = {
             let mut d = lock(&self.desk);
-            let who = d.trainee.take().ok_or("no trainee is signed in")?;
+            let who = d.trainee.take().ok_or(SessionError::NoTrainee)?;
             d.change = Some(SessionChange::End);
             who
         };
@@ -140,12 +174,11 @@ impl Station {
         Ok(())
     }
 
-    fn records_off(&self) -> Option<String> {
+    fn records_off(&self) -> Option<SessionError> {
         let d = lock(&self.desk);
-        match (&d.setup.db, &d.setup.off) {
-            (Some(_), _) => None,
-            (None, Some(why)) => Some(format!("records are off: {why}")),
-            (None, None) => Some("records are off here".into()),
+        match &d.setup.db {
+            Some(_) => None,
+            None => Some(SessionError::RecordsOff(d.setup.off.clone())),
         }
     }
 
@@ -260,11 +293,11 @@ async fn post_session(
     let r = match (cmd.trainee, cmd.end) {
         (Some(name), None) => st.sign_in(&name, Source::Http).map(|_| ()),
         (None, Some(true)) => st.end_session(Source::Http),
-        _ => Err("expected {\"trainee\": NAME} or {\"end\": true}".into()),
+        _ => Err(SessionError::Form),
     };
     match r {
         Ok(()) => json(st.session_msg().to_string()),
-        Err(e) if e.starts_with("records are off") => text(StatusCode::SERVICE_UNAVAILABLE, e),
+        Err(e @ SessionError::RecordsOff(_)) => text(StatusCode::SERVICE_UNAVAILABLE, e),
         Err(e) => text(StatusCode::BAD_REQUEST, e),
     }
 }
@@ -275,7 +308,8 @@ async fn read<T: Send + 'static>(
     f: impl FnOnce(&std::path::Path, &rusqlite::Connection) -> Result<T, String> + Send + 'static,
 ) -> Result<T, Response> {
     let Some(db) = st.records_db() else {
-        return Err(text(StatusCode::SERVICE_UNAVAILABLE, st.records_off().unwrap_or_default()));
+        let why = st.records_off().map(|e| e.to_string()).unwrap_or_default();
+        return Err(text(StatusCode::SERVICE_UNAVAILABLE, why));
     };
     let r = tokio::task::spawn_blocking(move || {
         let c = schema::open_reader(&db).map_err(|e| e.to_string())?;
@@ -399,6 +433,7 @@ async fn replay_ws(
 mod tests {
     use super::super::{RunInfo, StationConfig};
     use super::*;
+    use crate::records::text::NameError;
     use crate::records::Criteria;
     use protocol::MoveScore;
 
@@ -427,9 +462,12 @@ mod tests {
     #[test]
     fn sign_in_needs_records_and_a_good_name_and_the_cab_side_takes_each_change_once() {
         let st = station(None);
-        assert!(st.sign_in("Ana", Source::Http).unwrap_err().contains("records are off"));
+        assert_eq!(st.sign_in("Ana", Source::Http), Err(SessionError::RecordsOff(None)));
         st.set_records(RecordsSetup { db: Some("x.sqlite".into()), off: None });
-        assert!(st.sign_in("a/b", Source::Http).is_err());
+        assert!(matches!(
+            st.sign_in("a/b", Source::Http),
+            Err(SessionError::Name(NameError::Char { c: '/', .. }))
+        ));
         assert_eq!(st.take_session_change(), None, "a refused name changes nothing");
         assert_eq!(st.sign_in(" Ana ", Source::Http).unwrap(), "Ana");
         st.note("instructor", "wind 5 m/s");
@@ -438,7 +476,7 @@ mod tests {
         assert!(st.take_notes().iter().any(|(_, w)| w == "wind 5 m/s"), "notes while signed in");
         st.end_session(Source::Http).unwrap();
         assert_eq!(st.take_session_change(), Some(SessionChange::End));
-        assert!(st.end_session(Source::Http).unwrap_err().contains("no trainee"));
+        assert_eq!(st.end_session(Source::Http), Err(SessionError::NoTrainee));
         st.take_notes();
         st.note("instructor", "freeze on");
         assert!(st.take_notes().is_empty(), "no notes kept with nobody signed in");

@@ -23,13 +23,61 @@ pub(crate) const SCRIPT: &str = include_str!("page.js");
 pub(crate) const STYLE: &str = include_str!("page.css");
 pub(crate) const REPORT_STYLE: &str = include_str!("report.css");
 
+/// Why a station's or the centre's HTTP server does not start.
+#[derive(Debug)]
+pub enum HttpError {
+    /// An address other than loopback without a token.
+    NoToken(SocketAddr),
+    /// The address cannot be bound.
+    Bind {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The bound listener cannot be set up.
+    Listener(std::io::Error),
+    /// The server's runtime cannot be built.
+    Runtime(std::io::Error),
+    /// The server's thread cannot be started.
+    Thread(std::io::Error),
+}
+
+impl HttpError {
+    /// The `--http` address given is at fault (not the system).
+    pub fn is_input(&self) -> bool {
+        matches!(self, Self::NoToken(_) | Self::Bind { .. })
+    }
+}
+
+impl std::fmt::Display for HttpError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoToken(addr) => write!(
+                f,
+                "--http {addr} is not a loopback address: commands need a token, give --token-file FILE"
+            ),
+            Self::Bind { addr, source } => write!(f, "--http {addr}: {source}"),
+            Self::Listener(e) | Self::Thread(e) => e.fmt(f),
+            Self::Runtime(e) => write!(f, "runtime: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for HttpError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NoToken(_) => None,
+            Self::Bind { source: e, .. } | Self::Listener(e) | Self::Runtime(e) | Self::Thread(e) => Some(e),
+        }
+    }
+}
+
 /// Refuses an address other than loopback without a token (a command can put a fault into
 /// a cab with a person in the seat).
-pub fn check_bind(addr: SocketAddr, token: Option<&str>) -> Result<(), String> {
+pub fn check_bind(addr: SocketAddr, token: Option<&str>) -> Result<(), HttpError> {
     if !addr.ip().is_loopback() && token.is_none_or(str::is_empty) {
-        return Err(format!(
-            "--http {addr} is not a loopback address: commands need a token, give --token-file FILE"
-        ));
+        return Err(HttpError::NoToken(addr));
     }
     Ok(())
 }
@@ -202,7 +250,7 @@ pub struct Served {
 
 /// Binds `addr` (refusing a non-loopback address without a token) and serves `st` on a
 /// thread of its own with a small runtime; the bus loop stays synchronous.
-pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, String> {
+pub fn spawn(st: Arc<Station>, addr: SocketAddr) -> Result<Served, HttpError> {
     let token = st.config().token.clone();
     let (addr, thread) =
         spawn_http(
@@ -222,19 +270,19 @@ pub fn spawn_http<F>(
     addr: SocketAddr,
     token: Option<&str>,
     serve: impl FnOnce(tokio::net::TcpListener) -> F + Send + 'static,
-) -> Result<(SocketAddr, std::thread::JoinHandle<()>), String>
+) -> Result<(SocketAddr, std::thread::JoinHandle<()>), HttpError>
 where
     F: std::future::Future<Output = ()>,
 {
     check_bind(addr, token)?;
-    let l = std::net::TcpListener::bind(addr).map_err(|e| format!("--http {addr}: {e}"))?;
-    l.set_nonblocking(true).map_err(|e| e.to_string())?;
-    let addr = l.local_addr().map_err(|e| e.to_string())?;
+    let l = std::net::TcpListener::bind(addr).map_err(|source| HttpError::Bind { addr, source })?;
+    l.set_nonblocking(true).map_err(HttpError::Listener)?;
+    let addr = l.local_addr().map_err(HttpError::Listener)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .map_err(|e| format!("runtime: {e}"))?;
+        .map_err(HttpError::Runtime)?;
     let label = name.to_string();
     let thread = std::thread::Builder::new()
         .name(format!("{name}-http"))
@@ -246,6 +294,6 @@ where
                 }
             })
         })
-        .map_err(|e| e.to_string())?;
+        .map_err(HttpError::Thread)?;
     Ok((addr, thread))
 }
