@@ -269,14 +269,14 @@ fn sessions(o: &FleetOptions) -> Result<(session::Session, session::Session, Zen
     }
     zc.zenoh_listen =
         zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(JobError::input)?;
-    let cab_cfg = zc.config(&[]).map_err(input)?;
+    let cab_cfg = zc.config(&[]).map_err(JobError::input)?;
     let mut centre_opts = zc.clone();
     centre_opts.zenoh_connect.extend(zc.zenoh_listen.iter().cloned());
     centre_opts.zenoh_listen.clear();
-    let mut centre_cfg = centre_opts.config(&[]).map_err(input)?;
+    let mut centre_cfg = centre_opts.config(&[]).map_err(JobError::input)?;
     centre_cfg.insert_json5("listen/endpoints", "[]").map_err(|e| input(format!("Zenoh: {e}")))?;
-    let cab_session = session::open(cab_cfg, &zc).map_err(input)?;
-    let centre_session = session::open(centre_cfg, &centre_opts).map_err(input)?;
+    let cab_session = session::open(cab_cfg, &zc).map_err(JobError::input)?;
+    let centre_session = session::open(centre_cfg, &centre_opts).map_err(JobError::input)?;
     Ok((cab_session, centre_session, zc))
 }
 

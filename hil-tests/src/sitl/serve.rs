@@ -645,7 +645,7 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
         o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
     station::check_bind(o.http, token.as_deref()).map_err(JobError::input)?;
     let cab = cab(&o.cab, o.scenario.as_deref(), o.drill.as_deref(), o.library.as_deref(), token)?;
-    let zcfg = o.zenoh.config(&[CAB_LISTEN]).map_err(JobError::Input)?;
+    let zcfg = o.zenoh.config(&[CAB_LISTEN]).map_err(JobError::input)?;
     // The address's own errors are bad input; the rest (a runtime, a thread) the system's.
     let served = station::spawn(cab.st.clone(), o.http).map_err(|e| {
         if e.is_input() {
@@ -656,7 +656,7 @@ pub fn serve(o: &ServeOptions) -> Result<(), JobError> {
     })?;
     let (records, records_setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
     cab.st.set_records(records_setup);
-    let session = open(zcfg, &o.zenoh).map_err(JobError::Input)?;
+    let session = open(zcfg, &o.zenoh).map_err(JobError::input)?;
     eprintln!("serving http://{}", served.addr);
     host_bridge::centre::publish::spawn(cab.st.clone(), session, o.trainee.clone())
         .map_err(|e| JobError::Run(e.to_string()))?;

@@ -165,8 +165,8 @@ impl Cab {
         })
     }
 
-    fn on_state(&self, json: Arc<str>, now: Instant) -> Result<(), String> {
-        let g: Glance = serde_json::from_str(&json).map_err(|e| format!("state: {e}"))?;
+    fn on_state(&self, json: Arc<str>, now: Instant) -> Result<(), serde_json::Error> {
+        let g: Glance = serde_json::from_str(&json)?;
         {
             let mut h = lock(&self.heard);
             h.last = Some(now);
@@ -283,7 +283,7 @@ impl Cabs {
 
     /// Takes one sample on `key` (`crane/<cab>/<what>`) that arrived at `now`; the cab it
     /// was for, or why it was refused.
-    pub fn on_sample(&self, key: &str, payload: &[u8], now: Instant) -> Result<Arc<Cab>, String> {
+    pub fn on_sample(&self, key: &str, payload: &[u8], now: Instant) -> Result<Arc<Cab>, SampleError> {
         let r = self.take(key, payload, now);
         if r.is_err() {
             self.refused.fetch_add(1, Ordering::Relaxed);
@@ -291,31 +291,91 @@ impl Cabs {
         r
     }
 
-    fn take(&self, key: &str, payload: &[u8], now: Instant) -> Result<Arc<Cab>, String> {
-        let (name, what) = keys::split(key).ok_or_else(|| format!("{key}: not crane/<cab>/<what>"))?;
+    fn take(&self, key: &str, payload: &[u8], now: Instant) -> Result<Arc<Cab>, SampleError> {
+        let (name, what) = keys::split(key).ok_or_else(|| SampleError::NotKey(key.into()))?;
         if payload.len() > MAX_SAMPLE_BYTES {
-            return Err(format!("{key}: {} bytes, more than {MAX_SAMPLE_BYTES}", payload.len()));
+            return Err(SampleError::TooLong { key: key.into(), len: payload.len() });
         }
-        let text = std::str::from_utf8(payload).map_err(|_| format!("{key}: not UTF-8"))?;
+        let text = std::str::from_utf8(payload).map_err(|_| SampleError::NotUtf8(key.into()))?;
         let json: Arc<str> = text.into();
-        let cab = self.cab(name).ok_or_else(|| format!("{key}: more than {MAX_CABS} cabs"))?;
+        let cab = self.cab(name).ok_or_else(|| SampleError::TooManyCabs(key.into()))?;
+        let bad = |source| SampleError::Json { key: key.into(), source };
         match what {
-            "state" => cab.on_state(json, now).map_err(|e| format!("{key}: {e}"))?,
+            "state" => {
+                cab.on_state(json, now).map_err(|source| SampleError::State { key: key.into(), source })?
+            }
             "scores" => {
-                serde_json::from_str::<Value>(&json).map_err(|e| format!("{key}: {e}"))?;
+                serde_json::from_str::<Value>(&json).map_err(bad)?;
                 cab.on_score(json);
             }
             "run" => {
-                let v: Value = serde_json::from_str(&json).map_err(|e| format!("{key}: {e}"))?;
+                let v: Value = serde_json::from_str(&json).map_err(bad)?;
                 cab.on_run(v, json);
             }
             "alarms" => {
-                let v: Value = serde_json::from_str(&json).map_err(|e| format!("{key}: {e}"))?;
+                let v: Value = serde_json::from_str(&json).map_err(bad)?;
                 cab.on_alarms(&v);
             }
-            _ => return Err(format!("{key}: not a key the centre takes")),
+            _ => return Err(SampleError::Unknown(key.into())),
         }
         Ok(cab)
+    }
+}
+
+/// Why a sample the centre heard is refused.
+#[derive(Debug)]
+pub enum SampleError {
+    /// The key is not `crane/<cab>/<what>` with a fit cab name.
+    NotKey(String),
+    /// More than [`MAX_SAMPLE_BYTES`].
+    TooLong {
+        /// The key.
+        key: String,
+        /// Its length [bytes].
+        len: usize,
+    },
+    /// Not UTF-8.
+    NotUtf8(String),
+    /// A new cab beyond [`MAX_CABS`].
+    TooManyCabs(String),
+    /// A state that is not the station's state JSON.
+    State {
+        /// The key.
+        key: String,
+        /// serde's error.
+        source: serde_json::Error,
+    },
+    /// Not JSON.
+    Json {
+        /// The key.
+        key: String,
+        /// serde's error.
+        source: serde_json::Error,
+    },
+    /// A key the centre does not take.
+    Unknown(String),
+}
+
+impl std::fmt::Display for SampleError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotKey(key) => write!(f, "{key}: not crane/<cab>/<what>"),
+            Self::TooLong { key, len } => write!(f, "{key}: {len} bytes, more than {MAX_SAMPLE_BYTES}"),
+            Self::NotUtf8(key) => write!(f, "{key}: not UTF-8"),
+            Self::TooManyCabs(key) => write!(f, "{key}: more than {MAX_CABS} cabs"),
+            Self::State { key, source } => write!(f, "{key}: state: {source}"),
+            Self::Json { key, source } => write!(f, "{key}: {source}"),
+            Self::Unknown(key) => write!(f, "{key}: not a key the centre takes"),
+        }
+    }
+}
+
+impl std::error::Error for SampleError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::State { source, .. } | Self::Json { source, .. } => Some(source),
+            _ => None,
+        }
     }
 }
 
@@ -350,14 +410,18 @@ mod tests {
     fn bad_samples_are_refused_and_counted() {
         let c = Cabs::default();
         let now = Instant::now();
-        assert!(c.on_sample("crane/cab1/state", b"not json", now).is_err());
-        assert!(c.on_sample("crane/cab1/state", &vec![b' '; MAX_SAMPLE_BYTES + 1], now).is_err());
-        assert!(c.on_sample("crane/c*b/state", STATE.as_bytes(), now).is_err());
-        assert!(c.on_sample("crane/cab1/other", b"{}", now).is_err());
-        assert!(c.on_sample("crane/cab1/state", b"\xff\xfe", now).is_err());
+        assert!(matches!(c.on_sample("crane/cab1/state", b"not json", now), Err(SampleError::State { .. })));
+        assert!(matches!(
+            c.on_sample("crane/cab1/state", &vec![b' '; MAX_SAMPLE_BYTES + 1], now),
+            Err(SampleError::TooLong { len, .. }) if len == MAX_SAMPLE_BYTES + 1
+        ));
+        assert!(matches!(c.on_sample("crane/c*b/state", STATE.as_bytes(), now), Err(SampleError::NotKey(_))));
+        assert!(matches!(c.on_sample("crane/cab1/other", b"{}", now), Err(SampleError::Unknown(_))));
+        assert!(matches!(c.on_sample("crane/cab1/state", b"\xff\xfe", now), Err(SampleError::NotUtf8(_))));
         assert_eq!(c.refused.load(Ordering::Relaxed), 5);
         for k in 0..MAX_CABS + 5 {
-            let _ = c.on_sample(&format!("crane/cab{k}/state"), STATE.as_bytes(), now);
+            let r = c.on_sample(&format!("crane/cab{k}/state"), STATE.as_bytes(), now);
+            assert_eq!(k >= MAX_CABS, matches!(r, Err(SampleError::TooManyCabs(_))), "cab{k}");
         }
         assert_eq!(c.all().len(), MAX_CABS, "the table is bounded");
     }

@@ -36,6 +36,129 @@ pub struct ZenohOptions {
     pub zenoh_config: Option<PathBuf>,
 }
 
+/// Why a Zenoh configuration cannot be had from the options.
+#[derive(Debug)]
+pub enum ConfigError {
+    /// `--zenoh-config` is not a regular readable file.
+    Input(crate::files::InputError),
+    /// Its size cannot be read.
+    Meta {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Longer than [`MAX_CONFIG_BYTES`].
+    TooLong {
+        /// The file.
+        path: PathBuf,
+        /// Its length [bytes].
+        len: u64,
+    },
+    /// Not UTF-8 text, or not readable.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// It holds credentials and others may read it.
+    Readable {
+        /// The file.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+    },
+    /// Zenoh does not accept it.
+    Refused {
+        /// The file.
+        path: PathBuf,
+        /// Zenoh's error.
+        source: zenoh::Error,
+    },
+    /// A listener off loopback without a file.
+    NotLoopback(String),
+    /// Zenoh does not accept a setting (`what` names the option).
+    Set {
+        /// The option or setting.
+        what: String,
+        /// Zenoh's error.
+        source: zenoh::Error,
+    },
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Input(e) => write!(f, "--zenoh-config {e}"),
+            Self::Meta { path, source } => write!(f, "--zenoh-config {}: {source}", path.display()),
+            Self::TooLong { path, len } => write!(
+                f,
+                "--zenoh-config {}: {len} bytes; a configuration is at most {MAX_CONFIG_BYTES}",
+                path.display()
+            ),
+            Self::Read { path, source } => {
+                write!(f, "--zenoh-config {}: {source}; expected UTF-8 JSON5", path.display())
+            }
+            Self::Readable { path, mode } => write!(
+                f,
+                "--zenoh-config {}: it holds credentials and its mode {:o} lets others read them; chmod 600 {}",
+                path.display(),
+                mode & 0o777,
+                path.display()
+            ),
+            Self::Refused { path, source } => write!(f, "--zenoh-config {}: {source}", path.display()),
+            Self::NotLoopback(e) => write!(
+                f,
+                "--zenoh-listen {e}: not a loopback address: commands over Zenoh need the router's \
+                 authentication and access control; give --zenoh-config FILE (host-bridge/README.md)"
+            ),
+            Self::Set { what, source } => write!(f, "{what}: {source}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Input(e) => Some(e),
+            Self::Meta { source, .. } | Self::Read { source, .. } => Some(source),
+            Self::Refused { source, .. } | Self::Set { source, .. } => Some(&**source),
+            Self::TooLong { .. } | Self::Readable { .. } | Self::NotLoopback(_) => None,
+        }
+    }
+}
+
+/// Why a Zenoh session does not open.
+#[derive(Debug)]
+pub struct OpenError {
+    /// The options that set it up, in words (none: the default listener).
+    pub options: Vec<String>,
+    /// Zenoh's error.
+    pub source: zenoh::Error,
+}
+
+impl std::fmt::Display for OpenError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let e = &self.source;
+        if self.options.is_empty() {
+            // Most often a second cab on one machine.
+            return write!(
+                f,
+                "Zenoh session (the default listener {CAB_LISTEN}): {e}; another cab may listen there: \
+                 give --zenoh-listen tcp/127.0.0.1:0 for a free port"
+            );
+        }
+        write!(f, "Zenoh session ({}): {e}", self.options.join(", "))
+    }
+}
+
+impl std::error::Error for OpenError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&*self.source)
+    }
+}
+
 /// `tcp/HOST:PORT`'s host is a loopback address or `localhost`.
 fn loopback(endpoint: &str) -> bool {
     let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
@@ -48,34 +171,29 @@ fn loopback(endpoint: &str) -> bool {
 
 /// Reads `--zenoh-config FILE`: a regular file, at most 64 KiB, private when it holds
 /// credentials, and a configuration Zenoh accepts.
-pub fn read_config(path: &Path) -> Result<zenoh::Config, String> {
-    let named = |m: String| format!("--zenoh-config {}: {m}", path.display());
-    let f = crate::files::open_input(path, "a Zenoh JSON5 configuration")
-        .map_err(|e| format!("--zenoh-config {e}"))?;
-    let meta = f.metadata().map_err(|e| named(e.to_string()))?;
+pub fn read_config(path: &Path) -> Result<zenoh::Config, ConfigError> {
+    let path_buf = || path.to_path_buf();
+    let f = crate::files::open_input(path, "a Zenoh JSON5 configuration").map_err(ConfigError::Input)?;
+    let meta = f.metadata().map_err(|source| ConfigError::Meta { path: path_buf(), source })?;
     if meta.len() > MAX_CONFIG_BYTES {
-        return Err(named(format!("{} bytes; a configuration is at most {MAX_CONFIG_BYTES}", meta.len())));
+        return Err(ConfigError::TooLong { path: path_buf(), len: meta.len() });
     }
     let mut text = String::new();
     f.take(MAX_CONFIG_BYTES + 1)
         .read_to_string(&mut text)
-        .map_err(|e| named(format!("{e}; expected UTF-8 JSON5")))?;
+        .map_err(|source| ConfigError::Read { path: path_buf(), source })?;
     let mode = meta.permissions().mode();
     let secret = ["password", "private_key"].iter().any(|k| text.contains(k));
     if secret && mode & 0o077 != 0 {
-        return Err(named(format!(
-            "it holds credentials and its mode {:o} lets others read them; chmod 600 {}",
-            mode & 0o777,
-            path.display()
-        )));
+        return Err(ConfigError::Readable { path: path_buf(), mode });
     }
-    zenoh::Config::from_json5(&text).map_err(|e| named(format!("{e}")))
+    zenoh::Config::from_json5(&text).map_err(|source| ConfigError::Refused { path: path_buf(), source })
 }
 
 impl ZenohOptions {
     /// The session's configuration; `default_listen` where neither the file nor
     /// `--zenoh-listen` says where to listen.
-    pub fn config(&self, default_listen: &[&str]) -> Result<zenoh::Config, String> {
+    pub fn config(&self, default_listen: &[&str]) -> Result<zenoh::Config, ConfigError> {
         let mut c = match &self.zenoh_config {
             Some(p) => read_config(p)?,
             None => {
@@ -94,10 +212,7 @@ impl ZenohOptions {
         };
         for e in &listen {
             if self.zenoh_config.is_none() && !loopback(e) {
-                return Err(format!(
-                    "--zenoh-listen {e}: not a loopback address: commands over Zenoh need the router's \
-                     authentication and access control; give --zenoh-config FILE (host-bridge/README.md)"
-                ));
+                return Err(ConfigError::NotLoopback(e.clone()));
             }
         }
         if !listen.is_empty() {
@@ -141,9 +256,9 @@ impl ZenohOptions {
 
 /// Opens a session with `c` (blocking: call it outside any runtime); the reason names the
 /// options.
-pub fn open(c: zenoh::Config, o: &ZenohOptions) -> Result<zenoh::Session, String> {
+pub fn open(c: zenoh::Config, o: &ZenohOptions) -> Result<zenoh::Session, OpenError> {
     use zenoh::Wait;
-    zenoh::open(c).wait().map_err(|e| {
+    zenoh::open(c).wait().map_err(|source| {
         let mut what = Vec::new();
         if !o.zenoh_listen.is_empty() {
             what.push(format!("--zenoh-listen {}", o.zenoh_listen.join(" ")));
@@ -154,19 +269,12 @@ pub fn open(c: zenoh::Config, o: &ZenohOptions) -> Result<zenoh::Session, String
         if let Some(p) = &o.zenoh_config {
             what.push(format!("--zenoh-config {}", p.display()));
         }
-        if what.is_empty() {
-            // Most often a second cab on one machine.
-            return format!(
-                "Zenoh session (the default listener {CAB_LISTEN}): {e}; another cab may listen there: \
-                 give --zenoh-listen tcp/127.0.0.1:0 for a free port"
-            );
-        }
-        format!("Zenoh session ({}): {e}", what.join(", "))
+        OpenError { options: what, source }
     })
 }
 
-fn set(c: &mut zenoh::Config, key: &str, json: &str, what: &str) -> Result<(), String> {
-    c.insert_json5(key, json).map_err(|e| format!("{what}: {e}"))
+fn set(c: &mut zenoh::Config, key: &str, json: &str, what: &str) -> Result<(), ConfigError> {
+    c.insert_json5(key, json).map_err(|source| ConfigError::Set { what: what.into(), source })
 }
 
 #[cfg(test)]
@@ -181,10 +289,13 @@ mod tests {
         for far in ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "tcp/10.0.0.2:7447", "tcp/crane.local:7447"] {
             assert!(!loopback(far), "{far}");
             let o = ZenohOptions { zenoh_listen: vec![far.into()], ..Default::default() };
-            assert!(o.config(&[]).unwrap_err().contains("--zenoh-config"), "{far}");
+            assert!(matches!(o.config(&[]), Err(ConfigError::NotLoopback(e)) if e == far), "{far}");
         }
         let o = ZenohOptions { zenoh_listen: vec!["nonsense".into()], ..Default::default() };
-        assert!(o.config(&[]).is_err(), "an endpoint Zenoh cannot parse");
+        assert!(
+            matches!(o.config(&[]), Err(ConfigError::NotLoopback(_))),
+            "an endpoint Zenoh cannot parse is not loopback either"
+        );
         let o = ZenohOptions { zenoh_connect: vec!["tcp/10.0.0.2:7447".into()], ..Default::default() };
         assert!(o.config(&[CAB_LISTEN]).is_ok(), "connecting out is the router's to secure");
     }
@@ -211,7 +322,9 @@ mod tests {
             "{ transport: { auth: { usrpwd: { user: \"c\", password: \"p\" } } } }",
             0o644,
         );
-        assert!(read_config(&open).unwrap_err().contains("chmod 600"));
+        assert!(
+            matches!(read_config(&open), Err(ConfigError::Readable { mode, .. }) if mode & 0o777 == 0o644)
+        );
         let private = write(
             "private.json5",
             "{ transport: { auth: { usrpwd: { user: \"c\", password: \"p\" } } } }",
@@ -219,8 +332,8 @@ mod tests {
         );
         assert!(read_config(&private).is_ok());
         let bad = write("bad.json5", "{ mode: \"emperor\" }", 0o600);
-        assert!(read_config(&bad).unwrap_err().starts_with("--zenoh-config "));
-        assert!(read_config(&d).unwrap_err().contains("is a directory"));
+        assert!(matches!(read_config(&bad), Err(ConfigError::Refused { .. })));
+        assert!(matches!(read_config(&d), Err(ConfigError::Input(_))));
         let _ = std::fs::remove_dir_all(&d);
     }
 }
