@@ -141,7 +141,7 @@ struct Run {
 }
 
 /// Which kind of file.
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Scenario,
     Drill,
@@ -208,10 +208,90 @@ impl Run {
     }
 }
 
+/// Why a run cannot be started: its name, its file or its crane.
+#[derive(Debug)]
+enum RunError {
+    /// Not a plain name relative to the library's directory.
+    Name(Kind, String),
+    /// A drill in a subdirectory.
+    DrillDeep(String),
+    /// Not a `.toml` file.
+    NotToml(Kind, String),
+    /// No library to choose from.
+    NoLibrary(Kind, String),
+    /// No such file in the library.
+    NoSuchFile(Kind, String),
+    /// A link that leads out of the library, or not a file.
+    Outside(Kind, String),
+    /// The scenario file is refused.
+    Scenario(super::scenario::ScenarioError),
+    /// The drill file is refused.
+    Drill(super::drill::DrillError),
+    /// The file's crane parameters are refused.
+    Crane(model_core::ParamError),
+    /// The bus loop has gone.
+    Stopped,
+    /// A file's error told with its paths relative to the library `dir`.
+    InLibrary {
+        /// The library.
+        dir: PathBuf,
+        /// The error.
+        source: Box<RunError>,
+    },
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Name(k, name) => write!(
+                f,
+                "{} {name:?}: expected a name relative to the library's {}/ (no `..`, no absolute \
+                 path); GET /api/runs lists them",
+                k.word(),
+                k.dir()
+            ),
+            Self::DrillDeep(name) => {
+                write!(f, "drill {name:?}: drills are the files of the library's drills/ itself")
+            }
+            Self::NotToml(k, name) => write!(f, "{} {name:?}: expected a .toml file", k.word()),
+            Self::NoLibrary(k, name) => {
+                write!(f, "{} {name:?}: no library here (start sitl serve with --library DIR)", k.word())
+            }
+            Self::NoSuchFile(k, name) => write!(
+                f,
+                "{} {name:?}: no such file in the library's {}/; GET /api/runs lists them",
+                k.word(),
+                k.dir()
+            ),
+            Self::Outside(k, name) => {
+                write!(f, "{} {name:?}: not a file inside the library's {}/", k.word(), k.dir())
+            }
+            Self::Scenario(e) => e.fmt(f),
+            Self::Drill(e) => e.fmt(f),
+            Self::Crane(e) => write!(f, "crane parameters: {e:?}"),
+            Self::Stopped => f.write_str("the cab's side has stopped"),
+            Self::InLibrary { dir, source } => {
+                f.write_str(&source.to_string().replace(&format!("{}/", dir.display()), ""))
+            }
+        }
+    }
+}
+
+impl std::error::Error for RunError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Scenario(e) => Some(e),
+            Self::Drill(e) => Some(e),
+            Self::InLibrary { source, .. } => Some(&**source),
+            _ => None,
+        }
+    }
+}
+
 /// The run of a scenario or drill file (`name` titles it), the file checked whole.
-fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
+fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, RunError> {
     if kind == Kind::Drill {
-        let d = super::drill::load(path).map_err(|e| e.to_string())?;
+        let d = super::drill::load(path).map_err(RunError::Drill)?;
         let mut s = CycleSetup::trainee_cycle();
         s.cfg = d.cfg;
         s.seed = d.seed;
@@ -227,7 +307,7 @@ fn load_run(kind: Kind, path: &Path, name: &str) -> Result<Run, String> {
         run.session.1 = d.name;
         return Ok(run);
     }
-    let s = super::scenario::load(path).map_err(|e| e.to_string())?;
+    let s = super::scenario::load(path).map_err(RunError::Scenario)?;
     let events = s.events.clone();
     Ok(Run::new(s, format!("scenario {name}"), kind.choice(name), &events))
 }
@@ -237,8 +317,8 @@ fn default_run() -> Run {
 }
 
 /// The cab with `setup`, wired as `serve` needs it.
-fn fresh_rig(setup: &CycleSetup) -> Result<Rig, String> {
-    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
+fn fresh_rig(setup: &CycleSetup) -> Result<Rig, RunError> {
+    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(RunError::Crane)?;
     rig.hw.servo.force_position(setup.servo_start);
     // The station is the instructor console: its frames replace the emulated host's own.
     rig.host.instructor = None;
@@ -313,40 +393,35 @@ fn toml_files(dir: &Path, deep: bool) -> Vec<String> {
 
 impl Library {
     /// The file of `name`: the given file by its name, or a file inside the library.
-    fn resolve(&self, kind: Kind, name: &str) -> Result<PathBuf, String> {
+    fn resolve(&self, kind: Kind, name: &str) -> Result<PathBuf, RunError> {
         if let Some((k, n, p)) = &self.given {
             if *k == kind && n == name {
                 return Ok(p.clone());
             }
         }
-        let (word, sub) = (kind.word(), kind.dir());
+        let sub = kind.dir();
         let rel = Path::new(name);
         if name.is_empty()
             || name.contains('\\')
             || !rel.components().all(|c| matches!(c, Component::Normal(_)))
         {
-            return Err(format!(
-                "{word} {name:?}: expected a name relative to the library's {sub}/ (no `..`, no absolute \
-                 path); GET /api/runs lists them"
-            ));
+            return Err(RunError::Name(kind, name.into()));
         }
         if kind == Kind::Drill && rel.components().count() != 1 {
-            return Err(format!("drill {name:?}: drills are the files of the library's drills/ itself"));
+            return Err(RunError::DrillDeep(name.into()));
         }
         if rel.extension().is_none_or(|x| x != "toml") {
-            return Err(format!("{word} {name:?}: expected a .toml file"));
+            return Err(RunError::NotToml(kind, name.into()));
         }
         let Some(dir) = &self.dir else {
-            return Err(format!("{word} {name:?}: no library here (start sitl serve with --library DIR)"));
+            return Err(RunError::NoLibrary(kind, name.into()));
         };
         let base = dir.join(sub).canonicalize().unwrap_or_else(|_| dir.join(sub));
         // The library's place is not told (a page need not know the machine's paths).
-        let p = base.join(rel).canonicalize().map_err(|_| {
-            format!("{word} {name:?}: no such file in the library's {sub}/; GET /api/runs lists them")
-        })?;
+        let p = base.join(rel).canonicalize().map_err(|_| RunError::NoSuchFile(kind, name.into()))?;
         // A symbolic link may point anywhere: the file itself must be inside.
         if !p.starts_with(&base) || !p.is_file() {
-            return Err(format!("{word} {name:?}: not a file inside the library's {sub}/"));
+            return Err(RunError::Outside(kind, name.into()));
         }
         Ok(p)
     }
@@ -374,10 +449,10 @@ impl Runs for Library {
         l
     }
 
-    fn start(&self, choice: &RunChoice) -> Result<(), String> {
+    fn start(&self, choice: &RunChoice) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         // A file's errors name it relative to the library, not by the machine's path.
-        let relative = |e: String| match &self.dir {
-            Some(d) => e.replace(&format!("{}/", d.display()), ""),
+        let relative = |e: RunError| match &self.dir {
+            Some(d) => RunError::InLibrary { dir: d.clone(), source: Box::new(e) },
             None => e,
         };
         let run = match choice {
@@ -392,7 +467,8 @@ impl Runs for Library {
         // Its crane is checked here, so the bus loop's restart cannot fail.
         fresh_rig(&run.setup)?;
         let tx = self.to_loop.lock().unwrap_or_else(|e| e.into_inner());
-        tx.send(run).map_err(|_| "the cab's side has stopped".to_string())
+        tx.send(run).map_err(|_| RunError::Stopped)?;
+        Ok(())
     }
 }
 
@@ -452,11 +528,11 @@ pub fn cab(
         (k, name_of(dir.as_deref(), k, p).unwrap_or_else(file), p.to_path_buf())
     });
     let run = match &given {
-        Some((k, n, p)) => load_run(*k, p, n).map_err(JobError::Input)?,
+        Some((k, n, p)) => load_run(*k, p, n).map_err(JobError::input)?,
         None => default_run(),
     };
     // Checked here; built again on the cab's own thread (a rig is not Send).
-    drop(fresh_rig(&run.setup).map_err(JobError::Input)?);
+    drop(fresh_rig(&run.setup).map_err(JobError::input)?);
     let (run_tx, run_rx) = mpsc::channel();
     let library = Library { dir, given, to_loop: std::sync::Mutex::new(run_tx) };
     let cfg = StationConfig { cab: cab.into(), levers: true, token, run: run.info.clone() };
@@ -585,7 +661,7 @@ struct Live {
 impl Live {
     fn new(setup: &CycleSetup) -> Result<Live, JobError> {
         Ok(Live {
-            rig: fresh_rig(setup).map_err(JobError::Run)?,
+            rig: fresh_rig(setup).map_err(|e| JobError::Run(e.to_string()))?,
             cal: setup.cfg.levers.into_array(),
             mirror: Mirror::new(),
             seat: Exposure::new(1000.0),

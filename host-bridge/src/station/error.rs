@@ -38,7 +38,7 @@ pub enum CommandError {
     /// A run given with other keys.
     RunNotAlone,
     /// The cab's side refused the run.
-    Run(String),
+    Run(Box<dyn std::error::Error + Send + Sync>),
     /// A run where the cab is real.
     NoRunFiles,
     /// A clear given with other keys.
@@ -95,7 +95,7 @@ impl fmt::Display for CommandError {
             }
             Self::OtherCab { asked, here } => write!(f, "cab {asked:?} is not served here (this is {here:?})"),
             Self::RunNotAlone => f.write_str("a run restarts the cab: give it alone, not with other keys"),
-            Self::Run(why) => f.write_str(why),
+            Self::Run(why) => why.fmt(f),
             Self::NoRunFiles => f.write_str(super::NO_RUN_FILES),
             Self::ClearNotAlone => f.write_str("clear is a sequence: give it alone"),
             Self::ClearIsSequence => {
@@ -129,6 +129,7 @@ impl std::error::Error for CommandError {
             Self::NotJson(e) => Some(e),
             Self::Driver(e) => Some(e),
             Self::Setting(e) => Some(e),
+            Self::Run(e) => Some(&**e),
             _ => None,
         }
     }

@@ -69,7 +69,7 @@ pub trait Runs: Send + Sync {
     fn list(&self) -> RunList;
     /// Checks `choice` and hands the run to the cab's side, which restarts with it and
     /// calls [`Station::begin_run`]; the reason on refusal.
-    fn start(&self, choice: &RunChoice) -> Result<(), String>;
+    fn start(&self, choice: &RunChoice) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
 }
 
 /// Why a file cannot be chosen where the cab is real.

@@ -9,7 +9,7 @@ use super::msg::{bus_errors, CabEcho, CabExtras, ScoreMsg, StateMsg};
 use super::page::{received, reply, send_all, Heard};
 use super::rate::Bucket;
 use super::scene::BayView;
-use crate::playback::{Playback, Played, Timeline};
+use crate::playback::{Playback, Played, Timeline, TimelineError};
 use crate::records::query::SessionRow;
 use axum::extract::ws::WebSocket;
 use serde_json::{json, Value};
@@ -30,21 +30,55 @@ enum Control {
     Speed(f64),
 }
 
-fn parse(text: &str) -> Result<Control, String> {
-    let v: Value = serde_json::from_str(text).map_err(|e| format!("not a replay control: {e}"))?;
-    let o = v.as_object().filter(|o| o.len() == 1).ok_or(NOT_A_CONTROL)?;
-    let (k, v) = o.iter().next().ok_or(NOT_A_CONTROL)?;
-    match (k.as_str(), v) {
-        ("play", Value::Bool(true)) => Ok(Control::Play),
-        ("pause", Value::Bool(true)) => Ok(Control::Pause),
-        ("seek", Value::Number(n)) => n.as_f64().map(Control::Seek).ok_or_else(|| NOT_A_CONTROL.into()),
-        ("speed", Value::Number(n)) => n.as_f64().map(Control::Speed).ok_or_else(|| NOT_A_CONTROL.into()),
-        _ => Err(NOT_A_CONTROL.into()),
+/// Why a replay control is refused.
+#[derive(Debug)]
+enum ControlError {
+    /// Not JSON.
+    NotJson(serde_json::Error),
+    /// JSON, but not one of the timeline's controls.
+    NotAControl,
+    /// Over the page's rate.
+    TooFast,
+    /// A seek or speed the timeline refuses.
+    Timeline(TimelineError),
+}
+
+impl std::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotJson(e) => write!(f, "not a replay control: {e}"),
+            Self::NotAControl => f.write_str(
+                "a replay takes {\"play\": true}, {\"pause\": true}, {\"seek\": SECONDS} or \
+                 {\"speed\": 1..8}; no command reaches a cab from a replay",
+            ),
+            Self::TooFast => f.write_str("too many replay controls; slow down"),
+            Self::Timeline(e) => e.fmt(f),
+        }
     }
 }
 
-const NOT_A_CONTROL: &str = "a replay takes {\"play\": true}, {\"pause\": true}, {\"seek\": SECONDS} or \
-                             {\"speed\": 1..8}; no command reaches a cab from a replay";
+impl std::error::Error for ControlError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotJson(e) => Some(e),
+            Self::Timeline(e) => Some(e),
+            Self::NotAControl | Self::TooFast => None,
+        }
+    }
+}
+
+fn parse(text: &str) -> Result<Control, ControlError> {
+    let v: Value = serde_json::from_str(text).map_err(ControlError::NotJson)?;
+    let o = v.as_object().filter(|o| o.len() == 1).ok_or(ControlError::NotAControl)?;
+    let (k, v) = o.iter().next().ok_or(ControlError::NotAControl)?;
+    match (k.as_str(), v) {
+        ("play", Value::Bool(true)) => Ok(Control::Play),
+        ("pause", Value::Bool(true)) => Ok(Control::Pause),
+        ("seek", Value::Number(n)) => n.as_f64().map(Control::Seek).ok_or(ControlError::NotAControl),
+        ("speed", Value::Number(n)) => n.as_f64().map(Control::Speed).ok_or(ControlError::NotAControl),
+        _ => Err(ControlError::NotAControl),
+    }
+}
 
 struct Replay {
     row: SessionRow,
@@ -123,7 +157,7 @@ impl Replay {
         }
     }
 
-    fn control(&mut self, c: Control, out: &mut Vec<String>) -> Result<(), String> {
+    fn control(&mut self, c: Control, out: &mut Vec<String>) -> Result<(), ControlError> {
         let now = self.now();
         match c {
             Control::Play => self.tl.play(now),
@@ -132,9 +166,9 @@ impl Replay {
                 // The state where it stopped goes before the reply, so none follows "paused".
                 self.step(out);
             }
-            Control::Speed(s) => self.tl.set_speed(s, now).map_err(|e| e.to_string())?,
+            Control::Speed(s) => self.tl.set_speed(s, now).map_err(ControlError::Timeline)?,
             Control::Seek(t) => {
-                self.tl.seek(t, now).map_err(|e| e.to_string())?;
+                self.tl.seek(t, now).map_err(ControlError::Timeline)?;
                 self.play.seek(self.tl.position(now));
                 self.sought(out);
             }
@@ -182,7 +216,7 @@ pub(super) async fn client(mut sock: WebSocket, row: SessionRow, play: Playback,
                 Heard::Text(t) => {
                     // Controls pass a rate limit as commands do (a seek decodes up to 5 s of log).
                     let res = match bucket.take(std::time::Instant::now()) {
-                        Err(_) => Err("too many replay controls; slow down".to_string()),
+                        Err(_) => Err(ControlError::TooFast),
                         Ok(()) => parse(&t).and_then(|c| r.control(c, &mut out)),
                     };
                     if let Err(e) = res {
@@ -202,14 +236,12 @@ mod tests {
 
     #[test]
     fn only_the_timeline_controls_are_taken() {
-        assert_eq!(parse(r#"{"play":true}"#), Ok(Control::Play));
-        assert_eq!(parse(r#"{"seek":12.5}"#), Ok(Control::Seek(12.5)));
-        assert_eq!(parse(r#"{"speed":4}"#), Ok(Control::Speed(4.0)));
-        for bad in
-            [r#"{"freeze":true}"#, r#"{"levers":{"trolley":1}}"#, r#"{"play":true,"seek":1}"#, "[1]", "x"]
-        {
-            assert!(parse(bad).is_err(), "{bad}");
+        assert!(matches!(parse(r#"{"play":true}"#), Ok(Control::Play)));
+        assert!(matches!(parse(r#"{"seek":12.5}"#), Ok(Control::Seek(12.5))));
+        assert!(matches!(parse(r#"{"speed":4}"#), Ok(Control::Speed(4.0))));
+        for bad in [r#"{"freeze":true}"#, r#"{"levers":{"trolley":1}}"#, r#"{"play":true,"seek":1}"#, "[1]"] {
+            assert!(matches!(parse(bad), Err(ControlError::NotAControl)), "{bad}");
         }
-        assert!(parse(r#"{"freeze":true}"#).unwrap_err().contains("no command reaches a cab"));
+        assert!(matches!(parse("x"), Err(ControlError::NotJson(_))));
     }
 }

@@ -129,9 +129,9 @@ impl Runs for Fake {
     fn list(&self) -> RunList {
         RunList { choosable: true, scenarios: vec!["ok.toml".into()], ..Default::default() }
     }
-    fn start(&self, c: &RunChoice) -> Result<(), String> {
+    fn start(&self, c: &RunChoice) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         match c {
-            RunChoice::Scenario(n) if n != "ok.toml" => Err(format!("no scenario {n:?}")),
+            RunChoice::Scenario(n) if n != "ok.toml" => Err(format!("no scenario {n:?}").into()),
             _ => {
                 lock(&self.0).push(c.clone());
                 Ok(())
@@ -162,7 +162,7 @@ fn a_run_choice_needs_runs_and_goes_alone_and_a_new_run_starts_afresh() {
     let cases: [(&[u8], Is); 3] = [
         (
             br#"{"run":{"scenario":"no.toml"}}"#,
-            |e| matches!(e, CommandError::Run(why) if why.contains("no.toml")),
+            |e| matches!(e, CommandError::Run(why) if why.to_string() == r#"no scenario "no.toml""#),
         ),
         (br#"{"run":"default","freeze":true}"#, |e| matches!(e, CommandError::RunNotAlone)),
         (br#"{"run":{"file":"x"}}"#, |e| matches!(e, CommandError::NotJson(_))),
