@@ -119,6 +119,29 @@ pub struct VisualState {
     pub out_of_range: u16,
 }
 
+/// Why a datagram is not a visual state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DatagramError {
+    /// Shorter than [`DATAGRAM_LEN`] (this many bytes).
+    Short(usize),
+    /// Not the protocol's magic.
+    Magic,
+    /// Another major version.
+    Version(u16),
+}
+
+impl std::fmt::Display for DatagramError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Short(n) => write!(f, "datagram of {n} bytes < {DATAGRAM_LEN}"),
+            Self::Magic => f.write_str("bad magic"),
+            Self::Version(v) => write!(f, "version {v}, expected {VERSION}"),
+        }
+    }
+}
+
+impl std::error::Error for DatagramError {}
+
 impl VisualState {
     /// The documented little-endian layout (host-bridge/README.md).
     pub fn to_bytes(&self) -> [u8; DATAGRAM_LEN] {
@@ -143,16 +166,16 @@ impl VisualState {
     }
 
     /// Parses a datagram; accepts longer datagrams of the same major version (appended fields).
-    pub fn from_bytes(b: &[u8]) -> Result<Self, String> {
+    pub fn from_bytes(b: &[u8]) -> Result<Self, DatagramError> {
         if b.len() < DATAGRAM_LEN {
-            return Err(format!("datagram of {} bytes < {DATAGRAM_LEN}", b.len()));
+            return Err(DatagramError::Short(b.len()));
         }
         if b[0..4] != MAGIC {
-            return Err("bad magic".into());
+            return Err(DatagramError::Magic);
         }
         let ver = u16::from_le_bytes([b[4], b[5]]);
         if ver != VERSION {
-            return Err(format!("version {ver}, expected {VERSION}"));
+            return Err(DatagramError::Version(ver));
         }
         let f = |i: usize| {
             let o = 24 + 4 * i;
@@ -525,10 +548,12 @@ mod tests {
         assert_eq!(&b[100..104], &(-1.0f32).to_le_bytes()); // lever_gantry at 100
         assert_eq!(&b[104..106], &[0x34, 0x12]);
         assert_eq!(VisualState::from_bytes(&b), Ok(s));
-        assert!(VisualState::from_bytes(&b[..100]).is_err());
+        assert_eq!(VisualState::from_bytes(&b[..100]), Err(DatagramError::Short(100)));
         let mut bad = b;
         bad[4] = 2;
-        assert!(VisualState::from_bytes(&bad).is_err());
+        assert_eq!(VisualState::from_bytes(&bad), Err(DatagramError::Version(2)));
+        bad[0] = b'X';
+        assert_eq!(VisualState::from_bytes(&bad), Err(DatagramError::Magic));
     }
 
     #[test]

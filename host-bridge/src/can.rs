@@ -86,19 +86,41 @@ impl Can {
 
     /// Receives one frame or `Ok(None)` on timeout. Frames this bus never uses (extended,
     /// remote, error frames) come back as `Err` with a description, for counting.
-    pub fn recv(&self, timeout: Duration) -> io::Result<Option<Result<Frame, String>>> {
+    pub fn recv(&self, timeout: Duration) -> io::Result<Option<Result<Frame, OtherFrame>>> {
         match self.sock.read_frame_timeout(timeout) {
             Ok(f) => Ok(Some(match &f {
-                CanFrame::Data(_) => Frame::from_can(&f)
-                    .ok_or_else(|| format!("extended-ID frame 0x{:X} (not used on this bus)", id_raw(&f))),
-                CanFrame::Remote(_) => Err("remote frame (not used on this bus)".into()),
-                CanFrame::Error(_) => Err("CAN error frame".into()),
+                CanFrame::Data(_) => Frame::from_can(&f).ok_or_else(|| OtherFrame::Extended(id_raw(&f))),
+                CanFrame::Remote(_) => Err(OtherFrame::Remote),
+                CanFrame::Error(_) => Err(OtherFrame::Error),
             })),
             Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => Ok(None),
             Err(e) => Err(e),
         }
     }
 }
+
+/// A frame this bus never uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OtherFrame {
+    /// A data frame with an extended (29-bit) ID.
+    Extended(u32),
+    /// A remote frame.
+    Remote,
+    /// A CAN error frame.
+    Error,
+}
+
+impl std::fmt::Display for OtherFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Extended(id) => write!(f, "extended-ID frame 0x{id:X} (not used on this bus)"),
+            Self::Remote => f.write_str("remote frame (not used on this bus)"),
+            Self::Error => f.write_str("CAN error frame"),
+        }
+    }
+}
+
+impl std::error::Error for OtherFrame {}
 
 fn id_raw(f: &CanFrame) -> u32 {
     match f.id() {

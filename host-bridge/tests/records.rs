@@ -140,7 +140,7 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 
     let (row, play) = query::replay(&db, &c, s.id).unwrap();
     assert_eq!((row.id, play.span().0), (s.id, 0.0));
-    assert!(query::replay(&db, &c, 999).unwrap_err().contains("no session 999"));
+    assert!(matches!(query::replay(&db, &c, 999), Err(query::ReplayError::NoSession(999))));
     // The bus log beside the database plays back to the same scores.
     let log = query::bus_log_path(&db, s.bus_log.as_deref().unwrap()).unwrap();
     assert!(log.starts_with(&d), "{}", log.display());
@@ -170,8 +170,12 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
         lines[2].starts_with("Ben <b>,3,") && lines[2].contains(",place,") && lines[2].contains(",0.41,")
     );
     assert!(query::moves_csv(&c, "nobody").unwrap().is_none());
-    assert!(query::bus_log_path(&db, "../etc/passwd").is_err());
-    assert!(query::bus_log_path(&db, "/etc/passwd").is_err());
+    for bad in ["../etc/passwd", "/etc/passwd"] {
+        assert!(
+            matches!(query::bus_log_path(&db, bad), Err(query::ReplayError::LogPath(p)) if p == bad),
+            "{bad}"
+        );
+    }
     // Dropped with no session open, the recorder closes the database: the WAL folded in.
     drop(c);
     drop(rec);

@@ -366,10 +366,10 @@ pub fn session(c: &Connection, id: i64) -> rusqlite::Result<Option<SessionRow>> 
 
 /// The bus log `rel` of a session of the database at `db`: relative to its directory and
 /// inside it (a row naming an absolute path or `..` is refused: the file is not trusted).
-pub fn bus_log_path(db: &Path, rel: &str) -> Result<PathBuf, String> {
+pub fn bus_log_path(db: &Path, rel: &str) -> Result<PathBuf, ReplayError> {
     let p = Path::new(rel);
     if rel.is_empty() || !p.components().all(|c| matches!(c, Component::Normal(_))) {
-        return Err(format!("bus log {rel:?}: expected a path relative to the database's directory"));
+        return Err(ReplayError::LogPath(rel.into()));
     }
     let dir = db.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     Ok(dir.join(p))
@@ -443,12 +443,67 @@ pub fn moves_csv(c: &Connection, trainee: &str) -> rusqlite::Result<Option<Strin
     Ok(Some(out))
 }
 
+/// Why a stored session cannot be replayed.
+#[derive(Debug)]
+pub enum ReplayError {
+    /// Reading the session failed.
+    Sqlite {
+        /// The session.
+        id: i64,
+        /// SQLite's error.
+        source: rusqlite::Error,
+    },
+    /// No such session.
+    NoSession(i64),
+    /// The session kept no bus log.
+    NoLog(i64),
+    /// The row's bus log is not a path inside the database's directory.
+    LogPath(String),
+    /// The bus log is missing or malformed.
+    Log {
+        /// The session.
+        id: i64,
+        /// Why.
+        source: crate::playback::PlaybackError,
+    },
+}
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Sqlite { id, source } => write!(f, "session {id}: {source}"),
+            Self::NoSession(id) => write!(f, "no session {id}"),
+            Self::NoLog(id) => write!(f, "session {id} kept no bus log"),
+            Self::LogPath(rel) => {
+                write!(f, "bus log {rel:?}: expected a path relative to the database's directory")
+            }
+            Self::Log { id, source } => write!(f, "session {id}: {source}"),
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Sqlite { source, .. } => Some(source),
+            Self::Log { source, .. } => Some(source),
+            Self::NoSession(_) | Self::NoLog(_) | Self::LogPath(_) => None,
+        }
+    }
+}
+
 /// A stored session ready to replay: its row and its bus log loaded; a clear reason when it
 /// cannot be (no such session, no log kept, the log missing or malformed).
-pub fn replay(db: &Path, c: &Connection, id: i64) -> Result<(SessionRow, crate::playback::Playback), String> {
-    let s = session(c, id).map_err(|e| format!("session {id}: {e}"))?.ok_or(format!("no session {id}"))?;
-    let rel = s.bus_log.as_deref().ok_or(format!("session {id} kept no bus log"))?;
+pub fn replay(
+    db: &Path,
+    c: &Connection,
+    id: i64,
+) -> Result<(SessionRow, crate::playback::Playback), ReplayError> {
+    let s = session(c, id)
+        .map_err(|source| ReplayError::Sqlite { id, source })?
+        .ok_or(ReplayError::NoSession(id))?;
+    let rel = s.bus_log.as_deref().ok_or(ReplayError::NoLog(id))?;
     let p = bus_log_path(db, rel)?;
-    let play = crate::playback::Playback::open(&p).map_err(|e| format!("session {id}: {e}"))?;
+    let play = crate::playback::Playback::open(&p).map_err(|source| ReplayError::Log { id, source })?;
     Ok((s, play))
 }

@@ -303,21 +303,18 @@ async fn post_session(
 }
 
 /// Runs `f` on a read-only connection of the database, on a blocking thread.
-async fn read<T: Send + 'static>(
+async fn read<T: Send + 'static, E: std::fmt::Display + Send + 'static>(
     st: &Station,
-    f: impl FnOnce(&std::path::Path, &rusqlite::Connection) -> Result<T, String> + Send + 'static,
+    f: impl FnOnce(&std::path::Path, &rusqlite::Connection) -> Result<T, E> + Send + 'static,
 ) -> Result<T, Response> {
     let Some(db) = st.records_db() else {
         let why = st.records_off().map(|e| e.to_string()).unwrap_or_default();
         return Err(text(StatusCode::SERVICE_UNAVAILABLE, why));
     };
-    let r = tokio::task::spawn_blocking(move || {
-        let c = schema::open_reader(&db).map_err(|e| e.to_string())?;
-        f(&db, &c)
-    })
-    .await;
+    let r = tokio::task::spawn_blocking(move || schema::open_reader(&db).map(|c| f(&db, &c))).await;
     match r {
-        Ok(Ok(v)) => Ok(v),
+        Ok(Ok(Ok(v))) => Ok(v),
+        Ok(Ok(Err(e))) => Err(text(StatusCode::INTERNAL_SERVER_ERROR, e)),
         Ok(Err(e)) => Err(text(StatusCode::INTERNAL_SERVER_ERROR, e)),
         Err(e) => Err(text(StatusCode::INTERNAL_SERVER_ERROR, e)),
     }
