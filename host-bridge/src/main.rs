@@ -1037,7 +1037,7 @@ fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
             file.display()
         )));
     }
-    plot::plot(&s, target.path())?;
+    plot::plot(&s, target.path()).map_err(|e| Fail::System(e.to_string()))?;
     target.commit()?;
     eprintln!("plot: wrote {} ({} swing samples)", out.display(), s.phi.len());
     if problems.total > 0 {

@@ -1,6 +1,7 @@
 //! `host-bridge plot`: time histories of swing angles and rates (as the paper's figures 5–8),
 //! rope tension, cylinder stroke and the cab's cue acceleration. Text uses an embedded DejaVu font (no system fonts).
 
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use protocol::Msg;
@@ -66,18 +67,56 @@ fn y_range(sets: &[&[(f64, f64)]]) -> std::ops::Range<f64> {
     (lo - pad)..(hi + pad)
 }
 
+/// What drawing into the PNG fails with.
+pub type DrawError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
+
+/// Why the plot is not drawn.
+#[derive(Debug)]
+pub enum PlotError {
+    /// The embedded font does not load.
+    Font,
+    /// Drawing failed.
+    Draw(DrawError),
+    /// Writing the PNG failed.
+    Write {
+        /// The PNG.
+        path: std::path::PathBuf,
+        /// Why.
+        source: DrawError,
+    },
+}
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Font => f.write_str("embedded font failed to load"),
+            Self::Draw(e) => e.fmt(f),
+            Self::Write { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for PlotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Font => None,
+            Self::Draw(e) | Self::Write { source: e, .. } => Some(e),
+        }
+    }
+}
+
 /// Draws the four panels into a PNG.
-pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), String> {
+pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), PlotError> {
     // Registering twice is harmless; an error means the embedded font is broken.
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| "embedded font failed to load".to_string())?;
+        .map_err(|_| PlotError::Font)?;
     let t_end = [&s.phi, &s.tension, &s.cyl_cmd]
         .iter()
         .filter_map(|v| v.last().map(|p| p.0))
         .fold(0.0f64, f64::max)
         .max(1e-3);
     let root = BitMapBackend::new(out, (1200, 1200)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(PlotError::Draw)?;
     let panels = root.split_evenly((5, 1));
     type Curves<'a> = Vec<(&'a [(f64, f64)], RGBColor, &'a str)>;
     let spec: [(&str, &str, Curves); 5] = [
@@ -103,12 +142,12 @@ pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), String> {
             .x_label_area_size(30)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_end, y_range(&sets))
-            .map_err(|e| e.to_string())?;
-        chart.configure_mesh().x_desc("t [s]").y_desc(unit).draw().map_err(|e| e.to_string())?;
+            .map_err(PlotError::Draw)?;
+        chart.configure_mesh().x_desc("t [s]").y_desc(unit).draw().map_err(PlotError::Draw)?;
         for (data, color, label) in curves {
             chart
                 .draw_series(LineSeries::new(data.iter().copied(), color.stroke_width(2)))
-                .map_err(|e| e.to_string())?
+                .map_err(PlotError::Draw)?
                 .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
@@ -117,7 +156,7 @@ pub fn plot(s: &Series, out: &std::path::Path) -> Result<(), String> {
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(PlotError::Draw)?;
     }
-    root.present().map_err(|e| format!("{}: {e}", out.display()))
+    root.present().map_err(|source| PlotError::Write { path: out.to_path_buf(), source })
 }
