@@ -546,7 +546,8 @@ fn serve(
     let (records, setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
     st.set_records(setup);
     eprintln!("serving http://{}", served.addr);
-    centre::publish::spawn(st.clone(), zsession, o.trainee.clone()).map_err(Fail::System)?;
+    centre::publish::spawn(st.clone(), zsession, o.trainee.clone())
+        .map_err(|e| Fail::System(e.to_string()))?;
     eprintln!("zenoh: crane/{cab}/… {}", o.zenoh.describe(&[CAB_LISTEN]));
     for n in notes {
         eprintln!("host-bridge: {n}");
@@ -1036,7 +1037,7 @@ fn plot_cmd(file: &Path, out: &Path) -> Result<ExitCode, Fail> {
             file.display()
         )));
     }
-    plot::plot(&s, target.path())?;
+    plot::plot(&s, target.path()).map_err(|e| Fail::System(e.to_string()))?;
     target.commit()?;
     eprintln!("plot: wrote {} ({} swing samples)", out.display(), s.phi.len());
     if problems.total > 0 {

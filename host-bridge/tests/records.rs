@@ -4,6 +4,7 @@
 
 use host_bridge::bridge::cycle_frames;
 use host_bridge::playback;
+use host_bridge::records::text::NameError;
 use host_bridge::records::{
     query, schema, Criteria, EventKind, Problem, Recorder, RecordsError, SessionEnd, SessionInfo,
     SessionKind, WindSetting,
@@ -139,7 +140,7 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 
     let (row, play) = query::replay(&db, &c, s.id).unwrap();
     assert_eq!((row.id, play.span().0), (s.id, 0.0));
-    assert!(query::replay(&db, &c, 999).unwrap_err().contains("no session 999"));
+    assert!(matches!(query::replay(&db, &c, 999), Err(query::ReplayError::NoSession(999))));
     // The bus log beside the database plays back to the same scores.
     let log = query::bus_log_path(&db, s.bus_log.as_deref().unwrap()).unwrap();
     assert!(log.starts_with(&d), "{}", log.display());
@@ -169,8 +170,12 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
         lines[2].starts_with("Ben <b>,3,") && lines[2].contains(",place,") && lines[2].contains(",0.41,")
     );
     assert!(query::moves_csv(&c, "nobody").unwrap().is_none());
-    assert!(query::bus_log_path(&db, "../etc/passwd").is_err());
-    assert!(query::bus_log_path(&db, "/etc/passwd").is_err());
+    for bad in ["../etc/passwd", "/etc/passwd"] {
+        assert!(
+            matches!(query::bus_log_path(&db, bad), Err(query::ReplayError::LogPath(p)) if p == bad),
+            "{bad}"
+        );
+    }
     // Dropped with no session open, the recorder closes the database: the WAL folded in.
     drop(c);
     drop(rec);
@@ -180,10 +185,11 @@ fn a_session_is_read_back_field_for_field_with_its_verdict_log_and_csv() {
 #[test]
 fn bad_names_and_criteria_are_refused_before_anything_is_written() {
     let rec = Recorder::open(&dir("names").join("t.sqlite")).unwrap();
-    let trainee =
-        |r: Result<_, RecordsError>, why: &str| matches!(r, Err(RecordsError::Trainee(m)) if m.contains(why));
-    assert!(trainee(rec.begin(info("", 1)), "empty"));
-    assert!(trainee(rec.begin(info(&"x".repeat(65), 1)), "at most 64"));
+    assert!(matches!(rec.begin(info("", 1)), Err(RecordsError::Trainee(NameError::Empty))));
+    assert!(matches!(
+        rec.begin(info(&"x".repeat(65), 1)),
+        Err(RecordsError::Trainee(NameError::TooLong(65)))
+    ));
     let mut bad = info("Ana", 1);
     bad.criteria = Some(Criteria { max_attempts: Some(99), ..Default::default() });
     assert!(matches!(rec.begin(bad), Err(RecordsError::Criteria(m)) if m.contains("max_attempts")));

@@ -67,7 +67,7 @@ enum FleetOptionError {
     /// A cab that is not one of `cab1`…`cabN`.
     Cab { opt: &'static str, value: String, cab: String, n: u32 },
     /// A trainee's name that is not fit (the centre's reason).
-    Trainee { value: String, why: String },
+    Trainee { value: String, why: centre::publish::TraineeError },
     /// A `--run` file that says neither scenario nor drill.
     Kind { value: String },
     /// A `--zenoh-listen` port 0 that no free port could replace.
@@ -155,18 +155,17 @@ fn concrete(endpoint: &str) -> Result<String, FleetOptionError> {
 /// Runs the fleet until killed (or `duration`). The first stderr line is `serving
 /// http://ADDR` (the centre), then where the cabs are on Zenoh; at the end, each cab's pace.
 pub fn fleet(o: &FleetOptions) -> Result<(), JobError> {
-    let input = JobError::Input;
     let token =
         o.token_file.as_deref().map(station::token::read_token_file).transpose().map_err(JobError::input)?;
-    station::check_bind(o.http, token.as_deref()).map_err(input)?;
+    station::check_bind(o.http, token.as_deref()).map_err(JobError::input)?;
     let (cabs, trainees) = cabs_of(o)?;
     let (cab_session, centre_session, zc) = sessions(o)?;
     let c = Centre::new(centre_session, token);
     let served = centre::server::spawn(c, o.http).map_err(|e| {
-        if e.starts_with("--http") {
-            input(e)
+        if e.is_input() {
+            JobError::input(e)
         } else {
-            JobError::Run(e)
+            JobError::Run(e.to_string())
         }
     })?;
     eprintln!("serving http://{}", served.addr);
@@ -270,14 +269,14 @@ fn sessions(o: &FleetOptions) -> Result<(session::Session, session::Session, Zen
     }
     zc.zenoh_listen =
         zc.zenoh_listen.iter().map(|e| concrete(e)).collect::<Result<_, _>>().map_err(JobError::input)?;
-    let cab_cfg = zc.config(&[]).map_err(input)?;
+    let cab_cfg = zc.config(&[]).map_err(JobError::input)?;
     let mut centre_opts = zc.clone();
     centre_opts.zenoh_connect.extend(zc.zenoh_listen.iter().cloned());
     centre_opts.zenoh_listen.clear();
-    let mut centre_cfg = centre_opts.config(&[]).map_err(input)?;
+    let mut centre_cfg = centre_opts.config(&[]).map_err(JobError::input)?;
     centre_cfg.insert_json5("listen/endpoints", "[]").map_err(|e| input(format!("Zenoh: {e}")))?;
-    let cab_session = session::open(cab_cfg, &zc).map_err(input)?;
-    let centre_session = session::open(centre_cfg, &centre_opts).map_err(input)?;
+    let cab_session = session::open(cab_cfg, &zc).map_err(JobError::input)?;
+    let centre_session = session::open(centre_cfg, &centre_opts).map_err(JobError::input)?;
     Ok((cab_session, centre_session, zc))
 }
 
@@ -321,7 +320,10 @@ mod tests {
         assert!(matches!(e, FleetOptionError::Kind { .. }), "{e}");
         assert_eq!(parse_trainee("cab3=Ann Smith", 3), Ok((3, "Ann Smith".into())));
         let e = parse_trainee("cab3=", 3).unwrap_err();
-        assert!(matches!(&e, FleetOptionError::Trainee { why, .. } if why.contains("1 to 64")), "{e}");
+        assert!(
+            matches!(&e, FleetOptionError::Trainee { why: centre::publish::TraineeError::Length(_), .. }),
+            "{e}"
+        );
         let e = parse_trainee("cab9=Ann", 3).unwrap_err();
         assert!(matches!(e, FleetOptionError::Cab { opt: "--trainee", n: 3, .. }), "{e}");
     }

@@ -9,11 +9,11 @@
 //! a payload is at most [`MAX_BODY_BYTES`], and commands over Zenoh share one rate limit
 //! per cab ([`Bucket`]).
 
-use super::keys::{self, key};
+use super::keys::{self, key, CabNameError};
 use crate::station::listen::MAX_BODY_BYTES;
 use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
-use crate::station::{CommandMsg, Source, Station};
+use crate::station::{CommandError, CommandMsg, Source, Station};
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,24 +27,23 @@ use zenoh::query::{Query, Queryable};
 pub const ALARMS_EVERY: Duration = Duration::from_secs(1);
 
 /// The reply to a command: `{"ok":true}` (with `result`) or `{"ok":false,"error"}`.
-pub fn reply_json(r: &Result<Option<String>, String>) -> String {
+pub fn reply_json<E: std::fmt::Display>(r: &Result<Option<String>, E>) -> String {
     match r {
         Ok(None) => json!({"ok": true}).to_string(),
         Ok(Some(m)) => json!({"ok": true, "result": m}).to_string(),
-        Err(e) => json!({"ok": false, "error": e}).to_string(),
+        Err(e) => json!({"ok": false, "error": e.to_string()}).to_string(),
     }
 }
 
 /// Carries out one command of a query's payload, as the station's HTTP route does.
-pub async fn execute(st: &Station, payload: &[u8]) -> Result<Option<String>, String> {
+pub async fn execute(st: &Station, payload: &[u8]) -> Result<Option<String>, CommandError> {
     if payload.len() > MAX_BODY_BYTES {
-        return Err(format!("a command is at most {MAX_BODY_BYTES} bytes"));
+        return Err(CommandError::TooLong);
     }
-    let cmd: CommandMsg =
-        serde_json::from_slice(payload).map_err(|e| format!("not a station command: {e}"))?;
+    let cmd: CommandMsg = serde_json::from_slice(payload).map_err(CommandError::NotJson)?;
     if cmd.clear == Some(true) {
         if cmd != (CommandMsg { cab: cmd.cab.clone(), clear: cmd.clear, ..Default::default() }) {
-            return Err("clear is a sequence: give it alone".into());
+            return Err(CommandError::ClearNotAlone);
         }
         return st.clear_and_reset(Source::Remote).await.map(Some);
     }
@@ -68,14 +67,77 @@ async fn answer(q: &Query, body: String, encoding: Encoding) {
 /// Longest trainee name.
 pub const MAX_TRAINEE_CHARS: usize = 64;
 
+/// Why a name cannot be shown as the trainee.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TraineeError {
+    /// Empty, or longer than [`MAX_TRAINEE_CHARS`].
+    Length(String),
+    /// A control character in it.
+    Control(String),
+}
+
+impl std::fmt::Display for TraineeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Length(name) => write!(f, "trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"),
+            Self::Control(name) => write!(f, "trainee {name:?}: control characters are not allowed"),
+        }
+    }
+}
+
+impl std::error::Error for TraineeError {}
+
+/// Why a cab cannot be put on Zenoh.
+#[derive(Debug)]
+pub enum PublishError {
+    /// Its name cannot be a key's.
+    Cab(CabNameError),
+    /// The trainee's name cannot be shown.
+    Trainee(TraineeError),
+    /// A publisher or queryable could not be declared.
+    Declare {
+        /// The cab.
+        cab: String,
+        /// Zenoh's error.
+        source: zenoh::Error,
+    },
+    /// The thread's runtime could not be built.
+    Runtime(std::io::Error),
+    /// The thread could not be started.
+    Thread(std::io::Error),
+}
+
+impl std::fmt::Display for PublishError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Cab(e) => e.fmt(f),
+            Self::Trainee(e) => e.fmt(f),
+            Self::Declare { cab, source } => write!(f, "Zenoh, cab {cab}: {source}"),
+            Self::Runtime(e) => write!(f, "runtime: {e}"),
+            Self::Thread(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for PublishError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Cab(e) => Some(e),
+            Self::Trainee(e) => Some(e),
+            Self::Declare { source, .. } => Some(&**source),
+            Self::Runtime(e) | Self::Thread(e) => Some(e),
+        }
+    }
+}
+
 /// `name` is fit to show as the trainee: 1 to 64 characters, none of them control characters.
-pub fn check_trainee(name: &str) -> Result<(), String> {
+pub fn check_trainee(name: &str) -> Result<(), TraineeError> {
     let n = name.chars().count();
     if n == 0 || n > MAX_TRAINEE_CHARS {
-        return Err(format!("trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"));
+        return Err(TraineeError::Length(name.into()));
     }
     if name.chars().any(char::is_control) {
-        return Err(format!("trainee {name:?}: control characters are not allowed"));
+        return Err(TraineeError::Control(name.into()));
     }
     Ok(())
 }
@@ -122,8 +184,8 @@ struct Declared {
 }
 
 impl Declared {
-    async fn on(session: &zenoh::Session, cab: &str) -> Result<Declared, String> {
-        let z = |e: zenoh::Error| format!("Zenoh, cab {cab}: {e}");
+    async fn on(session: &zenoh::Session, cab: &str) -> Result<Declared, PublishError> {
+        let z = |source: zenoh::Error| PublishError::Declare { cab: cab.into(), source };
         let publisher = |what: &'static str| {
             session.declare_publisher(key(cab, what)).encoding(Encoding::APPLICATION_JSON)
         };
@@ -182,12 +244,12 @@ impl OnZenoh<'_> {
     async fn command(&mut self, q: Query) {
         if q.key_expr().as_str() != self.own_cmd {
             let e = format!("a command names its cab: query {}, not {}", self.own_cmd, q.key_expr());
-            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+            return answer(&q, reply_json::<String>(&Err(e)), Encoding::APPLICATION_JSON).await;
         }
         // A refused command costs a token too: a flood is refused at once.
         if self.bucket.take(std::time::Instant::now()).is_err() {
             let e = format!("too many commands over Zenoh: at most {COMMANDS_PER_S} a second");
-            return answer(&q, reply_json(&Err(e)), Encoding::APPLICATION_JSON).await;
+            return answer(&q, reply_json::<String>(&Err(e)), Encoding::APPLICATION_JSON).await;
         }
         let body = payload(&q);
         if is_clear(&body) {
@@ -218,11 +280,15 @@ impl OnZenoh<'_> {
 
 /// Publishes `st` on `session` (with `trainee` in the cab's seat, when told) and answers
 /// its queries until the session closes (or fails to declare what it needs).
-pub async fn serve(st: Arc<Station>, session: zenoh::Session, trainee: Option<String>) -> Result<(), String> {
+pub async fn serve(
+    st: Arc<Station>,
+    session: zenoh::Session,
+    trainee: Option<String>,
+) -> Result<(), PublishError> {
     let cab = st.config().cab.clone();
-    keys::check_cab(&cab)?;
+    keys::check_cab(&cab).map_err(PublishError::Cab)?;
     if let Some(t) = &trainee {
-        check_trainee(t)?;
+        check_trainee(t).map_err(PublishError::Trainee)?;
     }
     let z = Declared::on(&session, &cab).await?;
     let mut feed = Feed::new(st.subscribe());
@@ -266,11 +332,9 @@ pub fn spawn(
     st: Arc<Station>,
     session: zenoh::Session,
     trainee: Option<String>,
-) -> Result<std::thread::JoinHandle<()>, String> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| format!("runtime: {e}"))?;
+) -> Result<std::thread::JoinHandle<()>, PublishError> {
+    let rt =
+        tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(PublishError::Runtime)?;
     std::thread::Builder::new()
         .name("cab-zenoh".into())
         .spawn(move || {
@@ -278,5 +342,5 @@ pub fn spawn(
                 eprintln!("{e}");
             }
         })
-        .map_err(|e| e.to_string())
+        .map_err(PublishError::Thread)
 }

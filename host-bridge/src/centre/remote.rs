@@ -7,7 +7,7 @@
 //! commands.
 
 use super::cabs::Cab;
-use super::hub::Centre;
+use super::hub::{Centre, RemoteError};
 use crate::station::guard::Conn;
 use crate::station::listen::{Slot, BODY_TIMEOUT, MAX_BODY_BYTES};
 use crate::station::page::{received, reply, send_all, Fed, Feed, Heard, MAX_MESSAGE_BYTES, TEXT_ONLY};
@@ -139,10 +139,13 @@ fn authorised(c: &Centre, headers: &HeaderMap) -> bool {
     c.authorised(given)
 }
 
-/// The status of a refusal: the cab's own (400), or the way to it (502).
-fn refusal(e: String) -> Response {
-    let code =
-        if e.contains("no answer within") { StatusCode::GATEWAY_TIMEOUT } else { StatusCode::BAD_REQUEST };
+/// The status of a refusal: no answer in time (504), else the cab's own or the centre's (400).
+fn refusal(e: RemoteError) -> Response {
+    let code = if matches!(e, RemoteError::NoAnswer { .. }) {
+        StatusCode::GATEWAY_TIMEOUT
+    } else {
+        StatusCode::BAD_REQUEST
+    };
     text(code, e)
 }
 
@@ -219,7 +222,7 @@ impl Client {
     fn take(&mut self, text: &str, out: &mut Vec<String>) {
         let mut v: Value = match serde_json::from_str(text) {
             Ok(v @ Value::Object(_)) => v,
-            _ => return out.push(reply(None, Err("not a station command: expected a JSON object".into()))),
+            _ => return out.push(reply(None, Err("not a station command: expected a JSON object"))),
         };
         let mid = v.as_object_mut().and_then(|o| o.remove("id")).and_then(|i| i.as_u64());
         let r = if let Some(tok) = v.get("auth").filter(|_| v.as_object().is_some_and(|o| o.len() == 1)) {
@@ -286,7 +289,7 @@ async fn client(mut sock: WebSocket, c: Arc<Centre>, cab: Arc<Cab>, authed: bool
             Some(r) = done.recv() => out.push(r),
             m = sock.recv() => match received(m) {
                 Heard::Text(t) => page.take(&t, &mut out),
-                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY.into()))),
+                Heard::Binary => out.push(reply(None, Err(TEXT_ONLY))),
                 Heard::Gone => break,
                 Heard::Nothing => {}
             },
