@@ -4,7 +4,7 @@
 
 use hil_tests::files::InputFault;
 use hil_tests::sitl::cycle::{self, CycleSetup};
-use hil_tests::sitl::job::{run_job, JobOptions, JOB_COLUMNS};
+use hil_tests::sitl::job::{run_checked, JobOptions, JOB_COLUMNS};
 use hil_tests::sitl::rig::Rig;
 use hil_tests::sitl::scenario::{self, LeverCsvError, ScenarioError};
 use protocol::{alarm, fault, CanMessage, CtrlMode};
@@ -331,7 +331,7 @@ fn the_csv_has_every_tick_resets_included_and_the_named_columns() {
             every,
             ..JobOptions::default()
         };
-        run_job(&o).unwrap();
+        run_checked(&o).unwrap();
         let text = std::fs::read_to_string(&out).unwrap();
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();

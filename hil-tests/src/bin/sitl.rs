@@ -416,7 +416,7 @@ fn main() -> ExitCode {
     match command {
         Command::Shift { minutes, runs } => match shift(minutes, runs) {
             Ok(()) => ExitCode::SUCCESS,
-            Err(e) => Failure::Run(e).exit(),
+            Err(e) => Failure::Run(e.to_string()).exit(),
         },
         Command::Drill { files, assists, records, limit } => {
             match drill_cmd(&files, assists, &records, &limit) {
@@ -473,9 +473,9 @@ fn drill_cmd(
     for d in &drills {
         let r = match &rec {
             Some((rec, trainee)) => record::fly_drill(rec, d, assists, trainee, |_| {}),
-            None => drill::run(d, assists, |_| {}),
+            None => drill::run(d, assists, |_| {}).map_err(record::FlyError::Crane),
         }
-        .map_err(Failure::Run)?;
+        .map_err(|e| Failure::Run(e.to_string()))?;
         println!("{}", r.table());
         ok &= r.finished;
     }
@@ -558,7 +558,7 @@ fn norms_cmd(
             d.seed = seed;
             d.cfg.wind_seed = seed;
             eprint!("\rsitl norms: {}: run {}/{runs} (seed {seed})   ", d.name, k + 1);
-            let r = drill::run(&d, assists, |_| {}).map_err(Failure::Run)?;
+            let r = drill::run(&d, assists, |_| {}).map_err(|e| Failure::Run(e.to_string()))?;
             if r.finished && r.sent.len() == d.targets.len() {
                 flown.push((seed, r.sent));
             } else {
@@ -588,8 +588,35 @@ fn minutes(s: &str) -> Result<f64, OptionError> {
     }
 }
 
+/// Why the shift failed.
+#[derive(Debug)]
+enum ShiftError {
+    Crane(hil_tests::sitl::cycle::CraneRefused),
+    /// Run `k` (counting both runs of each round) differs from the first.
+    NotDeterministic(u32),
+    NoRun,
+}
+
+impl std::fmt::Display for ShiftError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Crane(e) => e.fmt(f),
+            Self::NotDeterministic(k) => {
+                write!(f, "run {k} differs from run 1: the SITL is not deterministic")
+            }
+            Self::NoRun => f.write_str("no run"),
+        }
+    }
+}
+
+impl From<hil_tests::sitl::cycle::CraneRefused> for ShiftError {
+    fn from(e: hil_tests::sitl::cycle::CraneRefused) -> Self {
+        Self::Crane(e)
+    }
+}
+
 /// Runs the shift `runs` times; the runs must agree (the same seed), their CPU times differ.
-fn shift(minutes: f64, runs: u32) -> Result<(), String> {
+fn shift(minutes: f64, runs: u32) -> Result<(), ShiftError> {
     use hil_tests::sitl::cycle::{self, CycleSetup};
     let setup = CycleSetup::shift(minutes);
     // Each run twice: as is (the loop's CPU), and with the Controller's ticks timed apart,
@@ -618,14 +645,14 @@ fn shift(minutes: f64, runs: u32) -> Result<(), String> {
                 if (f.ticks, f.moves.len(), f.max_swing.to_bits())
                     != (s.ticks, s.moves.len(), s.max_swing.to_bits())
                 {
-                    return Err(format!("run {k} differs from run 1: the SITL is not deterministic"));
+                    return Err(ShiftError::NotDeterministic(k));
                 }
             } else {
                 first = Some(s.clone());
             }
         }
     }
-    let Some(sum) = first else { return Err("no run".into()) };
+    let Some(sum) = first else { return Err(ShiftError::NoRun) };
     println!("SITL shift ({minutes} min, the expert shuttling the default cycle's box):");
     print!("{}", sum.table());
     let sim = sum.ticks as f64 * 1e-3;
@@ -672,7 +699,6 @@ fn position(p: &Params, opt: &'static str, q: Quantity, value: f64) -> Result<f6
 /// The model jobs: inputs read and checked, the output created, then the run.
 fn model_job(command: Command) -> Result<Summary, Failure> {
     let input = Failure::Input;
-    let result = |r: Result<Summary, RunError>| r.map_err(|e| e.to_string());
     match command {
         Command::Drill { .. }
         | Command::Scenario { .. }
@@ -688,7 +714,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             } else {
                 runs::run_paper_case::<f32, _>(p, every, &mut out)
             };
-            finish(out, result(r))
+            finish(out, r)
         }
         Command::Drive { refs, wind, l0, x0, y0, common, limit } => {
             let (p, every) = (common.params().map_err(bad)?, common.every_ticks().map_err(bad)?);
@@ -707,7 +733,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
                 let s = State::at_rest(x0 as f32, y0 as f32, l0 as f32);
                 runs::run_drive::<f32, _>(p, &table, s, w, every, &mut out)
             };
-            finish(out, result(r))
+            finish(out, r)
         }
         Command::Replay { kinematics, wind, common, limit } => {
             let (p, every) = (common.params().map_err(bad)?, common.every_ticks().map_err(bad)?);
@@ -720,7 +746,7 @@ fn model_job(command: Command) -> Result<Summary, Failure> {
             } else {
                 runs::run_replay::<f32, _>(p, &kin, w, every, &mut out)
             };
-            finish(out, result(r))
+            finish(out, r)
         }
     }
 }
@@ -738,13 +764,11 @@ fn open(common: &Common, inputs: &[(&str, &Path)]) -> Result<Writer<Output>, Fai
 
 /// Keeps what was written, also when the run stopped on a model fault (the rows up to it
 /// are the result); a write error discards the output.
-fn finish(out: Writer<Output>, r: Result<Summary, String>) -> Result<Summary, Failure> {
+fn finish(out: Writer<Output>, r: Result<Summary, RunError>) -> Result<Summary, Failure> {
     let written = out.finish().map_err(|e| Failure::Run(format!("writing the CSV: {e}")))?;
-    if let Err(e) = &r {
-        if e.starts_with("writing the CSV") {
-            return Err(Failure::Run(e.clone()));
-        }
+    if let Err(e @ RunError::Io(_)) = &r {
+        return Err(Failure::Run(e.to_string()));
     }
     written.commit().map_err(|e| Failure::Run(format!("writing the CSV: {}", job::io_cause(&e))))?;
-    r.map_err(Failure::Run)
+    r.map_err(|e| Failure::Run(e.to_string()))
 }

@@ -489,9 +489,21 @@ pub fn series_at(s: &LeverSeries, between: Between, t: f64) -> [f32; 3] {
     }
 }
 
+/// The Controller refused the run's crane parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CraneRefused(pub model_core::ParamError);
+
+impl std::fmt::Display for CraneRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "crane parameters: {:?}", self.0)
+    }
+}
+
+impl std::error::Error for CraneRefused {}
+
 /// Runs a setup; `each_tick` sees the rig after every tick (CSV, progress, recording).
-pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, CycleSummary), String> {
-    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(|e| format!("crane parameters: {e:?}"))?;
+pub fn run(setup: &CycleSetup, mut each_tick: impl FnMut(&Rig)) -> Result<(Rig, CycleSummary), CraneRefused> {
+    let mut rig = Rig::new(setup.cfg, setup.seed).map_err(CraneRefused)?;
     rig.hw.servo.force_position(setup.servo_start);
     rig.host.instructor();
     let mut op = Operator::new(setup.targets.clone(), setup.gains);

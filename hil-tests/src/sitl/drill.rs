@@ -551,7 +551,11 @@ impl Drill {
 }
 
 /// Flies `drill` with the expert through the SITL runner, with every assist or none.
-pub fn run(drill: &Drill, assists: bool, each_tick: impl FnMut(&Rig)) -> Result<DrillResult, String> {
+pub fn run(
+    drill: &Drill,
+    assists: bool,
+    each_tick: impl FnMut(&Rig),
+) -> Result<DrillResult, super::cycle::CraneRefused> {
     let (rig, sum) = cycle::run(&drill.setup(assists), each_tick)?;
     let sent: Vec<protocol::MoveScore> = rig.host.report.scores.iter().map(|s| s.1).collect();
     let verdict =

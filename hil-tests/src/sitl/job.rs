@@ -142,11 +142,6 @@ pub fn csv_row(rig: &Rig, rates: &CmdRates) -> [f64; 22] {
     ]
 }
 
-/// Runs the job and returns the summary table.
-pub fn run_job(o: &JobOptions) -> Result<String, String> {
-    run_checked(o).map_err(|e| e.to_string())
-}
-
 /// Runs the job: the scenario is loaded and checked and every output created (each a
 /// temporary file, none onto an input or another output) before the run starts; the
 /// outputs replace their targets only when the run is complete.
@@ -212,7 +207,7 @@ pub fn run_hooked(o: &JobOptions, mut hook: Option<TickHook>) -> Result<(String,
             }
         }
     })
-    .map_err(JobError::Run)?;
+    .map_err(|e| JobError::Run(e.to_string()))?;
     if o.progress {
         eprintln!();
     }

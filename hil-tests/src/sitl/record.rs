@@ -140,9 +140,9 @@ pub fn fly_drill(
     assists: bool,
     trainee: &str,
     mut each_tick: impl FnMut(&Rig),
-) -> Result<DrillResult, String> {
+) -> Result<DrillResult, FlyError> {
     let mut r = Recording::begin(rec, drill_session(d, assists, trainee), &drill_instructor(d, assists))
-        .map_err(|e| e.to_string())?;
+        .map_err(FlyError::Records)?;
     let mut first = true;
     let res = drill::run(d, assists, |rig| {
         if first {
@@ -156,7 +156,34 @@ pub fn fly_drill(
         Ok(x) => r.end(Some(x.finished)),
         Err(_) => r.end(None),
     }
-    res
+    res.map_err(FlyError::Crane)
+}
+
+/// Why a drill could not be flown and kept.
+#[derive(Debug)]
+pub enum FlyError {
+    /// The session could not be begun in the database.
+    Records(RecordsError),
+    /// The drill's crane parameters are refused.
+    Crane(super::cycle::CraneRefused),
+}
+
+impl std::fmt::Display for FlyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Records(e) => e.fmt(f),
+            Self::Crane(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for FlyError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Records(e) => Some(e),
+            Self::Crane(e) => Some(e),
+        }
+    }
 }
 
 /// The session of a scenario file run by the scripted trainee, and the instructor's
