@@ -387,13 +387,7 @@ impl Station {
             if *cmd != alone {
                 return Err(CommandError::RunNotAlone);
             }
-            return match &self.runs {
-                Some(r) => r
-                    .start(run)
-                    .map(|_| self.note(kind_of(src), format!("run chosen ({src})")))
-                    .map_err(CommandError::Run),
-                None => Err(CommandError::NoRunFiles),
-            };
+            return self.choose_run(run, src);
         }
         if cmd.clear.is_some() {
             return Err(CommandError::ClearIsSequence);
@@ -408,48 +402,10 @@ impl Station {
             return Err(CommandError::Empty);
         }
         if let Some(l) = &cmd.levers {
-            if !self.cfg.levers {
-                return Err(CommandError::NoLevers);
-            }
-            for (name, value) in [("hoist", l.hoist), ("trolley", l.trolley), ("gantry", l.gantry)] {
-                if !(value.is_finite() && (-1.0..=1.0).contains(&value)) {
-                    return Err(CommandError::Lever { name, value });
-                }
-            }
-            lock(&self.driver).may_drive(src)?;
+            self.check_levers(l, src)?;
         }
         let mut console = lock(&self.console);
-        let mut s = console.settings;
-        if let Some(f) = cmd.freeze {
-            s.freeze = f;
-        }
-        if let Some(w) = &cmd.wind {
-            if let Some(m) = w.mean {
-                s.wind_mean = m;
-            }
-            if let Some(g) = w.gust {
-                s.gust = g;
-            }
-            if let Some(d) = w.dir_deg {
-                if !(d.is_finite() && (-360.0..=360.0).contains(&d)) {
-                    return Err(CommandError::WindDirection(d));
-                }
-                s.wind_dir = d.to_radians();
-            }
-        }
-        if let Some(names) = &cmd.inject {
-            s.faults = parse_faults(names)?;
-        }
-        if let Some(n) = cmd.scenario {
-            if n > crate::instructor::scenario_max() {
-                return Err(CommandError::Setting(crate::instructor::SettingError::Scenario(n.into())));
-            }
-            s.scenario = n;
-        }
-        if let Some(names) = &cmd.assists {
-            crate::instructor::set_assists(&mut s, names)?;
-        }
-        s.validate()?;
+        let s = commanded(console.settings, cmd)?;
         if instructor {
             console.settings = s;
             console.changed = true;
@@ -462,6 +418,31 @@ impl Station {
         if let Some(l) = cmd.levers {
             *lock(&self.levers) = Some(l);
         }
+        Ok(())
+    }
+
+    fn choose_run(&self, run: &RunChoice, src: Source) -> Result<(), CommandError> {
+        match &self.runs {
+            Some(r) => r
+                .start(run)
+                .map(|_| self.note(kind_of(src), format!("run chosen ({src})")))
+                .map_err(CommandError::Run),
+            None => Err(CommandError::NoRunFiles),
+        }
+    }
+
+    /// A lever sample is taken where the station has levers, each lever within -1..=1,
+    /// from the page that holds them.
+    fn check_levers(&self, l: &Levers, src: Source) -> Result<(), CommandError> {
+        if !self.cfg.levers {
+            return Err(CommandError::NoLevers);
+        }
+        for (name, value) in [("hoist", l.hoist), ("trolley", l.trolley), ("gantry", l.gantry)] {
+            if !(value.is_finite() && (-1.0..=1.0).contains(&value)) {
+                return Err(CommandError::Lever { name, value });
+            }
+        }
+        lock(&self.driver).may_drive(src)?;
         Ok(())
     }
 
@@ -545,6 +526,41 @@ fn describe(cmd: &CommandMsg, s: &Settings, src: Source) -> String {
 /// Every injectable fault name, for the page.
 pub fn fault_names() -> Vec<&'static str> {
     FAULT_NAMES.iter().map(|(n, _)| *n).collect()
+}
+
+/// The settings `s` with the instructor's part of `cmd` applied and validated.
+fn commanded(mut s: Settings, cmd: &CommandMsg) -> Result<Settings, CommandError> {
+    if let Some(f) = cmd.freeze {
+        s.freeze = f;
+    }
+    if let Some(w) = &cmd.wind {
+        if let Some(m) = w.mean {
+            s.wind_mean = m;
+        }
+        if let Some(g) = w.gust {
+            s.gust = g;
+        }
+        if let Some(d) = w.dir_deg {
+            if !(d.is_finite() && (-360.0..=360.0).contains(&d)) {
+                return Err(CommandError::WindDirection(d));
+            }
+            s.wind_dir = d.to_radians();
+        }
+    }
+    if let Some(names) = &cmd.inject {
+        s.faults = parse_faults(names)?;
+    }
+    if let Some(n) = cmd.scenario {
+        if n > crate::instructor::scenario_max() {
+            return Err(CommandError::Setting(crate::instructor::SettingError::Scenario(n.into())));
+        }
+        s.scenario = n;
+    }
+    if let Some(names) = &cmd.assists {
+        crate::instructor::set_assists(&mut s, names)?;
+    }
+    s.validate()?;
+    Ok(s)
 }
 
 #[cfg(test)]
