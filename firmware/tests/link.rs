@@ -114,6 +114,30 @@ fn an_instructor_command_with_a_spare_assist_bit_is_rejected() {
     assert_eq!(r.c.snapshot().assists, AssistSet::ALL);
 }
 
+/// The status frame's assist set is the cab's: each assist commanded alone, then all of them,
+/// is reported in `CtrlAssists` bit for bit.
+#[test]
+fn the_status_frame_reports_each_assist_on() {
+    use firmware::AssistSet;
+    let mut r = Rig::default().ready();
+    r.keep_tx = true;
+    let mut tx = TxCounter::new();
+    let alone = |i: usize| {
+        let mut on = [false; protocol::ASSIST_NAMES.len()];
+        on[i] = true;
+        AssistSet::from_flags(on)
+    };
+    let sets: Vec<AssistSet> =
+        (0..protocol::ASSIST_NAMES.len()).map(alone).chain([AssistSet::ALL, AssistSet::NONE]).collect();
+    for set in sets {
+        r.send(tx.encode(&InstructorCmd { assists: set.bits(), ..InstructorCmd::default() }));
+        r.run(30);
+        let st: Vec<CtrlStatus> = common::decode(&r.c.io().can.tx);
+        let last = st.last().expect("status frames sent");
+        assert_eq!(AssistSet::from_bits(last.assists), set, "{:05b}", last.assists);
+    }
+}
+
 #[test]
 fn a_drop_and_a_reject_show_for_exactly_the_event_alarm_time() {
     use firmware::{Link, EVENT_ALARM_TICKS, SCORE_QUEUE};
