@@ -100,6 +100,7 @@ impl std::error::Error for ScenarioError {
             Self::Input(e) => Some(e),
             Self::Toml(e) => Some(e.as_ref()),
             Self::LeverCsv(e) => Some(e),
+            Self::Envelope(e) => Some(e),
             _ => None,
         }
     }

@@ -64,8 +64,8 @@ async fn answer(q: &Query, body: String, encoding: Encoding) {
     let _ = q.reply(q.key_expr().clone(), body).encoding(encoding).await;
 }
 
-/// Longest trainee name.
-pub const MAX_TRAINEE_CHARS: usize = 64;
+/// Longest trainee name: the records' own limit.
+pub const MAX_TRAINEE_CHARS: usize = crate::records::text::MAX_NAME_CHARS;
 
 /// Why a name cannot be shown as the trainee.
 #[derive(Debug, Clone, PartialEq)]
