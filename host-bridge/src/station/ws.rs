@@ -2,7 +2,7 @@
 //! and the scores, then every state and event; what it sends is answered in order. Its
 //! commands pass its own rate limit ([`super::rate`]) and wait in a short queue of its own
 //! (a full queue refuses at once); its lever samples replace each other. Nothing it does
-//! delays another page. A page that does not take what is sent within [`SEND_TIMEOUT`] is
+//! delays another page. A page that does not take what is sent within [`SEND_TIMEOUT`](super::page::SEND_TIMEOUT) is
 //! dropped.
 
 use super::listen::Slot;
