@@ -32,7 +32,7 @@ use crate::schedule::{
     TICK_TIME_WINDOW, VIBRATION_EVERY, WIND_DIVIDER,
 };
 use crate::scoring::{MoveScore, ScoreSample, Scorer};
-use crate::snapshot::{Counters, CylinderSnapshot, InputSnapshot, Snapshot};
+use crate::snapshot::{CylinderSnapshot, InputSnapshot, Snapshot};
 use crate::spreader::{Spreader, Status as SpreaderStatus};
 use crate::zero_interlock::{Causes, ZeroInterlock};
 use crate::zones::{self, Zone, SENSE};
@@ -91,7 +91,6 @@ pub struct Controller<B: Board, C: Cue = Washout> {
     overruns_recent: Window,
     overrun_rate: Rate<OVERRUN_RATE_EVENTS>,
     window_max_us: u32,
-    counters: Counters,
 }
 
 /// [`Controller::begin`]: when this tick started.
@@ -246,7 +245,6 @@ impl<B: Board, C: Cue> Controller<B, C> {
             overruns_recent: Window::new(lim.overrun_window_ticks),
             overrun_rate: Rate::new(u64::from(lim.overrun_rate_window_ticks)),
             window_max_us: 0,
-            counters: Counters::default(),
         };
         c.snap.tension = tension;
         c.snap.model = cfg.initial;
@@ -271,7 +269,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
         let cyl = self.drive_cylinder(&step, &sensed, &sup, &host);
         let (alarms, io_ok) = self.annunciate(now, &sensors, &sup, &demands, &lever, &host);
         if !(cyl.io_ok && io_ok) {
-            self.counters.io_errors = self.counters.io_errors.saturating_add(1);
+            self.snap.counters.io_errors = self.snap.counters.io_errors.saturating_add(1);
         }
         self.publish(
             now, alarms, &host, &sensed, &lever, &sensors, &sup, &demands, &step, &training, cyl.enable,
@@ -497,7 +495,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             match self.model.step(&Inputs::new(modes, self.wind_vel)) {
                 Ok(o) => out = Some(o),
                 Err(_) => {
-                    self.counters.model_faults = self.counters.model_faults.saturating_add(1);
+                    self.snap.counters.model_faults = self.snap.counters.model_faults.saturating_add(1);
                     self.safety.latch(fault::MODEL);
                 }
             }
@@ -691,65 +689,65 @@ impl<B: Board, C: Cue> Controller<B, C> {
         t: &Training,
         enable: bool,
     ) {
-        self.counters.resets_refused = self.safety.resets_refused();
-        self.counters.link = self.link.counters;
         let drives = self.drives.each_ref();
-        // The values carried from the last snapshot (a copy of the whole snapshot would cost
-        // every tick its size in loads and stores).
-        let prev = &self.snap;
-        let (modes, moves, last_score) = (prev.modes, prev.moves, prev.last_score);
-        let (tick_time_us, tick_time_max_us, cpu_load_percent) =
-            (prev.tick_time_us, prev.tick_time_max_us, prev.cpu_load_percent);
-        self.snap = Snapshot {
-            tick: now,
-            mode: sup.state,
-            faults: self.safety.faults(),
-            alarms,
-            inputs: sensed.pins,
-            levers: lever.demand,
-            lever_faults: lever.faults,
-            levers_zero: sup.levers_zero,
-            targets: d.targets,
-            v_ref: drives.map(|d| d.v_ref()),
-            n0: drives.map(|d| d.n0()),
-            brakes: drives.map(|d| d.brake()),
-            brake_open: drives.map(|d| d.brake() == Brake::Open),
-            modes: step.out.map_or(modes, |o| o.modes),
-            zones: d.zones,
-            model: *self.model.state(),
-            payload: self.model.payload_position(),
-            tension: step.tension,
-            slack: step.tension < 0.1 * self.lim.spreader_mass * self.lim.g,
-            landed: t.contact.down,
-            spreader: t.spreader,
-            moves: moves + u32::from(t.score.is_some()),
-            last_score: t.score.or(last_score),
-            load_estimate: self.overload.estimate(),
-            hoist_speed_limit: d.hoist_limit,
-            wind: self.wind_vel,
-            wind_mean: s.wind_mean,
-            overload: s.overload,
-            wind_stop: s.wind_stop,
-            host_ok: host.ok,
-            frozen: host.frozen,
-            inject: host.inject,
-            assists: host.assists,
-            cylinder: CylinderSnapshot {
-                cmd: self.cylinder.cmd(),
-                vel: self.cylinder.vel(),
-                feedback: sensed.feedback,
-                cue_acc: self.cue.cue_acc(),
-                enable,
-                ready: sensed.pins.servo_ready,
-                homed: self.cylinder.homed(),
-                end_switch: sensed.pins.end_switch,
-                mode: self.cylinder.mode(),
-            },
-            counters: self.counters,
-            tick_time_us,
-            tick_time_max_us,
-            cpu_load_percent,
+        let v_ref = drives.map(|d| d.v_ref());
+        let n0 = drives.map(|d| d.n0());
+        let brakes = drives.map(|d| d.brake());
+        let payload = self.model.payload_position();
+        let cylinder = CylinderSnapshot {
+            cmd: self.cylinder.cmd(),
+            vel: self.cylinder.vel(),
+            feedback: sensed.feedback,
+            cue_acc: self.cue.cue_acc(),
+            enable,
+            ready: sensed.pins.servo_ready,
+            homed: self.cylinder.homed(),
+            end_switch: sensed.pins.end_switch,
+            mode: self.cylinder.mode(),
         };
+        // Field by field into the snapshot in place: a new `Snapshot` built and moved in
+        // would cost every tick its size in loads and stores. The timing fields are `end`'s.
+        let snap = &mut self.snap;
+        snap.tick = now;
+        snap.mode = sup.state;
+        snap.faults = self.safety.faults();
+        snap.alarms = alarms;
+        snap.inputs = sensed.pins;
+        snap.levers = lever.demand;
+        snap.lever_faults = lever.faults;
+        snap.levers_zero = sup.levers_zero;
+        snap.targets = d.targets;
+        snap.v_ref = v_ref;
+        snap.n0 = n0;
+        snap.brakes = brakes;
+        snap.brake_open = brakes.map(|b| b == Brake::Open);
+        if let Some(o) = step.out {
+            snap.modes = o.modes;
+        }
+        snap.zones = d.zones;
+        snap.model = *self.model.state();
+        snap.payload = payload;
+        snap.tension = step.tension;
+        snap.slack = step.tension < 0.1 * self.lim.spreader_mass * self.lim.g;
+        snap.landed = t.contact.down;
+        snap.spreader = t.spreader;
+        snap.moves += u32::from(t.score.is_some());
+        if t.score.is_some() {
+            snap.last_score = t.score;
+        }
+        snap.load_estimate = self.overload.estimate();
+        snap.hoist_speed_limit = d.hoist_limit;
+        snap.wind = self.wind_vel;
+        snap.wind_mean = s.wind_mean;
+        snap.overload = s.overload;
+        snap.wind_stop = s.wind_stop;
+        snap.host_ok = host.ok;
+        snap.frozen = host.frozen;
+        snap.inject = host.inject;
+        snap.assists = host.assists;
+        snap.cylinder = cylinder;
+        // The counters are kept in the snapshot; `end` completes them (the broadcast reads
+        // only the overruns, which only `end` counts).
         self.link.broadcast(now, &self.snap);
         self.flush_tx();
     }
@@ -769,8 +767,8 @@ impl<B: Board, C: Cue> Controller<B, C> {
         self.snap.tick_time_max_us = self.window_max_us;
         self.snap.cpu_load_percent = dur as f32 * (100.0 / TICK_US as f32);
         if overrun {
-            self.counters.overruns = self.counters.overruns.saturating_add(1);
-            self.counters.watchdog_skipped = self.counters.watchdog_skipped.saturating_add(1);
+            self.snap.counters.overruns = self.snap.counters.overruns.saturating_add(1);
+            self.snap.counters.watchdog_skipped = self.snap.counters.watchdog_skipped.saturating_add(1);
         } else {
             self.io.watchdog.feed();
         }
@@ -781,7 +779,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
             self.safety.latch(fault::TIMING);
         }
         self.snap.faults = self.safety.faults();
-        self.snap.counters = self.counters;
+        self.snap.counters.resets_refused = self.safety.resets_refused();
         self.snap.counters.link = self.link.counters;
         self.tick = now.wrapping_add(1);
     }
