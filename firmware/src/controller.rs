@@ -33,7 +33,7 @@ use crate::schedule::{
 };
 use crate::scoring::{MoveScore, ScoreSample, Scorer};
 use crate::snapshot::{CylinderSnapshot, InputSnapshot, Snapshot};
-use crate::spreader::{Spreader, Status as SpreaderStatus};
+use crate::spreader::Spreader;
 use crate::zero_interlock::{Causes, ZeroInterlock};
 use crate::zones::{self, Zone, SENSE};
 use embedded_can::nb::Can;
@@ -179,7 +179,8 @@ struct Step {
 #[derive(Clone, Copy)]
 struct Training {
     contact: Contact<f32>,
-    spreader: SpreaderStatus,
+    /// The twistlocks were sampled this tick: their status's event is this tick's.
+    sampled: bool,
     score: Option<MoveScore>,
 }
 
@@ -557,8 +558,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
     fn train(&mut self, now: u64, pins: &InputSnapshot) -> Training {
         let contact = *self.model.contact();
         if !schedule::at(now, SCORE_DIVIDER, SCORE_PHASE) {
-            let spreader = SpreaderStatus { event: None, ..*self.spreader.status() };
-            return Training { contact, spreader, score: None };
+            return Training { contact, sampled: false, score: None };
         }
         let spreader = self.spreader.update(&mut self.model, pins.lock, pins.unlock);
         let st = self.model.state();
@@ -584,7 +584,7 @@ impl<B: Board, C: Cue> Controller<B, C> {
         if let Some(s) = score {
             self.link.send_score(now, &s);
         }
-        Training { contact, spreader, score }
+        Training { contact, sampled: true, score }
     }
 
     /// The cab vibration model, the cue, and the seat cylinder's command and outputs.
@@ -730,7 +730,10 @@ impl<B: Board, C: Cue> Controller<B, C> {
         snap.tension = step.tension;
         snap.slack = step.tension < 0.1 * self.lim.spreader_mass * self.lim.g;
         snap.landed = t.contact.down;
-        snap.spreader = t.spreader;
+        snap.spreader = *self.spreader.status();
+        if !t.sampled {
+            snap.spreader.event = None;
+        }
         snap.moves += u32::from(t.score.is_some());
         if t.score.is_some() {
             snap.last_score = t.score;
