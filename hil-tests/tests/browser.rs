@@ -507,7 +507,8 @@ fn the_station_page_flies_the_crane_in_a_real_browser() {
         assert_eq!(cdp.text("s-mode").await, "EStop");
         cdp.eval("document.getElementById('clear').click()").await;
         cdp.wait(8.0, "Ready after clear + reset", "document.getElementById('msg').textContent === 'Ready'").await;
-        assert_eq!(cdp.text("s-mode").await, "Ready");
+        // The reply can reach the page before the state push that carries the mode.
+        cdp.wait(1.0, "the mode shown Ready", "document.getElementById('s-mode').textContent === 'Ready'").await;
         assert_eq!(cdp.eval("document.getElementById('inject-estop').className").await, json!(""));
 
         // A scenario's injection lights its button, its clearing puts it out; its wind shows.
