@@ -444,7 +444,7 @@ fn emit_struct(o: &mut String, m: &MessageSpec) -> fmt::Result {
     for s in &m.signals {
         let mut d = format!("`{}`", s.dbc_name);
         if !s.unit.is_empty() {
-            write!(d, " [{}]", s.unit)?;
+            write!(d, " \\[{}\\]", s.unit)?;
         }
         if s.kind == Kind::Float {
             write!(d, ", resolution {}, range {}..={}", s.factor, s.min, s.max)?;

@@ -2,7 +2,7 @@
 //! counter clock, the received-frame queue and what is logged on change. `src/bin/board.rs` only moves values between
 //! these functions and the registers, so everything here is host-tested.
 //!
-//! The PWM duty for a cylinder command is [`crate::cylinder`]'s `duty`, used by the
+//! The PWM duty for a cylinder command is `crate::cylinder`'s `duty`, used by the
 //! controller through embedded-hal's `SetDutyCycle`.
 
 use crate::Snapshot;
@@ -13,9 +13,9 @@ use protocol::CtrlMode;
 
 /// Full scale of the 12-bit ADC.
 pub const ADC_FULL_SCALE: u16 = 4095;
-/// Cylinder feedback span: 0…3.3 V is −60…+60 mm [m].
+/// Cylinder feedback span: 0…3.3 V is −60…+60 mm \[m\].
 pub const FEEDBACK_SPAN_M: f32 = 0.120;
-/// Core clock [Hz].
+/// Core clock \[Hz\].
 pub const CORE_HZ: u32 = 168_000_000;
 
 /// One ADC1 scan: ranks 1–3 are the levers, rank 4 the cylinder feedback.
@@ -33,13 +33,13 @@ impl AdcScan {
         Axes::new(h, t, g)
     }
 
-    /// The cylinder position from rank 4 [m], positive up.
+    /// The cylinder position from rank 4 \[m\], positive up.
     pub fn feedback_m(&self) -> f32 {
         feedback_m(self.0[3])
     }
 }
 
-/// Raw feedback count to position from neutral [m]: mid-scale is neutral.
+/// Raw feedback count to position from neutral \[m\]: mid-scale is neutral.
 pub fn feedback_m(raw: u16) -> f32 {
     (f32::from(raw) / f32::from(ADC_FULL_SCALE) - 0.5) * FEEDBACK_SPAN_M
 }

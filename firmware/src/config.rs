@@ -21,7 +21,7 @@ pub struct Config {
     pub bay: Bay,
     /// A container is on the spreader at power-on.
     pub loaded: bool,
-    /// Twistlocks lock only within this distance of the target in x and in y [m].
+    /// Twistlocks lock only within this distance of the target in x and in y \[m\].
     pub align_tolerance: f32,
     /// The first state cycle's `CtrlStateSeq`, different at every power-up (the board takes
     /// it from the chip's random number generator): a heartbeat echoes the sequence, so a

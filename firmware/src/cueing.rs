@@ -19,16 +19,16 @@ use crate::TICK_S;
 pub struct WashoutParams {
     /// Gain from cab to seat acceleration (1: the seat renders the cab's vibration 1:1).
     pub scale: f32,
-    /// High-pass corner [Hz]. 0.7 Hz: gain ≥ 0.94 from 1 Hz up, a sustained offset gone
+    /// High-pass corner \[Hz\]. 0.7 Hz: gain ≥ 0.94 from 1 Hz up, a sustained offset gone
     /// within 3 s.
     pub f_hp: f32,
     /// Acceleration soft limit: linear up to this knee [m/s²] …
     pub acc_knee: f32,
     /// … asymptotic to this limit [m/s²].
     pub acc_limit: f32,
-    /// Position soft limit: linear up to this knee [m] …
+    /// Position soft limit: linear up to this knee \[m\] …
     pub pos_knee: f32,
-    /// … asymptotic to this limit [m].
+    /// … asymptotic to this limit \[m\].
     pub pos_limit: f32,
 }
 
@@ -47,7 +47,7 @@ impl WashoutParams {
         }
     }
 
-    /// Gain of the high-pass at f [Hz] (analytic: what the sinusoid tests measure).
+    /// Gain of the high-pass at f \[Hz\] (analytic: what the sinusoid tests measure).
     pub fn gain_at(&self, f: f32) -> f32 {
         let r = f / self.f_hp;
         let r3 = r * r * r;
@@ -115,7 +115,7 @@ impl Washout {
         self.acc
     }
 
-    /// One tick from a cab acceleration [m/s²]; returns the position target [m].
+    /// One tick from a cab acceleration [m/s²]; returns the position target \[m\].
     pub fn step(&mut self, a: f32) -> f32 {
         let p = self.p;
         self.input = if a.is_finite() { a } else { 0.0 };

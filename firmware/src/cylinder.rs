@@ -11,13 +11,13 @@ use protocol::fault;
 /// What a cue sees of the crane each tick.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct CueInput {
-    /// Rope tension [N].
+    /// Rope tension \[N\].
     pub tension: f32,
     /// Accelerations (ẍ, ÿ, l̈, φ̈, θ̈) from the model.
     pub acc: [f32; 5],
     /// Trolley and gantry speeds [m/s].
     pub speed: [f32; 2],
-    /// Trolley x and gantry y [m].
+    /// Trolley x and gantry y \[m\].
     pub pos: [f32; 2],
     /// Cab vertical acceleration from model-core's vibration model [m/s², + up].
     pub cab_acc: f32,
@@ -46,7 +46,7 @@ pub trait Cue {
 /// command stays within the stroke without clipping (to rounding).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Limiter {
-    /// Position [m].
+    /// Position \[m\].
     pub pos: f32,
     /// Velocity [m/s].
     pub vel: f32,
@@ -87,9 +87,9 @@ pub enum CylMode {
 /// Inputs of one tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylInputs {
-    /// Cue target [m].
+    /// Cue target \[m\].
     pub target: f32,
-    /// Measured position [m].
+    /// Measured position \[m\].
     pub feedback: f32,
     /// Servo drive ready.
     pub ready: bool,
@@ -284,7 +284,7 @@ impl Cylinder {
     pub fn mode(&self) -> CylMode {
         self.mode
     }
-    /// Position command [m].
+    /// Position command \[m\].
     pub fn cmd(&self) -> f32 {
         self.cmd.pos
     }

@@ -17,7 +17,7 @@ pub trait LeverAdc {
 
 /// Measured seat-cylinder position.
 pub trait CylinderFeedback {
-    /// Position from neutral [m], positive up. Non-finite means the sensor failed.
+    /// Position from neutral \[m\], positive up. Non-finite means the sensor failed.
     fn position(&mut self) -> f32;
 }
 

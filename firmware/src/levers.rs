@@ -28,8 +28,8 @@ pub struct AxisConfig {
     /// Consecutive out-of-band samples that fault the axis (one sample spikes are noise).
     pub fault_samples: u8,
     /// Out-of-band samples that fault the axis however they are spread, as long as more than
-    /// one sample in [`INTERMITTENT_WEIGHT`] + 1 is out of band (a wire that breaks every
-    /// other sample never makes a run): each counts [`INTERMITTENT_WEIGHT`] up, each good
+    /// one sample in `INTERMITTENT_WEIGHT` + 1 is out of band (a wire that breaks every
+    /// other sample never makes a run): each counts `INTERMITTENT_WEIGHT` up, each good
     /// sample one down, and the axis faults at `intermittent_samples` weights.
     pub intermittent_samples: u8,
     /// Largest change of the output per tick (slew limit).

@@ -102,7 +102,7 @@ impl Limit for f32 {
     }
 }
 
-/// Controller tick period [s]; the model steps exactly this (model-core's `DT`).
+/// Controller tick period \[s\]; the model steps exactly this (model-core's `DT`).
 pub const TICK_S: f32 = model_core::DT as f32;
 /// Controller ticks per second.
 pub const TICKS_PER_S: u32 = 1000;

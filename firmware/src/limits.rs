@@ -49,14 +49,14 @@ pub struct Limits {
     pub gantry: Axis,
     /// Hoist speed limit with an empty spreader [m/s] (`hoist.v_max` is at rated load).
     pub hoist_v_empty: f32,
-    /// Hoist load torque factor c_h = r/(jη) [m], for load compensation.
+    /// Hoist load torque factor c_h = r/(jη) \[m\], for load compensation.
     pub hoist_load_factor: f32,
     /// Hoisting speed while the spreader stands on a support or the rope is slack [m/s]: the
     /// rope takes the load up slowly (the lift-off load factor grows with the speed).
     pub hoist_creep: f32,
-    /// Spreader mass [kg]: the load cell's tare.
+    /// Spreader mass \[kg\]: the load cell's tare.
     pub spreader_mass: f32,
-    /// Rated load under the spreader [kg].
+    /// Rated load under the spreader \[kg\].
     pub rated_load: f32,
     /// Gravity [m/s²].
     pub g: f32,
@@ -73,26 +73,26 @@ pub struct Limits {
     pub wind_clear: f32,
     /// Speed under which a mechanism counts as standing still [m/s].
     pub standstill_speed: f32,
-    /// Time from a demand to the brake being open (drive builds torque first) [ticks].
+    /// Time from a demand to the brake being open (drive builds torque first) \[ticks\].
     pub brake_release_ticks: u32,
-    /// Time at standstill with no demand before the brake is set [ticks].
+    /// Time at standstill with no demand before the brake is set \[ticks\].
     pub brake_set_ticks: u32,
-    /// E-stop re-close time [ticks]: the first open sample of the loop latches the e-stop; a
+    /// E-stop re-close time \[ticks\]: the first open sample of the loop latches the e-stop; a
     /// reset needs the loop closed for this many samples.
     pub estop_reclose_ticks: u32,
-    /// Reset and key input debounce [ticks].
+    /// Reset and key input debounce \[ticks\].
     pub input_debounce_ticks: u32,
-    /// Host heartbeat timeout [ticks].
+    /// Host heartbeat timeout \[ticks\].
     pub heartbeat_timeout_ticks: u32,
     /// Overrunning ticks within [`Limits::overrun_window_ticks`] that latch the timing fault.
     pub overrun_fault_count: u32,
-    /// Window over which overruns are counted [ticks].
+    /// Window over which overruns are counted \[ticks\].
     pub overrun_window_ticks: u32,
-    /// More than [`OVERRUN_RATE_MAX`] overruns within this window latch the timing fault
-    /// (periodic overruns, too sparse for the short window) [ticks].
+    /// More than `OVERRUN_RATE_MAX` overruns within this window latch the timing fault
+    /// (periodic overruns, too sparse for the short window) \[ticks\].
     pub overrun_rate_window_ticks: u32,
     /// A tick, or a gap between tick starts, longer than this latches the timing fault at
-    /// once [µs].
+    /// once \[µs\].
     pub long_tick_us: u32,
     /// Ticks a lever must read zero before its axis re-arms after an automatic stop.
     pub rearm_zero_ticks: u32,
@@ -103,9 +103,9 @@ pub struct Limits {
 /// Seat-cylinder command limits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderLimits {
-    /// Usable stroke either side of neutral [m].
+    /// Usable stroke either side of neutral \[m\].
     pub stroke: f32,
-    /// Mechanical half-stroke of the cylinder [m] (PWM full scale).
+    /// Mechanical half-stroke of the cylinder \[m\] (PWM full scale).
     pub full_stroke: f32,
     /// Command velocity limit [m/s].
     pub v_max: f32,
@@ -113,11 +113,11 @@ pub struct CylinderLimits {
     pub a_max: f32,
     /// Speed of the return to neutral on faults and of homing [m/s].
     pub v_neutral: f32,
-    /// Position within which the cylinder counts as at neutral [m].
+    /// Position within which the cylinder counts as at neutral \[m\].
     pub neutral_band: f32,
-    /// Command minus feedback beyond which the following-error fault latches [m].
+    /// Command minus feedback beyond which the following-error fault latches \[m\].
     pub following_error: f32,
-    /// Time the following error must persist [ticks].
+    /// Time the following error must persist \[ticks\].
     pub following_ticks: u32,
 }
 
@@ -189,7 +189,7 @@ impl Limits {
         }
     }
 
-    /// Hoist speed limit for a measured load under the spreader [kg]: the rated speed at
+    /// Hoist speed limit for a measured load under the spreader \[kg\]: the rated speed at
     /// rated load, the empty speed at zero load, linear in between.
     pub fn hoist_speed_for_load(&self, load_kg: f32) -> f32 {
         let f = if load_kg.is_finite() { (load_kg / self.rated_load).limit(0.0, 1.0) } else { 1.0 };

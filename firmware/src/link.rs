@@ -27,7 +27,7 @@ use protocol::{CanMessage, CtrlStatus, CtrlTiming, Frame, InstructorCmd, RxError
 pub const TX_QUEUE: usize = 2 * (StateCycle::LEN + 2) + SCORE_QUEUE;
 /// Most frames taken from the CAN controller per tick (bounds the tick's time).
 pub const RX_PER_TICK: usize = 16;
-/// Alarms about dropped or rejected frames stay on this long after the last event [ticks].
+/// Alarms about dropped or rejected frames stay on this long after the last event \[ticks\].
 pub const EVENT_ALARM_TICKS: u64 = 1000;
 
 /// Link counters (saturating).
@@ -304,7 +304,7 @@ impl Link {
     /// order `CtrlStatus`, the seven state frames, `CtrlTiming`, `SpreaderState`. Spreading
     /// the encoding bounds the worst tick's time (the latch tick also steps the gusts, see
     /// `WIND_DIVIDER`); the last frame of a cycle is queued [`crate::schedule::CYCLE_SPREAD_TICKS`] ticks
-    /// after the latch, well inside the 10 ms period (see [`crate::schedule`]).
+    /// after the latch, well inside the 10 ms period (see `crate::schedule`).
     pub fn broadcast(&mut self, now: u64, s: &impl Broadcast) {
         if !self.scores.is_empty() {
             self.release_score(now);

@@ -16,7 +16,7 @@
 
 use protocol::{CanMessage, CtrlStatus, CtrlTiming, SpreaderState};
 
-/// The broadcast period [ticks]: `CtrlStatus`'s DBC period.
+/// The broadcast period \[ticks\]: `CtrlStatus`'s DBC period.
 pub const PERIOD: u32 = CtrlStatus::PERIOD_MS;
 /// Model steps between gust updates (the gust filter runs at 100 Hz).
 pub const WIND_DIVIDER: u64 = 10;

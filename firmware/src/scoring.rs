@@ -82,7 +82,7 @@ impl Default for ScoreParams {
     }
 }
 
-/// The score of one completed move (see the [module](self) table for each definition).
+/// The score of one completed move (see the module table for each definition).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MoveScore {
     /// Pick (lock) or place (unlock).
@@ -91,17 +91,17 @@ pub struct MoveScore {
     pub t_start: f32,
     /// Time the move ended (the lock/unlock tick) [s since power-on].
     pub t_end: f32,
-    /// `t_end − t_start` [s], ≥ 0.
+    /// `t_end − t_start` \[s\], ≥ 0.
     pub cycle_time: f32,
-    /// Largest |swing| while airborne [rad].
+    /// Largest |swing| while airborne \[rad\].
     pub max_swing: f32,
-    /// |swing| at the last touchdown [rad]; 0 without a touchdown.
+    /// |swing| at the last touchdown \[rad\]; 0 without a touchdown.
     pub residual_swing: f32,
     /// Largest touchdown speed [m/s]; 0 without a touchdown.
     pub landing_speed: f32,
     /// Some touchdown was faster than the hard-landing threshold.
     pub hard_landing: bool,
-    /// |spreader − target| at the end [m]; `None` if there was no target (or it was not finite).
+    /// |spreader − target| at the end \[m\]; `None` if there was no target (or it was not finite).
     pub align_error: Option<f32>,
     /// Touchdowns in the move.
     pub attempts: u32,

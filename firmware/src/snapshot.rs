@@ -98,7 +98,7 @@ pub struct Snapshot {
     pub targets: Axes<f32>,
     /// Ramped speed references [m/s].
     pub v_ref: Axes<f32>,
-    /// Drive n0 [rpm].
+    /// Drive n0 \[rpm\].
     pub n0: Axes<f32>,
     /// Brake states.
     pub brakes: Axes<Brake>,
@@ -110,9 +110,9 @@ pub struct Snapshot {
     pub zones: Axes<Zone>,
     /// Model state after the tick's step.
     pub model: State<f32>,
-    /// Payload position (X, Y, Z) [m].
+    /// Payload position (X, Y, Z) \[m\].
     pub payload: [f32; 3],
-    /// Rope tension [N] (at the last step's start).
+    /// Rope tension \[N\] (at the last step's start).
     pub tension: f32,
     /// Rope slack (tension below a tenth of the spreader's weight).
     pub slack: bool,
@@ -124,7 +124,7 @@ pub struct Snapshot {
     pub moves: u32,
     /// The score of the last completed move.
     pub last_score: Option<MoveScore>,
-    /// Load under the spreader, filtered [kg].
+    /// Load under the spreader, filtered \[kg\].
     pub load_estimate: f32,
     /// Hoist speed limit for that load [m/s].
     pub hoist_speed_limit: f32,
@@ -148,9 +148,9 @@ pub struct Snapshot {
     pub cylinder: CylinderSnapshot,
     /// Counters.
     pub counters: Counters,
-    /// Last tick's execution time [µs].
+    /// Last tick's execution time \[µs\].
     pub tick_time_us: u32,
-    /// Longest tick in the current 100 ms window [µs].
+    /// Longest tick in the current 100 ms window \[µs\].
     pub tick_time_max_us: u32,
     /// Last tick's time over the period [%].
     pub cpu_load_percent: f32,

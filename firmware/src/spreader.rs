@@ -23,7 +23,7 @@ pub struct Bay {
 /// A bay that could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BayError {
-    /// More than [`model_core::MAX_SUPPORTS`] supports or [`MAX_TARGETS`] targets.
+    /// More than [`model_core::MAX_SUPPORTS`] supports or `MAX_TARGETS` targets.
     Full,
     /// A non-finite target or an invalid support box.
     Invalid,
@@ -47,7 +47,7 @@ impl Bay {
             model_core::LayoutError::Invalid => BayError::Invalid,
         })
     }
-    /// Appends a target centre (x, y) [m].
+    /// Appends a target centre (x, y) \[m\].
     pub fn push_target(&mut self, centre: [f32; 2]) -> Result<(), BayError> {
         if !(centre[0].is_finite() && centre[1].is_finite()) {
             return Err(BayError::Invalid);
@@ -131,7 +131,7 @@ pub struct Spreader {
 }
 
 impl Spreader {
-    /// Targets of `bay`, alignment tolerance `tolerance` [m] in x and y, button debounce in
+    /// Targets of `bay`, alignment tolerance `tolerance` \[m\] in x and y, button debounce in
     /// samples (calls of [`Spreader::update`]).
     pub fn new(bay: &Bay, tolerance: f32, debounce_ticks: u32, locked: bool) -> Self {
         let mut targets = [[0.0; 2]; MAX_TARGETS];
@@ -155,7 +155,7 @@ impl Spreader {
         &self.status
     }
 
-    /// The active target's centre (x, y) [m], `None` when all are done.
+    /// The active target's centre (x, y) \[m\], `None` when all are done.
     pub fn active_target(&self) -> Option<[f32; 2]> {
         if self.next < self.n_targets {
             self.targets.get(self.next).copied()

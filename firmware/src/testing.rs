@@ -12,7 +12,7 @@ use embedded_can::{ErrorKind, Id};
 use model_core::Axes;
 use protocol::Frame;
 
-/// Longest frame a [`Wire`] holds [bytes]: more than CAN's 8, so a test can send what the
+/// Longest frame a [`Wire`] holds \[bytes\]: more than CAN's 8, so a test can send what the
 /// protocol's [`Frame`] must refuse.
 pub const WIRE_MAX: usize = 16;
 
@@ -25,7 +25,7 @@ pub struct Wire {
     pub id: Id,
     /// Remote frame.
     pub remote: bool,
-    /// Length [bytes]; a remote frame's DLC.
+    /// Length \[bytes\]; a remote frame's DLC.
     pub len: u8,
     /// Payload; bytes at and after `len` are unused.
     pub data: [u8; WIRE_MAX],
@@ -194,7 +194,7 @@ impl embedded_hal::pwm::SetDutyCycle for Pwm {
     }
 }
 
-/// Cylinder position feedback: the position the test set [m].
+/// Cylinder position feedback: the position the test set \[m\].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Feedback(pub f32);
 
@@ -218,9 +218,9 @@ impl crate::io::Watchdog for Watchdog {
 /// end, so with `now` set before each tick, the tick lasts `step` µs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Clock {
-    /// The next reading [µs].
+    /// The next reading \[µs\].
     pub now: u32,
-    /// Advance per reading [µs].
+    /// Advance per reading \[µs\].
     pub step: u32,
 }
 

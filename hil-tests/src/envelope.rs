@@ -5,7 +5,7 @@ use crate::files::{Location, Place};
 use model_core::Params;
 use std::fmt;
 
-/// Default bound of a run's simulated time [s] (`--max-sim-time`): an hour.
+/// Default bound of a run's simulated time \[s\] (`--max-sim-time`): an hour.
 pub const MAX_SIM_TIME: f64 = 3600.0;
 
 /// The DBC's physical range of `signal` in `message`.
@@ -31,11 +31,11 @@ pub fn gust() -> (f64, f64) {
 /// What a value is checked as.
 #[derive(Clone, Copy)]
 pub enum Quantity {
-    /// Trolley position x [m].
+    /// Trolley position x \[m\].
     X,
-    /// Gantry position y [m].
+    /// Gantry position y \[m\].
     Y,
-    /// Rope length l [m].
+    /// Rope length l \[m\].
     L,
 }
 

@@ -132,7 +132,7 @@ pub fn run_paper_case<T: Real, W: Write>(
     simulate(&mut m, ticks_for(PAPER_CASE_SECONDS), every, |_| i, out)
 }
 
-/// Drive references: n0 per mechanism [rpm], linear between rows, held outside them.
+/// Drive references: n0 per mechanism \[rpm\], linear between rows, held outside them.
 #[derive(Debug, Clone)]
 pub struct DriveRefs {
     pub t: Vec<f64>,

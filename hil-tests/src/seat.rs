@@ -11,7 +11,7 @@ pub struct Envelope {
     rates: CmdRates,
     prev_cmd: f32,
     prev_enabled: bool,
-    /// |command| [m] the command moved out to (homing from beyond the stroke, where the seat
+    /// |command| \[m\] the command moved out to (homing from beyond the stroke, where the seat
     /// stood at power-up, only moves inwards).
     pub cmd: f32,
     /// |velocity| [m/s].
@@ -72,7 +72,7 @@ impl Envelope {
 pub struct SeatBeyond {
     /// The envelope seen ([`Envelope::line`]).
     pub seen: String,
-    /// Stroke [m].
+    /// Stroke \[m\].
     pub stroke: f32,
     /// Velocity [m/s].
     pub v_max: f32,

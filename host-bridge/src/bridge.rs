@@ -65,21 +65,21 @@ pub struct VisualState {
     pub flags: u8,
     /// Receive time in seconds (log timestamp on replay).
     pub time: f64,
-    /// Trolley position [m] and speed [m/s].
+    /// Trolley position \[m\] and speed [m/s].
     pub trolley_x: f32,
     #[allow(missing_docs)]
     pub trolley_xd: f32,
-    /// Gantry position [m] and speed [m/s].
+    /// Gantry position \[m\] and speed [m/s].
     pub gantry_y: f32,
     #[allow(missing_docs)]
     pub gantry_yd: f32,
-    /// Rope length [m] and speed [m/s].
+    /// Rope length \[m\] and speed [m/s].
     pub hoist_l: f32,
     #[allow(missing_docs)]
     pub hoist_ld: f32,
-    /// Rope tension [N].
+    /// Rope tension \[N\].
     pub tension: f32,
-    /// Swing angles [rad] and rates [rad/s].
+    /// Swing angles \[rad\] and rates [rad/s].
     pub phi: f32,
     #[allow(missing_docs)]
     pub phid: f32,
@@ -87,13 +87,13 @@ pub struct VisualState {
     pub theta: f32,
     #[allow(missing_docs)]
     pub thetad: f32,
-    /// Payload world position [m].
+    /// Payload world position \[m\].
     pub payload_x: f32,
     #[allow(missing_docs)]
     pub payload_y: f32,
     #[allow(missing_docs)]
     pub payload_z: f32,
-    /// Cylinder command and position [m], cue acceleration [m/s²].
+    /// Cylinder command and position \[m\], cue acceleration [m/s²].
     pub cyl_cmd: f32,
     #[allow(missing_docs)]
     pub cyl_pos: f32,

@@ -18,7 +18,7 @@ pub const MAX_ERRORS: usize = 1000;
 /// since the start of the recording. One log holds one kind.
 pub const EPOCH_MIN: f64 = 1e9;
 
-/// Largest accepted timestamp [s] (the year 2286).
+/// Largest accepted timestamp \[s\] (the year 2286).
 pub const MAX_TIME: f64 = 1e10;
 
 /// One log line.

@@ -10,10 +10,10 @@ use std::io::{self, Write};
 use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
 
-/// Largest text input read whole [bytes] (a CSV of 64 MiB is some 10⁶ rows).
+/// Largest text input read whole \[bytes\] (a CSV of 64 MiB is some 10⁶ rows).
 pub const MAX_INPUT_BYTES: u64 = 64 << 20;
 
-/// Longest error message shown [characters]; an input's long text is cut, not echoed whole.
+/// Longest error message shown \[characters\]; an input's long text is cut, not echoed whole.
 pub const MAX_MESSAGE_CHARS: usize = 400;
 
 /// `msg` cut to [`MAX_MESSAGE_CHARS`], saying how much was left out.

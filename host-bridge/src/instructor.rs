@@ -125,7 +125,7 @@ impl std::error::Error for StateFileError {
 pub struct Settings {
     /// Mean wind speed [m/s].
     pub wind_mean: f32,
-    /// Wind direction [rad] (blowing towards, counter-clockwise from +x).
+    /// Wind direction \[rad\] (blowing towards, counter-clockwise from +x).
     pub wind_dir: f32,
     /// Gust intensity (σ / mean), 0..1.
     pub gust: f32,

@@ -81,7 +81,7 @@ impl fmt::Display for TimelineError {
 
 impl std::error::Error for TimelineError {}
 
-/// Log time between checkpoints [s].
+/// Log time between checkpoints \[s\].
 pub const CHECKPOINT_S: f64 = 5.0;
 /// Frames a playback holds at most (about two and a half hours of a cab's bus).
 pub const MAX_FRAMES: usize = 8_000_000;
@@ -167,12 +167,12 @@ impl Playback {
         }
     }
 
-    /// Log time of the first and the last frame [s] (0, 0 for an empty log).
+    /// Log time of the first and the last frame \[s\] (0, 0 for an empty log).
     pub fn span(&self) -> (f64, f64) {
         (self.frames.first().map_or(0.0, |f| f.0), self.frames.last().map_or(0.0, |f| f.0))
     }
 
-    /// Log time played up to [s]: that of the last frame fed.
+    /// Log time played up to \[s\]: that of the last frame fed.
     pub fn position(&self) -> f64 {
         self.time_at(self.pos)
     }
@@ -274,7 +274,7 @@ pub const SPEEDS: std::ops::RangeInclusive<f64> = 1.0..=8.0;
 /// monotonic clock), playing at a speed or paused, sought anywhere within the log's span.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Timeline {
-    /// The log's first and last frame [s].
+    /// The log's first and last frame \[s\].
     pub start: f64,
     #[allow(missing_docs)]
     pub end: f64,

@@ -11,7 +11,7 @@ use crate::candump::LogEntry;
 /// Time series extracted from a log.
 #[derive(Debug, Default, Clone)]
 pub struct Series {
-    /// (t, φ), (t, θ) [rad]
+    /// (t, φ), (t, θ) \[rad\]
     pub phi: Vec<(f64, f64)>,
     #[allow(missing_docs)]
     pub theta: Vec<(f64, f64)>,
@@ -19,9 +19,9 @@ pub struct Series {
     pub phid: Vec<(f64, f64)>,
     #[allow(missing_docs)]
     pub thetad: Vec<(f64, f64)>,
-    /// tension [kN]
+    /// tension \[kN\]
     pub tension: Vec<(f64, f64)>,
-    /// cylinder command and position [mm]
+    /// cylinder command and position \[mm\]
     pub cyl_cmd: Vec<(f64, f64)>,
     #[allow(missing_docs)]
     pub cyl_pos: Vec<(f64, f64)>,

@@ -19,7 +19,7 @@ use crate::candump::{LineError, LogEntry};
 pub struct MoveRow {
     /// 1-based line in the log (0 for frames not read from a file).
     pub line: usize,
-    /// Time stamp of the frame [s].
+    /// Time stamp of the frame \[s\].
     pub time: f64,
     /// The decoded frame.
     pub score: MoveScore,
@@ -43,19 +43,19 @@ pub struct Totals {
     pub picks: usize,
     /// Places.
     pub places: usize,
-    /// Sum of cycle times [s].
+    /// Sum of cycle times \[s\].
     pub cycle_time: f64,
-    /// Mean cycle time [s].
+    /// Mean cycle time \[s\].
     pub mean_cycle_time: Mean,
-    /// Mean of the maximum swings [rad].
+    /// Mean of the maximum swings \[rad\].
     pub mean_max_swing: Mean,
-    /// Mean residual swing [rad].
+    /// Mean residual swing \[rad\].
     pub mean_residual_swing: Mean,
     /// Mean landing speed [m/s].
     pub mean_landing_speed: Mean,
     /// Moves with a hard landing.
     pub hard_landings: usize,
-    /// Mean alignment error [m].
+    /// Mean alignment error \[m\].
     pub mean_align_error: Mean,
     /// Sum of attempts (touchdowns).
     pub attempts: u32,

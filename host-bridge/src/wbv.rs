@@ -12,10 +12,10 @@
 pub const ACTION_VALUE: f64 = 0.5;
 /// EU daily exposure limit value, A(8) [m/s²].
 pub const LIMIT_VALUE: f64 = 1.15;
-/// The reference day of A(8) [s].
+/// The reference day of A(8) \[s\].
 pub const EIGHT_HOURS_S: f64 = 8.0 * 3600.0;
 
-/// Wk's parameters (ISO 2631-1 Table A.2): frequencies [Hz] and quality factors.
+/// Wk's parameters (ISO 2631-1 Table A.2): frequencies \[Hz\] and quality factors.
 pub mod wk {
     /// High-pass corner (band limit).
     pub const F1: f64 = 0.4;
@@ -142,7 +142,7 @@ pub struct WkFilter {
 }
 
 impl WkFilter {
-    /// The filter at sample rate `fs` [Hz]. Below 250 Hz the band limit f2 = 100 Hz would
+    /// The filter at sample rate `fs` \[Hz\]. Below 250 Hz the band limit f2 = 100 Hz would
     /// sit near or beyond Nyquist, so it is moved to 0.4 fs (the signal has nothing above
     /// Nyquist anyway).
     pub fn new(fs: f64) -> WkFilter {
@@ -156,7 +156,7 @@ impl WkFilter {
         WkFilter { fs, stages: st }
     }
 
-    /// Sample rate [Hz].
+    /// Sample rate \[Hz\].
     pub fn fs(&self) -> f64 {
         self.fs
     }
@@ -180,14 +180,14 @@ pub struct Dose {
     pub sum2: f64,
     /// Σ a⁴ dt [m⁴/s⁷].
     pub sum4: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub t: f64,
     /// Largest |a| [m/s²].
     pub peak: f64,
 }
 
 impl Dose {
-    /// Adds a sample `a` [m/s²] held for `dt` [s].
+    /// Adds a sample `a` [m/s²] held for `dt` \[s\].
     pub fn push(&mut self, a: f64, dt: f64) {
         if !a.is_finite() || !dt.is_finite() || dt <= 0.0 {
             return;
@@ -242,7 +242,7 @@ pub struct ExposureSummary {
     pub vdv: f64,
     /// A(8) [m/s²].
     pub a8: f64,
-    /// Exposure time [s].
+    /// Exposure time \[s\].
     pub t: f64,
     /// Crest factor.
     pub crest: f64,
@@ -251,7 +251,7 @@ pub struct ExposureSummary {
 }
 
 impl Exposure {
-    /// Samples at `fs` [Hz].
+    /// Samples at `fs` \[Hz\].
     pub fn new(fs: f64) -> Exposure {
         Exposure { filter: WkFilter::new(fs), dose: Dose::default() }
     }

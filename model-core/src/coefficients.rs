@@ -44,9 +44,9 @@ pub struct Coefficients<T> {
 /// Constants of the landing contact for the current load.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactCoefficients<T> {
-    /// Suspension point height H [m].
+    /// Suspension point height H \[m\].
     pub h: T,
-    /// Rope axial stiffness E·A [N] (k = E·A / l).
+    /// Rope axial stiffness E·A \[N\] (k = E·A / l).
     pub rope_ea: T,
     /// Rope damping 2ζ√(E·A·m): the damping coefficient is this times √(1/l) [N·s/m].
     pub rope_c: T,
@@ -56,12 +56,12 @@ pub struct ContactCoefficients<T> {
     pub friction: T,
     pub release_height: T,
     pub collision_margin: T,
-    /// Payload point down to the bottom of what hangs on the rope [m].
+    /// Payload point down to the bottom of what hangs on the rope \[m\].
     pub bottom: T,
-    /// Half extents of the footprint along X (width) and Y (length) [m].
+    /// Half extents of the footprint along X (width) and Y (length) \[m\].
     pub half: [T; 2],
     /// The rigid model's guards in the elastic one: cos²(1.2 rad) (cosφ cosθ must exceed it)
-    /// and the shortest rope [m]. Kept here: libm's f64 cos is software on the M4F.
+    /// and the shortest rope \[m\]. Kept here: libm's f64 cos is software on the M4F.
     pub min_cos2: T,
     pub rope_guard: T,
 }

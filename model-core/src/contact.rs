@@ -19,7 +19,7 @@ use nalgebra::SVector;
 /// Supports a layout can hold.
 pub const MAX_SUPPORTS: usize = 24;
 
-/// A box something can be set down on: footprint `[x0, x1] × [y0, y1]` and top height [m].
+/// A box something can be set down on: footprint `[x0, x1] × [y0, y1]` and top height \[m\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Support<T> {
     pub x: [T; 2],
@@ -350,7 +350,7 @@ pub struct Contact<T> {
     pub landed: bool,
     /// Index of the support under the footprint (the one it stands on when landed).
     pub support: Option<usize>,
-    /// Payload bottom minus that support's top [m] (negative: penetration).
+    /// Payload bottom minus that support's top \[m\] (negative: penetration).
     pub clearance: Option<T>,
     pub normal_force: T,
     /// The rope carries no tension.

@@ -24,13 +24,13 @@ pub enum Row<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Eval<T: Real> {
     pub ds: SVector<T, 10>,
-    /// Rope tension T [N].
+    /// Rope tension T \[N\].
     pub tension: T,
     /// Motor (or brake) torque, positive sense of each motor: trolley, gantry, hoist [N·m].
     pub torque: [T; 3],
-    /// Motor speeds: trolley, gantry, hoist [rpm].
+    /// Motor speeds: trolley, gantry, hoist \[rpm\].
     pub speed_rpm: [T; 3],
-    /// Horizontal wind forces on the payload [N].
+    /// Horizontal wind forces on the payload \[N\].
     pub wind_force: [T; 2],
 }
 

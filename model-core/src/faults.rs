@@ -1,9 +1,9 @@
 //! Fault flags: what the model reports instead of returning NaN/Inf or diverging, and the
 //! envelope whose edges raise them.
 
-/// The largest |φ|, |θ| the model accepts [rad].
+/// The largest |φ|, |θ| the model accepts \[rad\].
 pub const ANGLE_GUARD: f64 = 1.2;
-/// The shortest rope the model accepts [m].
+/// The shortest rope the model accepts \[m\].
 pub const ROPE_GUARD: f64 = 1.0;
 
 /// A set of model faults (bit flags). Empty means healthy.

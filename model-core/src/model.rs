@@ -28,15 +28,15 @@ pub enum Effective {
 /// Outputs of one evaluation: at the state the step started from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outputs<T: Real> {
-    /// Rope tension [N].
+    /// Rope tension \[N\].
     pub tension: T,
     /// Motor torques, each in its motor's positive sense [N·m].
     pub torque: Axes<T>,
-    /// Motor speeds [rpm] (hoist positive hoisting).
+    /// Motor speeds \[rpm\] (hoist positive hoisting).
     pub rpm: Axes<T>,
     /// Accelerations (ẍ, ÿ, l̈, φ̈, θ̈).
     pub acc: [T; 5],
-    /// Wind force on the payload (X, Y) [N].
+    /// Wind force on the payload (X, Y) \[N\].
     pub wind_force: [T; 2],
     /// Mode each mechanism was in.
     pub modes: Axes<Effective>,
@@ -283,7 +283,7 @@ impl<T: Real> Model<T> {
     pub fn tick(&self) -> u64 {
         self.tick
     }
-    /// Simulated time tick·dt [s], computed from the integer count.
+    /// Simulated time tick·dt \[s\], computed from the integer count.
     pub fn time(&self) -> f64 {
         self.tick as f64 * self.dt_s
     }

@@ -26,7 +26,7 @@ macro_rules! group {
 group! {
 /// One drive mechanism: motor, gearing and rope drum or wheel (MODEL.md §3).
 pub struct Drive / DriveOverride {
-    /// Drum radius r1 (hoist) or wheel radius R2/R3 [m].
+    /// Drum radius r1 (hoist) or wheel radius R2/R3 \[m\].
     pub radius: f64,
     /// Gear ratio j.
     pub ratio: f64,
@@ -34,15 +34,15 @@ pub struct Drive / DriveOverride {
     pub efficiency: f64,
     /// Slope k of the mechanical characteristic T = k (n0 − n) [N·m/rpm].
     pub k: f64,
-    /// Largest commanded synchronous speed n0 [rpm].
+    /// Largest commanded synchronous speed n0 \[rpm\].
     pub n0_max: f64,
     /// Motor flywheel moment GD² [N·m²].
     pub gd2: f64,
     /// Factor on GD² for the rest of the drive train (1.2 hoist, 1.3 travel).
     pub inertia_factor: f64,
-    /// Installed motor power, all motors of the mechanism together [kW].
+    /// Installed motor power, all motors of the mechanism together \[kW\].
     pub rated_power_kw: f64,
-    /// Motor rated speed [rpm].
+    /// Motor rated speed \[rpm\].
     pub rated_rpm: f64,
     /// Drive current limit as a multiple of rated torque (assumed 2).
     pub torque_limit_factor: f64,
@@ -66,7 +66,7 @@ impl Drive {
     pub fn brake_torque(&self) -> f64 {
         self.brake_factor * self.rated_torque()
     }
-    /// Load torque factor c = r/(j η) [m].
+    /// Load torque factor c = r/(j η) \[m\].
     pub fn load_factor(&self) -> f64 {
         self.radius / (self.ratio * self.efficiency)
     }
@@ -78,7 +78,7 @@ impl Drive {
     pub fn inertia(&self) -> f64 {
         self.inertia_factor * self.gd2 / 375.0
     }
-    /// Mechanism speed [m/s] at motor speed `n` [rpm].
+    /// Mechanism speed [m/s] at motor speed `n` \[rpm\].
     pub fn speed_at_rpm(&self, n: f64) -> f64 {
         n / self.kappa()
     }
@@ -87,13 +87,13 @@ impl Drive {
 group! {
 /// Running resistance of a travel mechanism (paper 3.2.2–3.2.3): c = (2f + μ d)/D · K.
 pub struct Resistance / ResistanceOverride {
-    /// Rolling friction arm f [m].
+    /// Rolling friction arm f \[m\].
     pub f: f64,
     /// Bearing friction coefficient μ.
     pub mu: f64,
-    /// Bearing (axle) diameter d [m].
+    /// Bearing (axle) diameter d \[m\].
     pub d: f64,
-    /// Wheel diameter D [m].
+    /// Wheel diameter D \[m\].
     pub wheel_d: f64,
     /// Rim and flange friction factor K.
     pub k_add: f64,
@@ -109,15 +109,15 @@ impl Resistance {
 group! {
 /// Payload: spreader plus container, a point mass with the container's windage.
 pub struct Payload / PayloadOverride {
-    /// Container mass [kg].
+    /// Container mass \[kg\].
     pub container_mass: f64,
-    /// Spreader mass [kg].
+    /// Spreader mass \[kg\].
     pub spreader_mass: f64,
-    /// Container length l_j (its long side faces X) [m].
+    /// Container length l_j (its long side faces X) \[m\].
     pub length: f64,
-    /// Container width b_j [m].
+    /// Container width b_j \[m\].
     pub width: f64,
-    /// Container height h_j [m].
+    /// Container height h_j \[m\].
     pub height: f64,
 }
 }
@@ -131,23 +131,23 @@ impl Payload {
 group! {
 /// The crane structure and its travel ranges.
 pub struct Structure / StructureOverride {
-    /// Trolley mass including the cab, m_t [kg].
+    /// Trolley mass including the cab, m_t \[kg\].
     pub trolley_mass: f64,
-    /// Gantry mass without trolley, m_g [kg].
+    /// Gantry mass without trolley, m_g \[kg\].
     pub gantry_mass: f64,
-    /// Trolley windage along X, A_t [m²].
+    /// Trolley windage along X, A_t \[m²\].
     pub trolley_area: f64,
-    /// Gantry windage along Y, A_g [m²].
+    /// Gantry windage along Y, A_g \[m²\].
     pub gantry_area: f64,
-    /// Suspension point height H above the quay [m].
+    /// Suspension point height H above the quay \[m\].
     pub suspension_height: f64,
-    /// Working rope length range [m].
+    /// Working rope length range \[m\].
     pub l_min: f64,
     pub l_max: f64,
-    /// Trolley travel range [m] (backreach negative).
+    /// Trolley travel range \[m\] (backreach negative).
     pub x_min: f64,
     pub x_max: f64,
-    /// Gantry travel range [m].
+    /// Gantry travel range \[m\].
     pub y_min: f64,
     pub y_max: f64,
 }
@@ -157,7 +157,7 @@ group! {
 /// Landing contact (docs/CONTACT.md): the elastic rope used while the payload is at or near a
 /// support, the support contact, and the spreader's geometry.
 pub struct Contact / ContactOverride {
-    /// Axial stiffness E·A of the hoist ropes, all falls together [N]; k = E·A / l.
+    /// Axial stiffness E·A of the hoist ropes, all falls together \[N\]; k = E·A / l.
     pub rope_ea: f64,
     /// Damping ratio of the payload's bounce on the rope.
     pub rope_damping: f64,
@@ -167,11 +167,11 @@ pub struct Contact / ContactOverride {
     pub support_damping: f64,
     /// Friction coefficient between the payload and a support.
     pub friction: f64,
-    /// Clearance above the support at which the rigid-rope model takes over again [m].
+    /// Clearance above the support at which the rigid-rope model takes over again \[m\].
     pub release_height: f64,
-    /// Rope end (the payload point) down to the spreader's twistlock plane [m].
+    /// Rope end (the payload point) down to the spreader's twistlock plane \[m\].
     pub spreader_height: f64,
-    /// A support whose top is this far above the payload's bottom is hit from the side [m].
+    /// A support whose top is this far above the payload's bottom is hit from the side \[m\].
     pub collision_margin: f64,
 }
 }
@@ -204,7 +204,7 @@ pub struct Params {
     pub contact: Contact,
     /// Hoist rated speed with an empty spreader [m/s] (`hoist.rated_speed` is loaded).
     pub hoist_speed_empty: f64,
-    /// Rated load under the spreader [kg].
+    /// Rated load under the spreader \[kg\].
     pub rated_load: f64,
 }
 

@@ -5,7 +5,7 @@ use crate::params::Params;
 use crate::real::Real;
 use crate::state::State;
 
-/// Duration of the paper case [s].
+/// Duration of the paper case \[s\].
 pub const PAPER_CASE_SECONDS: f64 = 30.0;
 
 /// MODEL.md §7: at rest, x = y = 0, l = 20 m; hoist and gantry locked; trolley motor with

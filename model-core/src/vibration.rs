@@ -22,27 +22,27 @@ use crate::DT;
 /// Vibration model constants. Every default is assumed (no measurements in the paper).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VibrationParams {
-    /// Structural frequency with the trolley between the legs [Hz] (assumed 2.5).
+    /// Structural frequency with the trolley between the legs \[Hz\] (assumed 2.5).
     pub f_legs: f64,
-    /// Structural frequency with the trolley at the outreach tip [Hz] (assumed 1.2).
+    /// Structural frequency with the trolley at the outreach tip \[Hz\] (assumed 1.2).
     pub f_tip: f64,
     /// Structural damping ratio (assumed 0.02).
     pub zeta: f64,
-    /// Legs: waterside and landside leg positions [m] (0 and the 26 m gauge).
+    /// Legs: waterside and landside leg positions \[m\] (0 and the 26 m gauge).
     pub x_legs: [f64; 2],
-    /// Outreach tip [m] (`structure.x_max`, 62 m); beyond the legs f falls linearly towards
+    /// Outreach tip \[m\] (`structure.x_max`, 62 m); beyond the legs f falls linearly towards
     /// `f_tip` at this slope on both cantilevers (backreach −12 m: ≈ 2.07 Hz).
     pub x_tip: f64,
-    /// Modal mass of the structural mode at the trolley [kg] (assumed 250 t: a 25 t step
+    /// Modal mass of the structural mode at the trolley \[kg\] (assumed 250 t: a 25 t step
     /// gives ≈ 1 m/s² peak).
     pub modal_mass: f64,
-    /// Cab-on-mounts frequency [Hz] (assumed 6) and damping ratio (assumed 0.15).
+    /// Cab-on-mounts frequency \[Hz\] (assumed 6) and damping ratio (assumed 0.15).
     pub f_cab: f64,
     pub zeta_cab: f64,
-    /// Trolley-rail joint spacing [m] (12) and the trolley wheelbase [m] (assumed 4).
+    /// Trolley-rail joint spacing \[m\] (12) and the trolley wheelbase \[m\] (assumed 4).
     pub trolley_joint: f64,
     pub trolley_wheelbase: f64,
-    /// Gantry-rail joint spacing [m] (18).
+    /// Gantry-rail joint spacing \[m\] (18).
     pub gantry_joint: f64,
     /// Velocity kick per joint per m/s of travel speed [m/s per m/s] (assumed 0.02 trolley,
     /// 0.02 gantry into the structure).
@@ -50,7 +50,7 @@ pub struct VibrationParams {
     pub gantry_kick: f64,
     /// Roughness: rms forcing per m/s of travel speed [m/s² per m/s] (assumed 0.1: well-kept rails,
     /// the joints dominate) and the
-    /// low-pass corner of its white noise [Hz] (assumed 15).
+    /// low-pass corner of its white noise \[Hz\] (assumed 15).
     pub roughness: f64,
     pub roughness_hz: f64,
     /// Travel acceleration to cab forcing (pitch coupling, assumed 0.3).
@@ -88,7 +88,7 @@ impl Default for VibrationParams {
 }
 
 impl VibrationParams {
-    /// Structural frequency with the trolley at x [Hz]: `f_legs` between the legs, falling
+    /// Structural frequency with the trolley at x \[Hz\]: `f_legs` between the legs, falling
     /// linearly with the distance outside them, reaching `f_tip` at `x_tip`, never below it.
     pub fn frequency_at(&self, x: f64) -> f64 {
         let [a, b] = self.x_legs;
@@ -113,15 +113,15 @@ impl VibrationParams {
 /// What the model is driven by, each tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct VibrationInput<T: Real> {
-    /// Trolley position x [m], speed, acceleration.
+    /// Trolley position x \[m\], speed, acceleration.
     pub x: T,
     pub xd: T,
     pub xdd: T,
-    /// Gantry position y [m], speed, acceleration.
+    /// Gantry position y \[m\], speed, acceleration.
     pub y: T,
     pub yd: T,
     pub ydd: T,
-    /// Rope tension [N].
+    /// Rope tension \[N\].
     pub tension: T,
 }
 
@@ -295,7 +295,7 @@ impl<T: Real> Vibration<T> {
         self.acc
     }
 
-    /// Structural frequency at x [Hz], as [`VibrationParams::frequency_at`].
+    /// Structural frequency at x \[Hz\], as [`VibrationParams::frequency_at`].
     pub fn frequency(&self, x: T) -> T {
         let c = &self.c;
         let out = (x - c.x_legs[1]).max(c.x_legs[0] - x).max(T::ZERO);

@@ -18,9 +18,9 @@ use crate::real::Real;
 /// Gust model constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GustParams {
-    /// Longitudinal integral length scale L_u [m].
+    /// Longitudinal integral length scale L_u \[m\].
     pub length_u: f64,
-    /// Lateral integral length scale L_v [m].
+    /// Lateral integral length scale L_v \[m\].
     pub length_v: f64,
     /// σ_v / σ_u.
     pub lateral_ratio: f64,
@@ -124,7 +124,7 @@ impl<T: Real> Gusts<T> {
     }
 
     /// Sets the conditions the filter works at: mean speed V̄ [m/s], intensity σ_u/V̄,
-    /// update interval dt [s]. Non-finite or negative values give no gusts.
+    /// update interval dt \[s\]. Non-finite or negative values give no gusts.
     pub fn set(&mut self, mean_speed: T, intensity: T, dt: T) {
         let ok = mean_speed.is_finite() && intensity.is_finite() && dt.is_finite();
         let v = if ok { mean_speed.abs() } else { T::ZERO };
@@ -171,8 +171,8 @@ impl<T: Real> Wind<T> {
         Wind { speed: T::ZERO, dir: (T::ZERO, T::ONE), gusts: Gusts::new(seed, GustParams::default()) }
     }
 
-    /// Mean speed [m/s] and direction it blows towards, from +X towards +Y [rad];
-    /// gust intensity σ_u/V̄; gust update interval [s].
+    /// Mean speed [m/s] and direction it blows towards, from +X towards +Y \[rad\];
+    /// gust intensity σ_u/V̄; gust update interval \[s\].
     pub fn set(&mut self, speed: T, direction: T, intensity: T, dt: T) {
         let ok = speed.is_finite() && direction.is_finite();
         self.speed = if ok { speed.max(T::ZERO) } else { T::ZERO };

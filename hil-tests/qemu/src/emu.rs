@@ -22,9 +22,9 @@ pub const TICK_MEAN_BUDGET: u32 = 6_600;
 /// [`M4F_HZ`], run from flash through the ART accelerator: a planning figure from ST's and
 /// Arm's documents, not a measurement (the reasoning: docs/PERFORMANCE.md).
 pub const M4F_CYCLES_PER_INSTRUCTION: f64 = 2.0;
-/// The board's core clock [Hz].
+/// The board's core clock \[Hz\].
 pub const M4F_HZ: f64 = 168e6;
-/// The Controller's tick period [s].
+/// The Controller's tick period \[s\].
 pub const TICK_PERIOD_S: f64 = 1e-3;
 
 /// The share of the tick period that `insns` instructions take at the budget's CPI.
@@ -55,7 +55,7 @@ pub fn script_levers(tick: u64) -> [f32; 3] {
     [hoist, trolley, 0.0]
 }
 
-/// Top of the container stack under the scripted start [m]: the loaded spreader's bottom
+/// Top of the container stack under the scripted start \[m\]: the loaded spreader's bottom
 /// hangs 0.5 m above it (rope 20 m, suspension 34 m, bottom 3.191 m below the rope end).
 pub const SCRIPT_STACK_TOP: f32 = 10.309;
 
@@ -201,7 +201,7 @@ pub fn scripted_controller() -> Controller<Emu> {
 /// up (the reset is at 100), as an instructor sets up the exercise.
 pub const INSTRUCTOR_TICK: u64 = 57;
 
-/// Target of the run with the assists [m]: ahead of the trolley's travel, so positioning
+/// Target of the run with the assists \[m\]: ahead of the trolley's travel, so positioning
 /// stops it there.
 pub const SCRIPT_TARGET: [f32; 2] = [3.0, 50.0];
 

@@ -51,7 +51,7 @@ struct JobArgs {
     /// output.
     #[arg(long = "csv", value_name = "OUT.csv")]
     csv_out: Option<PathBuf>,
-    /// CSV row interval [ticks].
+    /// CSV row interval \[ticks\].
     #[arg(long = "every", value_name = "N", default_value_t = 1, allow_negative_numbers = true,
           value_parser = clap::value_parser!(u64).range(1..))]
     every: u64,
@@ -114,7 +114,7 @@ fn records_kept(rec: &Recorder, what: &str) -> bool {
 
 #[derive(Args)]
 struct Limit {
-    /// Longest simulated time a run may take [s]; inputs that would run longer (max_time, the
+    /// Longest simulated time a run may take \[s\]; inputs that would run longer (max_time, the
     /// last lever, reference or log row) are refused before the run.
     #[arg(long, value_name = "SECONDS", default_value_t = hil_tests::envelope::MAX_SIM_TIME,
           allow_negative_numbers = true, value_parser = sim_time)]
@@ -232,7 +232,7 @@ enum Command {
     /// vessel and the truck until the time is up or its 16 moves are done (about 17 minutes), `runs`
     /// times; prints the last run's summary and the CPU time of every run.
     Shift {
-        /// Simulated length of the shift [min].
+        /// Simulated length of the shift \[min\].
         #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = minutes)]
         minutes: f64,
         /// Runs (the same shift each time: the machine's speed varies between them). Each is run
@@ -245,7 +245,7 @@ enum Command {
     /// instructor station on --http; first stderr line `serving http://ADDR`.
     Serve(hil_tests::sitl::serve::ServeOptions),
     /// A training centre on one machine: N emulated cabs cab1…cabN, each the Controller at
-    /// 1 kHz real time, all on Zenoh (crane/<cab>/…), with the centre's station on --http;
+    /// 1 kHz real time, all on Zenoh (`crane/<cab>/…`), with the centre's station on --http;
     /// first stderr line `serving http://ADDR`.
     Fleet(hil_tests::sitl::fleet::FleetOptions),
     /// MODEL.md §7: trolley starts at full speed in 20 m/s wind, hoist and gantry locked, 30 s.
@@ -261,13 +261,13 @@ enum Command {
         refs: PathBuf,
         #[command(flatten)]
         wind: WindArgs,
-        /// Initial rope length [m].
+        /// Initial rope length \[m\].
         #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
         l0: f64,
-        /// Initial trolley position [m].
+        /// Initial trolley position \[m\].
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         x0: f64,
-        /// Initial gantry position [m].
+        /// Initial gantry position \[m\].
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         y0: f64,
         #[command(flatten)]
@@ -312,7 +312,7 @@ struct Common {
     /// Run the model in f64 (the reference).
     #[arg(long)]
     f64: bool,
-    /// Row interval [s]; a whole number of 1 ms ticks.
+    /// Row interval \[s\]; a whole number of 1 ms ticks.
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     every: f64,
     /// TOML file overriding parameters of the default crane (tables as model_core::Params).

@@ -59,7 +59,7 @@ impl Levers {
     pub fn set_wiring(&self, axis: usize, w: Wiring) {
         self.0.borrow_mut().wiring[axis] = w;
     }
-    /// Noise σ [counts].
+    /// Noise σ \[counts\].
     pub fn set_noise(&self, counts: f32) {
         self.0.borrow_mut().noise = counts;
     }

@@ -11,7 +11,7 @@ use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::rc::Rc;
 
-/// Bit time [µs].
+/// Bit time \[µs\].
 pub const BIT_US: u64 = 1_000_000 / BITRATE as u64;
 /// bxCAN: three transmit mailboxes.
 pub const MAILBOXES: usize = 3;
@@ -25,12 +25,12 @@ pub const TEC_ERROR: u32 = 8;
 pub const TEC_BUS_OFF: u32 = 255;
 /// Bus-off recovery: this many sequences of 11 recessive bits.
 pub const RECOVERY_SEQUENCES: u32 = 128;
-/// Error flag (6) + error delimiter (8) + intermission (3) [bits].
+/// Error flag (6) + error delimiter (8) + intermission (3) \[bits\].
 pub const ERROR_FRAME_BITS: u64 = 17;
 
 pub use protocol::frame_bits;
 
-/// Wire time of `f` [µs].
+/// Wire time of `f` \[µs\].
 pub fn frame_us(f: &Frame) -> u64 {
     u64::from(frame_bits(f)) * BIT_US
 }
@@ -46,7 +46,7 @@ pub struct BusFaults {
     pub corrupt_to_host: f32,
     /// Host → cab frames with one bit flipped that the CAN CRC missed.
     pub corrupt_to_cab: f32,
-    /// Time a frame waits in its node before it may arbitrate [µs]: the mailboxes stay
+    /// Time a frame waits in its node before it may arbitrate \[µs\]: the mailboxes stay
     /// taken meanwhile, so a long delay backs up the cab's transmit queue.
     pub delay_us: u64,
     /// The cab's transceiver is held off the bus: bus-off while set, then the standard
@@ -63,10 +63,10 @@ pub struct Flood {
     pub id: u16,
     /// Data length 0…8.
     pub len: u8,
-    /// Active from … until [µs].
+    /// Active from … until \[µs\].
     pub from_us: u64,
     pub until_us: u64,
-    /// Least time between its frames' starts [µs]; 0: back to back.
+    /// Least time between its frames' starts \[µs\]; 0: back to back.
     pub period_us: u64,
 }
 
@@ -107,7 +107,7 @@ pub struct BusStats {
     pub bus_off_events: u64,
     /// Highest transmit error counter reached.
     pub tec_max: u32,
-    /// Wire time carrying frames or error frames [µs].
+    /// Wire time carrying frames or error frames \[µs\].
     pub busy_us: u64,
 }
 
@@ -186,7 +186,7 @@ impl Bus {
             log: None,
         })))
     }
-    /// Keeps every frame on the wire with its start time [µs] (for candump logs).
+    /// Keeps every frame on the wire with its start time \[µs\] (for candump logs).
     pub fn enable_log(&self) {
         self.0.borrow_mut().log.get_or_insert_with(Vec::new);
     }
@@ -237,11 +237,11 @@ impl Bus {
         let s = self.0.borrow();
         (s.stats.cab_tx + s.stats.cab_tx_busy, s.cab_polls, s.cab_reads)
     }
-    /// The time the cab's next transmit requests are made [µs].
+    /// The time the cab's next transmit requests are made \[µs\].
     pub fn set_cab_time(&self, us: u64) {
         self.0.borrow_mut().cab_now = us;
     }
-    /// The host sends `f` at time `now` [µs] (its queue is sent in order).
+    /// The host sends `f` at time `now` \[µs\] (its queue is sent in order).
     pub fn host_send(&self, now: u64, f: Frame) {
         let mut s = self.0.borrow_mut();
         s.stats.host_tx += 1;
@@ -249,7 +249,7 @@ impl Bus {
         s.host_q.push_back(Pending { ready, frame: f });
     }
 
-    /// Runs the wire up to `until` [µs]: whenever it is idle, the lowest identifier among
+    /// Runs the wire up to `until` \[µs\]: whenever it is idle, the lowest identifier among
     /// the frames pending then (the cab's mailboxes, the host's next frame, the flooding
     /// node's) wins and takes its stuffed bit time. Cab frames received by the host are
     /// appended to `to_host` with the time their last bit was on the wire.

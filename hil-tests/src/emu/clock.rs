@@ -22,7 +22,7 @@ use model_core::Rng;
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
-/// Target clock [Hz].
+/// Target clock \[Hz\].
 pub const CPU_HZ: f64 = 168e6;
 /// Frames the QEMU script hands to the CAN controller per tick on average: the DBC's
 /// 10 ms status and 7 state frames, the 100 ms timing frame, the 50 ms spreader frame.
@@ -135,7 +135,7 @@ impl ClockHandle {
         let u = f64::from(i.rng.borrow_mut().next_u32() >> 8) / f64::from(1u32 << 24);
         i.jitter_us.set(m.us(m.jitter.0 + u * (m.jitter.1 - m.jitter.0)));
     }
-    /// Start of the current tick [µs].
+    /// Start of the current tick \[µs\].
     pub fn now(&self) -> u64 {
         self.0.start.get()
     }
@@ -147,11 +147,11 @@ impl ClockHandle {
     pub fn model(&self) -> CostModel {
         self.0.model.get()
     }
-    /// A fixed tick cost [µs] instead of the model (`None`: the model).
+    /// A fixed tick cost \[µs\] instead of the model (`None`: the model).
     pub fn set_fixed_cost(&self, us: Option<u32>) {
         self.0.fixed.set(us);
     }
-    /// Fixed tick cost [µs] (kept for the scenario knob `tick_cost_us`).
+    /// Fixed tick cost \[µs\] (kept for the scenario knob `tick_cost_us`).
     pub fn set_tick_cost(&self, us: u32) {
         self.set_fixed_cost(Some(us));
     }
@@ -159,15 +159,15 @@ impl ClockHandle {
     pub fn stall(&self, us: u64) {
         self.0.stall.set(self.0.stall.get() + us);
     }
-    /// Stall time charged so far [µs].
+    /// Stall time charged so far \[µs\].
     pub fn stalled(&self) -> u64 {
         self.0.stalled.get()
     }
-    /// The cost the last tick's last reading saw [µs].
+    /// The cost the last tick's last reading saw \[µs\].
     pub fn tick_cost_us(&self) -> u64 {
         self.0.cost_us.get()
     }
-    /// A tick's fixed part [µs] (when its frames reach the mailboxes, roughly).
+    /// A tick's fixed part \[µs\] (when its frames reach the mailboxes, roughly).
     pub fn base_us(&self) -> u64 {
         let m = self.model();
         self.0.fixed.get().map_or(m.us(m.base) as u64, u64::from)

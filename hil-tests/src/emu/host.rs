@@ -12,7 +12,7 @@ use protocol::{
 /// One change of the cab's reported status.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StatusEvent {
-    /// Wire time [s].
+    /// Wire time \[s\].
     pub t: f64,
     /// Safety state.
     pub mode: CtrlMode,
@@ -47,20 +47,20 @@ pub struct HostReport {
     pub alarms_seen: u16,
     /// Every change of mode / faults / alarms / host_ok.
     pub events: Vec<StatusEvent>,
-    /// Every `MoveScore` as the mirror decoded it, with its wire time [s] and frame.
+    /// Every `MoveScore` as the mirror decoded it, with its wire time \[s\] and frame.
     pub scores: Vec<(f64, MoveScore, Frame)>,
 }
 
 impl HostReport {
-    /// First wire time [s] at which `pred` held for a reported status.
+    /// First wire time \[s\] at which `pred` held for a reported status.
     pub fn first(&self, pred: impl Fn(&StatusEvent) -> bool) -> Option<f64> {
         self.events.iter().find(|e| pred(e)).map(|e| e.t)
     }
 }
 
-/// Heartbeat period [ms] (the DBC's cycle time).
+/// Heartbeat period \[ms\] (the DBC's cycle time).
 pub const HEARTBEAT_MS: u64 = HostHeartbeat::PERIOD_MS as u64;
-/// Instructor command period [ms] (the DBC's cycle time; sent as levels).
+/// Instructor command period \[ms\] (the DBC's cycle time; sent as levels).
 pub const INSTRUCTOR_MS: u64 = InstructorCmd::PERIOD_MS as u64;
 
 /// The host node.
@@ -68,7 +68,7 @@ pub const INSTRUCTOR_MS: u64 = InstructorCmd::PERIOD_MS as u64;
 pub struct Host {
     /// Send the heartbeat.
     pub heartbeat: bool,
-    /// Heartbeat period [ms].
+    /// Heartbeat period \[ms\].
     pub heartbeat_ms: u64,
     /// Instructor settings sent every [`INSTRUCTOR_MS`] (none: the console is not running).
     pub instructor: Option<InstructorCmd>,
@@ -127,7 +127,7 @@ impl Host {
         self.instructor.get_or_insert_with(InstructorCmd::default)
     }
 
-    /// Takes one frame from the cab, seen on the wire at `t` [s].
+    /// Takes one frame from the cab, seen on the wire at `t` \[s\].
     pub fn receive(&mut self, t: f64, f: &Frame) {
         let r = &mut self.report;
         r.frames += 1;

@@ -54,7 +54,7 @@ pub struct Handles {
     pub watchdog: watchdog::WatchdogHandle,
 }
 
-/// Lever ADC noise σ [counts]: a few LSB, well inside the 5 % deadband (~90 counts).
+/// Lever ADC noise σ \[counts\]: a few LSB, well inside the 5 % deadband (~90 counts).
 pub const LEVER_NOISE_COUNTS: f32 = 2.0;
 
 /// Builds the board for `cfg` (lever calibration and cylinder limits come from it).

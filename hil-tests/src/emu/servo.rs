@@ -8,19 +8,19 @@ use std::rc::Rc;
 /// Emulated drive and cylinder.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ServoParams {
-    /// Half-stroke at PWM full scale [m] (the Controller's `full_stroke`).
+    /// Half-stroke at PWM full scale \[m\] (the Controller's `full_stroke`).
     pub full_stroke: f32,
-    /// Position-loop bandwidth [Hz] (first-order: v = 2π·f·(cmd − pos)).
+    /// Position-loop bandwidth \[Hz\] (first-order: v = 2π·f·(cmd − pos)).
     pub bandwidth_hz: f32,
     /// Drive velocity limit [m/s].
     pub v_max: f32,
     /// Drive acceleration limit [m/s²].
     pub a_max: f32,
-    /// Mechanical stroke: hard stops at this distance from neutral [m].
+    /// Mechanical stroke: hard stops at this distance from neutral \[m\].
     pub stroke: f32,
-    /// End switches close at this distance from neutral [m].
+    /// End switches close at this distance from neutral \[m\].
     pub end_switch_at: f32,
-    /// Feedback span: 0 … 3.3 V reads −this … +this [m].
+    /// Feedback span: 0 … 3.3 V reads −this … +this \[m\].
     pub feedback_span: f32,
 }
 
@@ -31,7 +31,7 @@ pub enum FeedbackFault {
     Ok,
     /// Frozen at the value it had when it stuck.
     Stuck,
-    /// The position plus an offset [m].
+    /// The position plus an offset \[m\].
     Offset(f32),
     /// The input at 0 V (a broken wire): the bottom of the span.
     Rail,
@@ -98,7 +98,7 @@ impl Servo {
         let s = self.0.borrow();
         (f32::from(s.duty) / f32::from(s.max_duty.max(1)) - 0.5) * 2.0 * s.p.full_stroke
     }
-    /// Advances the drive by `dt` [s]: enabled, the loop follows the command within the
+    /// Advances the drive by `dt` \[s\]: enabled, the loop follows the command within the
     /// drive's velocity and acceleration limits; disabled, the cylinder's brake holds it; a
     /// jam or the hard stops stop it at once.
     pub fn step(&self, dt: f32) {
@@ -120,11 +120,11 @@ impl Servo {
         s.min_pos = s.min_pos.min(s.pos);
         s.max_pos = s.max_pos.max(s.pos);
     }
-    /// The cylinder's position [m].
+    /// The cylinder's position \[m\].
     pub fn position(&self) -> f32 {
         self.0.borrow().pos
     }
-    /// What the feedback input reports [m].
+    /// What the feedback input reports \[m\].
     pub fn feedback(&self) -> f32 {
         let s = self.0.borrow();
         match s.feedback {
@@ -151,7 +151,7 @@ impl Servo {
     pub fn acceleration(&self) -> f32 {
         self.0.borrow().acc
     }
-    /// Lowest and highest position reached [m].
+    /// Lowest and highest position reached \[m\].
     pub fn travel(&self) -> (f32, f32) {
         let s = self.0.borrow();
         (s.min_pos, s.max_pos)

@@ -3,7 +3,7 @@
 use std::cell::Cell;
 use std::rc::Rc;
 
-/// Reload period of the emulated IWDG [ms]; a real one would reset the MCU after this
+/// Reload period of the emulated IWDG \[ms\]; a real one would reset the MCU after this
 /// long without a feed, which the emulation records instead.
 pub const TIMEOUT_TICKS: u64 = 10;
 

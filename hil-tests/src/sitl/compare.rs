@@ -23,9 +23,9 @@ pub fn inputs_of(s: &Snapshot) -> Inputs<f64> {
 /// Largest differences seen so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Divergence {
-    /// Positions x, y, l [m].
+    /// Positions x, y, l \[m\].
     pub pos: f64,
-    /// Angles φ, θ [rad].
+    /// Angles φ, θ \[rad\].
     pub angle: f64,
     /// Tick of the largest position difference.
     pub pos_tick: u64,

@@ -15,7 +15,7 @@ use std::time::Instant;
 /// Something that happens at a time in the run.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
-    /// Instructor wind: mean [m/s], direction it blows towards [rad], gust intensity.
+    /// Instructor wind: mean [m/s], direction it blows towards \[rad\], gust intensity.
     Wind { mean: f32, dir: f32, gust: f32 },
     /// Instructor fault-injection bits (`protocol::inject`).
     Inject(u16),
@@ -29,12 +29,12 @@ pub enum Action {
     Key(bool),
     /// Instructor freeze on/off.
     Freeze(bool),
-    /// The e-stop loop opens for `open_ms` every `period_ms` during `duration` [s] (a loose
+    /// The e-stop loop opens for `open_ms` every `period_ms` during `duration` \[s\] (a loose
     /// contact).
     EStopChatter { duration: f64, open_ms: u32, period_ms: u32 },
-    /// The tick at this time is stalled [µs].
+    /// The tick at this time is stalled \[µs\].
     Stall(u64),
-    /// A node floods the bus with garbage at `id` for `duration` [s].
+    /// A node floods the bus with garbage at `id` for `duration` \[s\].
     Flood { id: u16, len: u8, duration: f64, period_us: u64 },
     /// Servo drive and cylinder faults.
     Servo(ServoAction),
@@ -44,7 +44,7 @@ pub enum Action {
     Heartbeat(bool),
     /// Bus faults.
     Bus(crate::emu::bus::BusFaults),
-    /// Emulated tick execution time [µs] (above 1000 is an overrun).
+    /// Emulated tick execution time \[µs\] (above 1000 is an overrun).
     TickCost(u32),
     /// Instructor assists on/off.
     Assists(firmware::AssistSet),
@@ -88,7 +88,7 @@ pub fn expand(events: &[Event]) -> Vec<Event> {
 /// A timed action.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Event {
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub t: f64,
     /// What.
     pub action: Action,
@@ -129,7 +129,7 @@ pub struct CycleSetup {
     pub expert: Option<ExpertPlan>,
     /// Timed events.
     pub events: Vec<Event>,
-    /// Stop after this long at the latest [s].
+    /// Stop after this long at the latest \[s\].
     pub max_time: f64,
     /// Time the Controller's tick apart from the rest of the loop (two fenced cycle-counter
     /// reads per tick).
@@ -147,9 +147,9 @@ pub struct ExpertPlan {
     pub assists: bool,
 }
 
-/// Top of the vessel's hatch covers [m].
+/// Top of the vessel's hatch covers \[m\].
 pub const HATCH_TOP: f32 = 10.0;
-/// Truck chassis bed height [m].
+/// Truck chassis bed height \[m\].
 pub const CHASSIS_TOP: f32 = 1.5;
 
 /// Trolley at the vessel: the 40 ft box is picked from the hold at x = 45 m.
@@ -264,7 +264,7 @@ impl CycleSetup {
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct CycleSummary {
-    /// Time from Ready to the last set-down [s].
+    /// Time from Ready to the last set-down \[s\].
     pub cycle_time: f64,
     /// Set-downs (trainee).
     pub set_downs: Vec<SetDown>,
@@ -272,15 +272,15 @@ pub struct CycleSummary {
     pub moves: Vec<MoveScore>,
     /// Lock and unlock requests the Controller refused.
     pub refused: u32,
-    /// Largest penetration into a support [m].
+    /// Largest penetration into a support \[m\].
     pub max_penetration: f32,
     /// All targets done.
     pub completed: bool,
-    /// Largest swing angle √(φ² + θ²) [rad].
+    /// Largest swing angle √(φ² + θ²) \[rad\].
     pub max_swing: f32,
-    /// Largest rope tension [N].
+    /// Largest rope tension \[N\].
     pub tension_peak: f32,
-    /// Cylinder travel used (lowest, highest) [m].
+    /// Cylinder travel used (lowest, highest) \[m\].
     pub cyl_travel: (f32, f32),
     /// Ticks run.
     pub ticks: u64,
@@ -289,9 +289,9 @@ pub struct CycleSummary {
     /// Watchdog bites.
     pub watchdog_bites: u64,
     /// Host CPU time per tick of the whole loop: Controller, emulated cab, host decoding,
-    /// operator and the caller's per-tick work (CSV, candump) [ns].
+    /// operator and the caller's per-tick work (CSV, candump) \[ns\].
     pub host_ns_per_tick: f64,
-    /// Wall time of the run [s].
+    /// Wall time of the run \[s\].
     pub wall: f64,
     /// The Controller's tick's share of the loop's time, with `time_controller`.
     pub controller_share: Option<f64>,
@@ -314,15 +314,15 @@ pub fn m4f_tick_instructions() -> Option<(u64, u64)> {
     Some((field("mean")?, field("max")?))
 }
 
-/// Target clock [Hz] for the CPU-load figure.
+/// Target clock \[Hz\] for the CPU-load figure.
 pub const M4F_HZ: f64 = 168e6;
 
 impl CycleSummary {
-    /// CPU time of the run's loop [s].
+    /// CPU time of the run's loop \[s\].
     pub fn cpu_s(&self) -> f64 {
         self.host_ns_per_tick * self.ticks as f64 * 1e-9
     }
-    /// The Controller's ticks' part of it [s] (their share of the run's cycles), with
+    /// The Controller's ticks' part of it \[s\] (their share of the run's cycles), with
     /// `time_controller`.
     pub fn controller_cpu_s(&self) -> Option<f64> {
         self.controller_share.map(|s| s * self.cpu_s())
@@ -474,7 +474,7 @@ pub fn apply(rig: &mut Rig, a: &Action) {
     }
 }
 
-/// The series' lever positions at `t` [s].
+/// The series' lever positions at `t` \[s\].
 pub fn series_at(s: &LeverSeries, between: Between, t: f64) -> [f32; 3] {
     let t = t as f32;
     match s.iter().position(|r| r[0] > t) {

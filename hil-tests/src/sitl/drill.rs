@@ -121,7 +121,7 @@ pub struct Drill {
     pub name: String,
     pub cfg: Config,
     pub targets: Vec<DrillTarget>,
-    /// Instructor wind: mean [m/s], direction [rad], gust intensity.
+    /// Instructor wind: mean [m/s], direction \[rad\], gust intensity.
     pub wind: Option<(f32, f32, f32)>,
     pub max_time: f64,
     pub seed: u64,
@@ -491,9 +491,9 @@ pub struct DrillResult {
     pub scores: Vec<MoveScore>,
     /// Lock/unlock refusals the Controller counted.
     pub refused: u32,
-    /// Largest penetration into a support seen [m].
+    /// Largest penetration into a support seen \[m\].
     pub max_penetration: f32,
-    /// Simulated time [s] and ticks.
+    /// Simulated time \[s\] and ticks.
     pub time: f64,
     /// Faults latched at the end.
     pub faults: u16,

@@ -16,7 +16,7 @@ pub enum Action {
     Unlock,
 }
 
-/// One drill target: the spreader centre (x, y) [m], the top of what it lands on [m] (the
+/// One drill target: the spreader centre (x, y) \[m\], the top of what it lands on \[m\] (the
 /// container to pick, or the surface to place on) and the action.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DrillTarget {
@@ -41,12 +41,12 @@ enum Phase {
 /// Crane geometry the expert plans with.
 #[derive(Clone, Copy, Debug)]
 pub struct Geometry {
-    /// Suspension height [m].
+    /// Suspension height \[m\].
     pub h: f32,
-    /// Payload point to the spreader's underside, without and with a container [m].
+    /// Payload point to the spreader's underside, without and with a container \[m\].
     pub bottom_empty: f32,
     pub bottom_loaded: f32,
-    /// Highest support top of the bay [m].
+    /// Highest support top of the bay \[m\].
     pub max_top: f32,
 }
 
@@ -75,14 +75,14 @@ pub struct Expert {
     dir: Option<[f32; 2]>,
 }
 
-/// Alignment the expert aims for before lowering the last metre [m] (the lock tolerance is
+/// Alignment the expert aims for before lowering the last metre \[m\] (the lock tolerance is
 /// ±30 mm).
 pub const AIM: f32 = 0.012;
 /// Landing speed it aims for [m/s] (hard landing is 0.5).
 pub const TOUCH_SPEED: f32 = 0.12;
-/// Clearance over the highest support while travelling [m].
+/// Clearance over the highest support while travelling \[m\].
 pub const TRAVEL_CLEARANCE: f32 = 2.0;
-/// With the assists: the clearance band [m] in which the expert holds the spreader until it
+/// With the assists: the clearance band \[m\] in which the expert holds the spreader until it
 /// is over the target (below it, it lands).
 pub const HOVER: f32 = 0.3;
 pub const HOVER_LOW: f32 = 0.1;
@@ -171,7 +171,7 @@ impl Expert {
     /// Lever demands (hoist + = up, trolley, gantry) in −1…1 of each axis' speed, and the
     /// (lock, unlock) buttons, after looking at the crane every `dt` seconds.
     /// `target_display` is the cab's positioning display: where the load hangs when still
-    /// minus the active target (x, y) [m] (used with the assists).
+    /// minus the active target (x, y) \[m\] (used with the assists).
     pub fn decide(
         &mut self,
         s: &Snapshot,

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Extra CSV columns after the model's: processed levers, safety mode, the seat command
-/// [m] with its velocity [m/s] and acceleration [m/s²] (differences of the 1 ms commands),
-/// the cylinder's position [m] and acceleration (what the seat feels) and the cab's vertical
+/// \[m\] with its velocity [m/s] and acceleration [m/s²] (differences of the 1 ms commands),
+/// the cylinder's position \[m\] and acceleration (what the seat feels) and the cab's vertical
 /// acceleration from the Controller's vibration model [m/s²].
 pub const JOB_COLUMNS: [&str; 10] = [
     "lever_hoist",
@@ -45,7 +45,7 @@ pub struct JobOptions {
     pub progress: bool,
     /// A CSV row every this many ticks (0 is taken as 1).
     pub every: u64,
-    /// Bound of the simulated time [s] (default [`crate::envelope::MAX_SIM_TIME`]).
+    /// Bound of the simulated time \[s\] (default [`crate::envelope::MAX_SIM_TIME`]).
     pub max_sim_time: Option<f64>,
 }
 

@@ -11,18 +11,18 @@ use model_core::State;
 pub struct Target {
     /// Name for the summary.
     pub name: String,
-    /// Trolley position [m].
+    /// Trolley position \[m\].
     pub x: f32,
-    /// Rope length at set-down [m].
+    /// Rope length at set-down \[m\].
     pub l: f32,
 }
 
 /// How the trainee drives.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
-    /// Rope length for travel between targets [m] (clear of the ship's stack).
+    /// Rope length for travel between targets \[m\] (clear of the ship's stack).
     pub travel_l: f32,
-    /// Closer than this to the target the hoist goes down [m].
+    /// Closer than this to the target the hoist goes down \[m\].
     pub lower_within: f32,
     /// Deceleration the trainee plans with (below the drive ramps) [m/s²].
     pub trolley_decel: f32,
@@ -32,15 +32,15 @@ pub struct Gains {
     pub kp: f32,
     /// Damping ratio of the swing the load-chasing term aims at.
     pub zeta: f32,
-    /// Spreader position tolerance at set-down [m].
+    /// Spreader position tolerance at set-down \[m\].
     pub pos_tol: f32,
-    /// Rope-length tolerance at set-down [m].
+    /// Rope-length tolerance at set-down \[m\].
     pub l_tol: f32,
-    /// Residual swing (amplitude of the spreader's horizontal oscillation) allowed [m].
+    /// Residual swing (amplitude of the spreader's horizontal oscillation) allowed \[m\].
     pub swing_tol: f32,
-    /// Everything must hold this long before the box counts as set down [ticks].
+    /// Everything must hold this long before the box counts as set down \[ticks\].
     pub settle_ticks: u32,
-    /// Give up settling after this long and set down anyway [ticks].
+    /// Give up settling after this long and set down anyway \[ticks\].
     pub settle_timeout_ticks: u32,
 }
 
@@ -67,19 +67,19 @@ impl Default for Gains {
 pub struct SetDown {
     /// Target name.
     pub name: String,
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
-    /// Spreader X minus target X [m].
+    /// Spreader X minus target X \[m\].
     pub pos_err: f32,
-    /// Rope length minus target [m].
+    /// Rope length minus target \[m\].
     pub l_err: f32,
-    /// Residual swing amplitude [m].
+    /// Residual swing amplitude \[m\].
     pub swing: f32,
     /// Settling gave up.
     pub timed_out: bool,
 }
 
-/// Amplitude of the spreader's horizontal oscillation about the trolley [m]:
+/// Amplitude of the spreader's horizontal oscillation about the trolley \[m\]:
 /// l·√(φ² + (φ̇/ω)² + θ² + (θ̇/ω)²), ω = √(g/l) (small angles, calm air).
 pub fn swing_amplitude(s: &State<f32>, g: f32) -> f32 {
     let l = s.l().max(0.1);

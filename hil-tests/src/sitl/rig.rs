@@ -5,7 +5,7 @@ use firmware::{Config, Controller, Snapshot};
 use model_core::ParamError;
 use protocol::{CtrlMode, Frame};
 
-/// The tick timer's period [µs].
+/// The tick timer's period \[µs\].
 pub const TICK_US: u64 = 1000;
 
 /// The whole emulated cab.
@@ -54,12 +54,12 @@ impl Rig {
         })
     }
 
-    /// Simulated time [µs] of the next tick's start (the tick count's time until a tick
+    /// Simulated time \[µs\] of the next tick's start (the tick count's time until a tick
     /// overran the timer).
     pub fn now_us(&self) -> u64 {
         self.t_us
     }
-    /// Simulated time [s] of the next tick's start.
+    /// Simulated time \[s\] of the next tick's start.
     pub fn time(&self) -> f64 {
         self.t_us as f64 * 1e-6
     }

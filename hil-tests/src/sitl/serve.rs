@@ -551,11 +551,11 @@ pub fn cab(
 /// How a cab's run went against the wall clock.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Pace {
-    /// Simulated time [s] (since the last run started).
+    /// Simulated time \[s\] (since the last run started).
     pub sim_s: f64,
-    /// Wall time of the same span [s].
+    /// Wall time of the same span \[s\].
     pub wall_s: f64,
-    /// Wall time skipped because the cab fell more than 200 ms behind [s].
+    /// Wall time skipped because the cab fell more than 200 ms behind \[s\].
     pub skipped_s: f64,
 }
 

@@ -16,7 +16,7 @@ use host_bridge::station::{self, CommandMsg, Source, Station};
 /// expanded event after its first).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Step {
-    /// Cab time [s].
+    /// Cab time \[s\].
     pub t: f64,
     /// What.
     pub action: Action,

@@ -20,7 +20,7 @@ use tokio::sync::{broadcast, watch};
 pub const LOST_AFTER: Duration = Duration::from_millis(500);
 /// Cabs the centre keeps.
 pub const MAX_CABS: usize = 64;
-/// Largest sample taken [bytes] (a state is about 2 KiB).
+/// Largest sample taken \[bytes\] (a state is about 2 KiB).
 pub const MAX_SAMPLE_BYTES: usize = 64 * 1024;
 /// Scores kept per cab.
 pub const MAX_SCORES: usize = 1000;
@@ -35,7 +35,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Glance {
-    /// Cab time [s].
+    /// Cab time \[s\].
     pub t: f64,
     /// Safety mode.
     pub mode_name: String,
@@ -331,7 +331,7 @@ pub enum SampleError {
     TooLong {
         /// The key.
         key: String,
-        /// Its length [bytes].
+        /// Its length \[bytes\].
         len: usize,
     },
     /// Not UTF-8.

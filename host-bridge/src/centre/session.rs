@@ -17,7 +17,7 @@ pub use zenoh::Session;
 
 /// A cab's default listener: Zenoh's port, on loopback only.
 pub const CAB_LISTEN: &str = "tcp/127.0.0.1:7447";
-/// Largest configuration file [bytes].
+/// Largest configuration file \[bytes\].
 pub const MAX_CONFIG_BYTES: u64 = 64 * 1024;
 
 /// The Zenoh options of a command.
@@ -52,7 +52,7 @@ pub enum ConfigError {
     TooLong {
         /// The file.
         path: PathBuf,
-        /// Its length [bytes].
+        /// Its length \[bytes\].
         len: u64,
     },
     /// Not UTF-8 text, or not readable.

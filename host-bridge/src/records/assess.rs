@@ -17,16 +17,16 @@ pub struct Criteria {
     /// Fastest touchdown [m/s].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_landing_mps: Option<f64>,
-    /// Swing at the last touchdown [rad].
+    /// Swing at the last touchdown \[rad\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_residual_rad: Option<f64>,
     /// Touchdowns.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_attempts: Option<u32>,
-    /// Cycle time [s].
+    /// Cycle time \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_cycle_s: Option<f64>,
-    /// Alignment error at lock/unlock [mm].
+    /// Alignment error at lock/unlock \[mm\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_align_mm: Option<f64>,
 }

@@ -32,17 +32,17 @@ pub struct Trainee {
 pub struct MoveFigures {
     /// `"pick"` or `"place"`.
     pub mv: &'static str,
-    /// Cycle time [s].
+    /// Cycle time \[s\].
     pub cycle_time: f32,
-    /// Largest swing while airborne [rad].
+    /// Largest swing while airborne \[rad\].
     pub max_swing: f32,
-    /// Swing at the last touchdown [rad].
+    /// Swing at the last touchdown \[rad\].
     pub residual_swing: f32,
     /// Fastest touchdown [m/s].
     pub landing_speed: f32,
     /// Above 0.5 m/s.
     pub hard_landing: bool,
-    /// Alignment error at lock/unlock [m].
+    /// Alignment error at lock/unlock \[m\].
     pub align_error: f32,
     /// Touchdowns.
     pub attempts: u8,
@@ -91,7 +91,7 @@ impl MoveFigures {
 pub struct MoveRow {
     /// 1-based number in the session.
     pub n: i64,
-    /// Bus time the frame arrived [s].
+    /// Bus time the frame arrived \[s\].
     pub t: f64,
     /// What the cab measured.
     #[serde(flatten)]
@@ -137,7 +137,7 @@ impl MoveRow {
 /// One event.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EventRow {
-    /// Bus time [s].
+    /// Bus time \[s\].
     pub t: f64,
     /// `fault`, `alarm`, `instructor` or `note`.
     pub kind: String,
@@ -150,7 +150,7 @@ pub struct EventRow {
 /// The seat's whole-body vibration over a session.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ExposureRow {
-    /// Exposure time [s].
+    /// Exposure time \[s\].
     pub t: f64,
     /// Wk-weighted r.m.s. [m/s²].
     pub rms: f64,
@@ -181,7 +181,7 @@ pub struct SessionRow {
     pub started_utc: String,
     /// End [s since the epoch]; none while open (or when its program was killed).
     pub ended: Option<f64>,
-    /// Bus time of the last frame [s].
+    /// Bus time of the last frame \[s\].
     pub sim_time: Option<f64>,
     /// Assists on at the start.
     pub assists: Vec<String>,

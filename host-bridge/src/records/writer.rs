@@ -114,7 +114,7 @@ impl SessionKind {
 pub struct WindSetting {
     /// Mean speed [m/s].
     pub mean: f32,
-    /// Direction it blows towards [deg], counter-clockwise from +x.
+    /// Direction it blows towards \[deg\], counter-clockwise from +x.
     pub dir_deg: f32,
     /// Gust intensity σ/mean.
     pub gust: f32,
@@ -184,7 +184,7 @@ impl EventKind {
 /// A session as it ends.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SessionEnd {
-    /// The bus time of its last frame [s].
+    /// The bus time of its last frame \[s\].
     pub sim_time: f64,
     /// Whether the drill's every target was done (where known).
     pub finished: Option<bool>,
@@ -468,7 +468,7 @@ pub struct Session {
 }
 
 impl Session {
-    /// One bus frame at bus time `t` [s], for the session's candump log (sent in batches of
+    /// One bus frame at bus time `t` \[s\], for the session's candump log (sent in batches of
     /// [`FRAME_BATCH`]).
     pub fn frame(&mut self, t: f64, f: &Frame) {
         self.frames.push((t, *f));

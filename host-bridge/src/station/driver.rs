@@ -40,9 +40,9 @@ pub enum Holder {
         /// Its client number.
         client: u64,
     },
-    /// The scenario's lever series, until this cab time [s].
+    /// The scenario's lever series, until this cab time \[s\].
     Scenario {
-        /// Cab time [s].
+        /// Cab time \[s\].
         until: f64,
     },
 }

@@ -20,7 +20,7 @@ pub const MAX_CONNECTIONS: usize = 128;
 pub const HEADER_TIMEOUT: Duration = Duration::from_secs(5);
 /// A request's body must arrive within this.
 pub const BODY_TIMEOUT: Duration = Duration::from_secs(5);
-/// Largest request head [bytes] (hyper's read buffer): room for the cookies other servers
+/// Largest request head \[bytes\] (hyper's read buffer): room for the cookies other servers
 /// on localhost set, which a browser sends to every port.
 pub const MAX_HEAD_BYTES: usize = 64 * 1024;
 /// Largest request body (a command is a few hundred bytes).

@@ -59,7 +59,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::{broadcast, watch};
 
-/// A lever sample sent to the cab is held this long [s]; without a newer one the levers
+/// A lever sample sent to the cab is held this long \[s\]; without a newer one the levers
 /// return to zero (a closed tab must not leave the trolley running).
 pub const LEVER_HOLD_S: f64 = 1.0;
 

@@ -72,7 +72,7 @@ pub struct CabExtras {
 pub struct Commanded {
     /// Mean wind [m/s].
     pub wind_mean: f32,
-    /// Direction it blows towards [deg], 0…360, counter-clockwise from +x.
+    /// Direction it blows towards \[deg\], 0…360, counter-clockwise from +x.
     pub wind_dir_deg: f32,
     /// Gust intensity σ/mean.
     pub gust: f32,
@@ -132,7 +132,7 @@ pub struct SpreaderView {
     pub lock_refused: u8,
     /// The active target's index, none when every target is done.
     pub target: Option<u8>,
-    /// Payload position minus the active target's centre (x, y) [m].
+    /// Payload position minus the active target's centre (x, y) \[m\].
     pub align_err: [f32; 2],
 }
 
@@ -184,7 +184,7 @@ pub struct StateMsg {
     pub kind: &'static str,
     /// The cab's id.
     pub cab: String,
-    /// Time [s] (the datagram's `time`).
+    /// Time \[s\] (the datagram's `time`).
     pub t: f64,
     /// The datagram's fields.
     #[serde(flatten)]
@@ -241,7 +241,7 @@ pub struct ScoreMsg {
     pub cab: String,
     /// 1-based move number.
     pub n: usize,
-    /// Time the frame arrived [s].
+    /// Time the frame arrived \[s\].
     pub t: f64,
     /// What the cab measured.
     #[serde(flatten)]
@@ -290,7 +290,7 @@ impl ScoreMsg {
 pub struct Wind {
     /// Mean speed [m/s].
     pub mean: Option<f32>,
-    /// Direction it blows towards [deg], counter-clockwise from +x.
+    /// Direction it blows towards \[deg\], counter-clockwise from +x.
     pub dir_deg: Option<f32>,
     /// Gust intensity σ/mean.
     pub gust: Option<f32>,
@@ -385,7 +385,7 @@ pub struct RunInfo {
     pub choice: Option<RunChoice>,
     /// Its bay, when known (an emulated cab's); none on a real bus.
     pub bay: Option<BayView>,
-    /// A scripted lever series drives the levers until this cab time [s] (a scenario's
+    /// A scripted lever series drives the levers until this cab time \[s\] (a scenario's
     /// `[[lever]]` rows); pages are view-only meanwhile.
     pub script_levers_until: Option<f64>,
     /// The drill's assessment criteria: each score is graded against them.

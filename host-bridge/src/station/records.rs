@@ -1,7 +1,7 @@
 //! The station's side of the records database: who is signed in at the cab (the cab's side
 //! records the session: [`Station::take_session_change`]), whether records are kept and
 //! why not, and the trainees' history read back: JSON, CSV, the progress page, and a stored
-//! session's replay ([`super::replay`]). Reads open a read-only connection of their own on
+//! session's replay (`super::replay`). Reads open a read-only connection of their own on
 //! a blocking thread; the one writer stays the cab's side's.
 
 use super::guard::Conn;

@@ -11,11 +11,11 @@ pub const MAX_SUPPORTS: usize = 64;
 /// One support box: ground, a hatch cover, a chassis or a container.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SupportView {
-    /// x range [m].
+    /// x range \[m\].
     pub x: [f32; 2],
-    /// y range [m].
+    /// y range \[m\].
     pub y: [f32; 2],
-    /// Top [m].
+    /// Top \[m\].
     pub top: f32,
     /// A container the spreader can lock onto.
     pub container: bool,
@@ -24,13 +24,13 @@ pub struct SupportView {
 /// The crane's geometry the drawing needs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Geometry {
-    /// Height of the rope's suspension point [m].
+    /// Height of the rope's suspension point \[m\].
     pub suspension_height: f32,
-    /// Headblock to twistlock plane [m].
+    /// Headblock to twistlock plane \[m\].
     pub spreader_height: f32,
-    /// The container's footprint in x and y and its height [m].
+    /// The container's footprint in x and y and its height \[m\].
     pub container: [f32; 3],
-    /// The trolley's travel in x and the gantry's in y [m].
+    /// The trolley's travel in x and the gantry's in y \[m\].
     pub trolley_x: [f32; 2],
     #[allow(missing_docs)]
     pub gantry_y: [f32; 2],
@@ -41,7 +41,7 @@ pub struct Geometry {
 pub struct BayView {
     /// The supports now.
     pub supports: Vec<SupportView>,
-    /// The spreader's targets in order (centres x, y) [m].
+    /// The spreader's targets in order (centres x, y) \[m\].
     pub targets: Vec<[f32; 2]>,
     /// The crane.
     pub geometry: Geometry,

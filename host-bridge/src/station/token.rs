@@ -6,7 +6,7 @@ use std::io::Read;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
-/// Largest token file accepted [bytes].
+/// Largest token file accepted \[bytes\].
 pub const MAX_TOKEN_FILE: u64 = 4096;
 /// Fewest characters a token may have.
 pub const MIN_TOKEN_CHARS: usize = 16;
