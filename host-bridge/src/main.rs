@@ -534,9 +534,8 @@ fn serve(
     station::check_bind(o.http, token.as_deref()).bad()?;
     let cab = o.cab.clone().unwrap_or_else(|| iface.to_string());
     keys::check_cab(&cab).map_err(|e| format!("--cab: {e}")).bad()?;
-    if let Some(t) = &o.trainee {
-        centre::publish::check_trainee(t).map_err(|e| format!("--trainee: {e}")).bad()?;
-    }
+    let trainee = o.trainee.as_deref().map(centre::publish::check_trainee).transpose();
+    let trainee = trainee.map_err(|e| format!("--trainee: {e}")).bad()?;
     let zcfg = o.zenoh.config(&[CAB_LISTEN]).bad()?;
     host_bridge::can::check_iface(iface).bad()?;
     let first = RunInfo { title: format!("bus {iface}"), ..Default::default() };
@@ -546,8 +545,7 @@ fn serve(
     let (records, setup, notes) = station::records::open(o.db.as_deref(), o.no_db);
     st.set_records(setup);
     eprintln!("serving http://{}", served.addr);
-    centre::publish::spawn(st.clone(), zsession, o.trainee.clone())
-        .map_err(|e| Fail::System(e.to_string()))?;
+    centre::publish::spawn(st.clone(), zsession, trainee).map_err(|e| Fail::System(e.to_string()))?;
     eprintln!("zenoh: crane/{cab}/… {}", o.zenoh.describe(&[CAB_LISTEN]));
     for n in notes {
         eprintln!("host-bridge: {n}");

@@ -67,7 +67,7 @@ enum FleetOptionError {
     /// A cab that is not one of `cab1`…`cabN`.
     Cab { opt: &'static str, value: String, cab: String, n: u32 },
     /// A trainee's name that is not fit (the centre's reason).
-    Trainee { value: String, why: centre::publish::TraineeError },
+    Trainee { value: String, why: host_bridge::records::text::NameError },
     /// A `--run` file that says neither scenario nor drill.
     Kind { value: String },
     /// A `--zenoh-listen` port 0 that no free port could replace.
@@ -106,8 +106,9 @@ fn parse_trainee(s: &str, n: u32) -> Result<(u32, String), FleetOptionError> {
         || FleetOptionError::Form { opt: "--trainee", value: s.into(), example: "CAB=NAME, e.g. cab2=Ann" };
     let (cab, name) = s.split_once('=').ok_or_else(form)?;
     let k = cab_number("--trainee", s, cab, n)?;
-    centre::publish::check_trainee(name).map_err(|why| FleetOptionError::Trainee { value: s.into(), why })?;
-    Ok((k, name.to_string()))
+    let name = centre::publish::check_trainee(name)
+        .map_err(|why| FleetOptionError::Trainee { value: s.into(), why })?;
+    Ok((k, name))
 }
 
 /// `--run CAB=FILE` checked against the fleet's names; the file found.
@@ -321,7 +322,20 @@ mod tests {
         assert_eq!(parse_trainee("cab3=Ann Smith", 3), Ok((3, "Ann Smith".into())));
         let e = parse_trainee("cab3=", 3).unwrap_err();
         assert!(
-            matches!(&e, FleetOptionError::Trainee { why: centre::publish::TraineeError::Length(_), .. }),
+            matches!(&e, FleetOptionError::Trainee { why: host_bridge::records::text::NameError::Empty, .. }),
+            "{e}"
+        );
+        // The records' own rule: trimmed, and no `/` (a name is part of the station's URLs).
+        assert_eq!(parse_trainee("cab1= Ann ", 3), Ok((1, "Ann".into())));
+        let e = parse_trainee("cab1=a/b", 3).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                FleetOptionError::Trainee {
+                    why: host_bridge::records::text::NameError::Char { c: '/', .. },
+                    ..
+                }
+            ),
             "{e}"
         );
         let e = parse_trainee("cab9=Ann", 3).unwrap_err();

@@ -76,8 +76,8 @@ pub struct ServeOptions {
     pub zenoh: ZenohOptions,
 }
 
-fn trainee(s: &str) -> Result<String, host_bridge::centre::publish::TraineeError> {
-    host_bridge::centre::publish::check_trainee(s).map(|_| s.to_string())
+fn trainee(s: &str) -> Result<String, host_bridge::records::text::NameError> {
+    host_bridge::centre::publish::check_trainee(s)
 }
 
 /// Why a `serve` or `fleet` option is refused.

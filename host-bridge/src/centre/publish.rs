@@ -10,6 +10,7 @@
 //! per cab ([`Bucket`]).
 
 use super::keys::{self, key, CabNameError};
+use crate::records::text::NameError;
 use crate::station::listen::MAX_BODY_BYTES;
 use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
@@ -64,36 +65,13 @@ async fn answer(q: &Query, body: String, encoding: Encoding) {
     let _ = q.reply(q.key_expr().clone(), body).encoding(encoding).await;
 }
 
-/// Longest trainee name: the records' own limit.
-pub const MAX_TRAINEE_CHARS: usize = crate::records::text::MAX_NAME_CHARS;
-
-/// Why a name cannot be shown as the trainee.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TraineeError {
-    /// Empty, or longer than [`MAX_TRAINEE_CHARS`].
-    Length(String),
-    /// A control character in it.
-    Control(String),
-}
-
-impl std::fmt::Display for TraineeError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Length(name) => write!(f, "trainee {name:?}: expected 1 to {MAX_TRAINEE_CHARS} characters"),
-            Self::Control(name) => write!(f, "trainee {name:?}: control characters are not allowed"),
-        }
-    }
-}
-
-impl std::error::Error for TraineeError {}
-
 /// Why a cab cannot be put on Zenoh.
 #[derive(Debug)]
 pub enum PublishError {
     /// Its name cannot be a key's.
     Cab(CabNameError),
-    /// The trainee's name cannot be shown.
-    Trainee(TraineeError),
+    /// The trainee's name is not one the records take.
+    Trainee(NameError),
     /// A publisher or queryable could not be declared.
     Declare {
         /// The cab.
@@ -130,16 +108,11 @@ impl std::error::Error for PublishError {
     }
 }
 
-/// `name` is fit to show as the trainee: 1 to 64 characters, none of them control characters.
-pub fn check_trainee(name: &str) -> Result<(), TraineeError> {
-    let n = name.chars().count();
-    if n == 0 || n > MAX_TRAINEE_CHARS {
-        return Err(TraineeError::Length(name.into()));
-    }
-    if name.chars().any(char::is_control) {
-        return Err(TraineeError::Control(name.into()));
-    }
-    Ok(())
+/// `name` as the trainee shown on Zenoh: the records' own rule (trimmed, 1 to
+/// [`crate::records::text::MAX_NAME_CHARS`] characters, no control characters, `/` or `\`),
+/// so a cab never shows a name its records would refuse.
+pub fn check_trainee(name: &str) -> Result<String, NameError> {
+    crate::records::text::trainee_name(name)
 }
 
 /// Who is in the seat: the trainee signed in at the station, else the one the command line
@@ -287,9 +260,7 @@ pub async fn serve(
 ) -> Result<(), PublishError> {
     let cab = st.config().cab.clone();
     keys::check_cab(&cab).map_err(PublishError::Cab)?;
-    if let Some(t) = &trainee {
-        check_trainee(t).map_err(PublishError::Trainee)?;
-    }
+    let trainee = trainee.as_deref().map(check_trainee).transpose().map_err(PublishError::Trainee)?;
     let z = Declared::on(&session, &cab).await?;
     let mut feed = Feed::new(st.subscribe());
     let mut c = OnZenoh {
