@@ -377,7 +377,8 @@ fn fleet_and_serve_refuse_bad_cabs_runs_and_zenoh_options_before_serving() {
         &["--cabs", "2", "--run", &format!("cab2={}", missing.display())],
         &["missing.toml:1:1:"],
     ));
-    one_line(&fleet(&["--cabs", "2", "--trainee", "cab2="], &["--trainee", "1 to 64"]));
+    one_line(&fleet(&["--cabs", "2", "--trainee", "cab2="], &["--trainee", "trainee name is empty"]));
+    one_line(&fleet(&["--cabs", "2", "--trainee", "cab2=a/b"], &["--trainee", "character '/' not allowed"]));
     // A listener off loopback needs a configuration with the router's authentication.
     let e = refused(
         &[

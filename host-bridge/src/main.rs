@@ -110,7 +110,8 @@ enum Cmd {
         /// _ (default: the interface's name).
         #[arg(long, value_name = "NAME")]
         cab: Option<String>,
-        /// Who is in the seat, as the centre's tile shows it (1 to 64 characters).
+        /// Who is in the seat, as the centre's tile shows it (1 to 64 characters, no control
+        /// characters, `/` or `\`; trimmed).
         #[arg(long, value_name = "NAME")]
         trainee: Option<String>,
         #[command(flatten)]

@@ -69,7 +69,8 @@ pub struct ServeOptions {
     /// The cab's name on Zenoh (crane/NAME/…) and in the station: letters, digits, - and _.
     #[arg(long, value_name = "NAME", default_value = "sitl")]
     pub cab: String,
-    /// Who is in the seat, as the centre's tile shows it (1 to 64 characters).
+    /// Who is in the seat, as the centre's tile shows it (1 to 64 characters, no control
+    /// characters, `/` or `\`; trimmed).
     #[arg(long, value_name = "NAME", value_parser = trainee)]
     pub trainee: Option<String>,
     #[command(flatten)]
