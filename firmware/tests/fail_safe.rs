@@ -303,3 +303,20 @@ fn the_slowdown_alarm_shows_the_zone() {
     r.lever(TROLLEY, -1.0);
     r.run_until(20_000, |s| s.alarms & alarm::SLOWDOWN == 0).expect("out of the zone");
 }
+
+/// A step the model rejects (here a rope shorter than its guard) is counted, latches the
+/// model fault and leaves the state as it was.
+#[test]
+fn a_rejected_model_step_is_counted_and_latches_the_model_fault() {
+    let short = 0.5 * model_core::dynamics::ROPE_GUARD as f32;
+    let mut r = Rig::new(Config {
+        initial: model_core::State::at_rest(20.0, 50.0, short),
+        ..Config::default_crane()
+    });
+    let before = *r.c.model().state();
+    r.run(10);
+    let s = r.c.snapshot();
+    assert_eq!(s.counters.model_faults, 10);
+    assert_ne!(s.faults & fault::MODEL, 0, "faults {:#x}", s.faults);
+    assert_eq!(*r.c.model().state(), before);
+}

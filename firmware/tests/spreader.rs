@@ -40,7 +40,12 @@ fn bay_rig(dx: f32, clear: f32) -> Rig {
 }
 
 fn press(r: &mut Rig, lock: bool) -> Option<Event> {
-    let mut ev = None;
+    press_counted(r, lock).0
+}
+
+/// A 30 ms press and release: the first event, and the ticks whose snapshot carried one.
+fn press_counted(r: &mut Rig, lock: bool) -> (Option<Event>, u32) {
+    let (mut ev, mut ticks) = (None, 0);
     for k in 0..60 {
         let down = k < 30;
         if lock {
@@ -49,9 +54,11 @@ fn press(r: &mut Rig, lock: bool) -> Option<Event> {
             r.c.io_mut().unlock.0.level = down;
         }
         r.step();
-        ev = ev.or(r.c.snapshot().spreader.event);
+        let e = r.c.snapshot().spreader.event;
+        ticks += u32::from(e.is_some());
+        ev = ev.or(e);
     }
-    ev
+    (ev, ticks)
 }
 
 fn land(r: &mut Rig) {
@@ -75,6 +82,13 @@ fn lock_is_refused_while_hanging_and_counted() {
     assert_eq!(st.lock_refused, 1);
     assert!(!st.landed && !st.locked);
     assert_eq!(st.target, 0);
+}
+
+#[test]
+fn a_twistlock_event_stands_in_the_snapshot_for_its_own_tick_only() {
+    // The twistlocks are sampled every 10 ms; the ticks between show no event.
+    let mut r = bay_rig(0.0, 0.5);
+    assert_eq!(press_counted(&mut r, true), (Some(Event::LockRefused(Refusal::NotLanded)), 1));
 }
 
 #[test]
