@@ -535,7 +535,7 @@ fn serve(
     station::check_bind(o.http, token.as_deref()).bad()?;
     let cab = o.cab.clone().unwrap_or_else(|| iface.to_string());
     keys::check_cab(&cab).map_err(|e| format!("--cab: {e}")).bad()?;
-    let trainee = o.trainee.as_deref().map(centre::publish::check_trainee).transpose();
+    let trainee = o.trainee.as_deref().map(host_bridge::records::text::trainee_name).transpose();
     let trainee = trainee.map_err(|e| format!("--trainee: {e}")).bad()?;
     let zcfg = o.zenoh.config(&[CAB_LISTEN]).bad()?;
     host_bridge::can::check_iface(iface).bad()?;

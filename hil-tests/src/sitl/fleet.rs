@@ -106,7 +106,7 @@ fn parse_trainee(s: &str, n: u32) -> Result<(u32, String), FleetOptionError> {
         || FleetOptionError::Form { opt: "--trainee", value: s.into(), example: "CAB=NAME, e.g. cab2=Ann" };
     let (cab, name) = s.split_once('=').ok_or_else(form)?;
     let k = cab_number("--trainee", s, cab, n)?;
-    let name = centre::publish::check_trainee(name)
+    let name = host_bridge::records::text::trainee_name(name)
         .map_err(|why| FleetOptionError::Trainee { value: s.into(), why })?;
     Ok((k, name))
 }

@@ -71,14 +71,10 @@ pub struct ServeOptions {
     pub cab: String,
     /// Who is in the seat, as the centre's tile shows it (1 to 64 characters, no control
     /// characters, `/` or `\`; trimmed).
-    #[arg(long, value_name = "NAME", value_parser = trainee)]
+    #[arg(long, value_name = "NAME", value_parser = host_bridge::records::text::trainee_name)]
     pub trainee: Option<String>,
     #[command(flatten)]
     pub zenoh: ZenohOptions,
-}
-
-fn trainee(s: &str) -> Result<String, host_bridge::records::text::NameError> {
-    host_bridge::centre::publish::check_trainee(s)
 }
 
 /// Why a `serve` or `fleet` option is refused.

@@ -10,7 +10,7 @@
 //! per cab ([`Bucket`]).
 
 use super::keys::{self, key, CabNameError};
-use crate::records::text::NameError;
+use crate::records::text::{trainee_name, NameError};
 use crate::station::listen::MAX_BODY_BYTES;
 use crate::station::page::{Fed, Feed};
 use crate::station::rate::{Bucket, COMMANDS_PER_S, QUEUE_MAX};
@@ -106,13 +106,6 @@ impl std::error::Error for PublishError {
             Self::Runtime(e) | Self::Thread(e) => Some(e),
         }
     }
-}
-
-/// `name` as the trainee shown on Zenoh: the records' own rule (trimmed, 1 to
-/// [`crate::records::text::MAX_NAME_CHARS`] characters, no control characters, `/` or `\`),
-/// so a cab never shows a name its records would refuse.
-pub fn check_trainee(name: &str) -> Result<String, NameError> {
-    crate::records::text::trainee_name(name)
 }
 
 /// Who is in the seat: the trainee signed in at the station, else the one the command line
@@ -260,7 +253,8 @@ pub async fn serve(
 ) -> Result<(), PublishError> {
     let cab = st.config().cab.clone();
     keys::check_cab(&cab).map_err(PublishError::Cab)?;
-    let trainee = trainee.as_deref().map(check_trainee).transpose().map_err(PublishError::Trainee)?;
+    // The records' own rule: a cab never shows a name its records would refuse.
+    let trainee = trainee.as_deref().map(trainee_name).transpose().map_err(PublishError::Trainee)?;
     let z = Declared::on(&session, &cab).await?;
     let mut feed = Feed::new(st.subscribe());
     let mut c = OnZenoh {
